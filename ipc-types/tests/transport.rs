@@ -1,0 +1,252 @@
+//! The transport in one process: publish, wake, receive, validate, frames, heartbeats,
+//! cleanup. Each test runs under its own prefix.
+
+use std::time::Duration;
+
+use ipc_types::*;
+
+fn prefix(test: &str) -> String {
+    format!("dxit_{test}_{}_", std::process::id())
+}
+
+/// iceoryx2 keeps one node-counter segment per prefix that no node owns; everything else goes
+/// with the last node. `remove_stale_resources` (which the supervisor runs at exit) removes it.
+fn assert_clean_after_cleanup(prefix: &str) {
+    let left = admin::resource_files(prefix);
+    assert!(
+        left.iter().all(|p| p.to_string_lossy().ends_with(".global_mgmt")),
+        "left after the last node: {left:?}"
+    );
+    admin::remove_stale_resources(prefix).unwrap();
+    assert!(admin::resource_files(prefix).is_empty());
+}
+
+#[test]
+fn messages_are_stamped_delivered_in_order_and_wake_the_waiter() {
+    let prefix = prefix("roundtrip");
+    {
+        let transport = Transport::open("roundtrip", &prefix).unwrap();
+        let sub = transport.subscriber::<PlantState>().unwrap();
+        let mut publisher = transport.publisher::<PlantState>().unwrap();
+        let waiter = Waiter::new().unwrap();
+        let on_state = waiter.attach(&sub).unwrap();
+        let mut woken = Woken::default();
+        for i in 1..=3u64 {
+            let seq = publisher
+                .publish(Some(1), |s| {
+                    s.sim_time_ns = i;
+                    s.status = PlantStatus::Ok.to_wire();
+                    s.num_fingers = 1;
+                    s.world_from_camera = IDENTITY_TRANSFORM;
+                    s.world_from_object = IDENTITY_TRANSFORM;
+                })
+                .unwrap();
+            assert_eq!(seq, i);
+        }
+        waiter.wait(Duration::from_secs(5), &mut woken).unwrap().unwrap();
+        assert!(woken.fired(&on_state));
+        // Copy out: a subscriber may borrow only a couple of samples at a time.
+        let got: Vec<PlantState> = std::iter::from_fn(|| sub.receive().map(|m| *m)).collect();
+        assert_eq!(got.len(), 3);
+        for (i, m) in got.iter().enumerate() {
+            assert_eq!(m.header.seq, i as u64 + 1);
+            assert_eq!(m.sim_time_ns, i as u64 + 1);
+            assert_eq!(m.header.schema_version, SCHEMA_VERSION);
+            assert_eq!(m.header.origin_stamp_ns, 1);
+            assert!(m.header.stamp_ns > 1);
+        }
+        assert_eq!(sub.missed_count(), 0);
+        let snapshot = transport.counters().snapshot();
+        assert_eq!((snapshot.msgs_in, snapshot.msgs_out), (3, 3));
+        // Nothing waiting: the wait times out with nothing fired.
+        waiter
+            .wait(Duration::from_millis(20), &mut woken)
+            .unwrap()
+            .unwrap();
+        assert!(!woken.fired(&on_state));
+    }
+    assert_clean_after_cleanup(&prefix);
+}
+
+#[test]
+fn invalid_messages_are_counted_and_dropped() {
+    let prefix = prefix("invalid");
+    {
+    let transport = Transport::open("invalid", &prefix).unwrap();
+    let sub = transport.subscriber::<ControlCommand>().unwrap();
+    let mut publisher = transport.publisher::<ControlCommand>().unwrap();
+    let valid = |c: &mut ControlCommand| {
+        c.phase = TaskPhase::Hold.to_wire();
+        c.status = CommandStatus::Ok.to_wire();
+        c.num_fingers = 2;
+        c.fingers[0].mode = ControlMode::Force.to_wire();
+    };
+    publisher.publish(None, valid).unwrap();
+    publisher
+        .publish(None, |c| {
+            valid(c);
+            c.fingers[1].actuator_force_n = f64::NAN;
+        })
+        .unwrap();
+    publisher
+        .publish(None, |c| {
+            valid(c);
+            c.num_fingers = MAX_FINGERS as u32 + 1;
+        })
+        .unwrap();
+    publisher
+        .publish(None, |c| {
+            valid(c);
+            c.phase = 77;
+        })
+        .unwrap();
+    publisher.publish(None, valid).unwrap();
+    let got: Vec<u64> = std::iter::from_fn(|| sub.receive())
+        .map(|m| m.header.seq)
+        .collect();
+    assert_eq!(got, [1, 5]);
+    assert_eq!(sub.invalid_count(), 3);
+    assert_eq!(sub.missed_count(), 0, "a dropped message is not a missed one");
+    assert_eq!(transport.counters().snapshot().invalid_in, 3);
+    }
+    assert_clean_after_cleanup(&prefix);
+}
+
+#[test]
+fn validation_names_the_field() {
+    let mut state = PlantState {
+        num_fingers: 1,
+        status: PlantStatus::Ok.to_wire(),
+        ..Default::default()
+    };
+    state.header = MsgHeader {
+        seq: 1,
+        stamp_ns: 10,
+        origin_stamp_ns: 10,
+        schema_version: SCHEMA_VERSION,
+        reserved: 0,
+    };
+    state.world_from_camera = IDENTITY_TRANSFORM;
+    state.world_from_object = IDENTITY_TRANSFORM;
+    assert_eq!(state.validate(), Ok(()));
+    state.fingers[0].velocity_m_per_s = f64::INFINITY;
+    assert_eq!(state.validate().unwrap_err().field, "fingers");
+    state.fingers[0].velocity_m_per_s = 0.0;
+    state.fingers[0].in_contact = 2;
+    assert_eq!(state.validate().unwrap_err().field, "fingers.in_contact");
+    state.fingers[0].in_contact = 1;
+    state.header.schema_version = SCHEMA_VERSION + 1;
+    assert_eq!(state.validate().unwrap_err().field, "header.schema_version");
+    // A NaN beyond the valid length is not looked at.
+    state.header.schema_version = SCHEMA_VERSION;
+    state.fingers[3].force_n = f64::NAN;
+    assert_eq!(state.validate(), Ok(()));
+}
+
+#[test]
+fn frames_travel_as_slices_with_their_header_and_oversize_is_refused() {
+    let prefix = prefix("frames");
+    {
+    let transport = Transport::open("frames", &prefix).unwrap();
+    let sub = transport.frame_subscriber().unwrap();
+    let (w, h, stride) = (64u32, 48u32, 80u32);
+    let mut publisher = transport.frame_publisher((stride * h) as usize).unwrap();
+    let header = FrameHeader {
+        width_px: w,
+        height_px: h,
+        stride_bytes: stride,
+        format: PixelFormat::Mono8.to_wire(),
+        intrinsics: Intrinsics {
+            fx_px: 50.0,
+            fy_px: 50.0,
+            cx_px: 32.0,
+            cy_px: 24.0,
+        },
+        ..Default::default()
+    };
+    let mut written_at = 0usize;
+    publisher
+        .publish(header, None, |pixels| {
+            written_at = pixels.as_ptr() as usize;
+            for (i, p) in pixels.iter_mut().enumerate() {
+                *p = (i % 256) as u8;
+            }
+        })
+        .unwrap();
+    let frame = sub.receive().expect("a frame");
+    assert_eq!(frame.header().width_px, w);
+    assert_eq!(frame.header().header.seq, 1);
+    assert_eq!(frame.pixels().len(), (stride * h) as usize);
+    assert!(frame.pixels().iter().enumerate().all(|(i, &p)| p == (i % 256) as u8));
+    assert_ne!(written_at, 0);
+    drop(frame);
+    let too_big = FrameHeader {
+        height_px: h + 1,
+        ..header
+    };
+    assert!(matches!(
+        publisher.publish(too_big, None, |_| {}),
+        Err(TransportError::FrameTooLarge { .. })
+    ));
+    // A header that lies about its stride is dropped by the subscriber.
+    let bad = FrameHeader {
+        stride_bytes: w - 1,
+        height_px: h,
+        ..header
+    };
+    publisher.publish(bad, None, |_| {}).unwrap();
+    assert!(sub.receive().is_none());
+    assert_eq!(sub.invalid_count(), 1);
+    }
+    assert_clean_after_cleanup(&prefix);
+}
+
+#[test]
+fn heartbeats_carry_the_counters_and_the_state() {
+    let prefix = prefix("heartbeat");
+    {
+    let transport = Transport::open("beating", &prefix).unwrap();
+    let health = transport.health_subscriber("beating").unwrap();
+    let mut heartbeat = transport.heartbeat().unwrap();
+    heartbeat.set_state(ProcessState::Degraded, "inputs stale");
+    transport.counters().cycle_overrun();
+    heartbeat.beat().unwrap();
+    let h = health.receive().expect("a heartbeat");
+    assert_eq!(h.process_name(), "beating");
+    assert_eq!(h.status(), "inputs stale");
+    assert_eq!(h.state, ProcessState::Degraded.to_wire());
+    assert_eq!(h.pid, std::process::id());
+    assert_eq!(h.cycle_overruns, 1);
+    }
+    assert_clean_after_cleanup(&prefix);
+}
+
+#[test]
+fn services_are_listed_and_resources_removed_with_the_last_node() {
+    let prefix = prefix("admin");
+    {
+        let transport = Transport::open("lister", &prefix).unwrap();
+        let _sub = transport.subscriber::<GraspPlan>().unwrap();
+        let services = admin::list_services(&prefix).unwrap();
+        assert!(services
+            .iter()
+            .any(|s| s.name == "grasp/plan" && s.pattern == "publish-subscribe"));
+        assert!(services.iter().any(|s| s.name == "grasp/plan" && s.pattern == "event"));
+        let nodes = admin::list_nodes(&prefix).unwrap();
+        assert!(nodes.iter().any(|n| n.name == "lister" && n.alive));
+        assert!(!admin::resource_files(&prefix).is_empty());
+        // A live node blocks the stale-resource cleanup.
+        assert!(admin::remove_stale_resources(&prefix).is_err());
+    }
+    assert!(admin::list_nodes(&prefix).unwrap().is_empty());
+    assert_clean_after_cleanup(&prefix);
+}
+
+#[test]
+fn text_fields_cut_at_character_boundaries() {
+    let mut buffer = [0u8; 5];
+    write_text(&mut buffer, "héllo");
+    assert_eq!(&buffer, b"h\xc3\xa9ll");
+    write_text(&mut buffer, "ab");
+    assert_eq!(&buffer, b"ab\0\0\0");
+}

@@ -1,0 +1,221 @@
+//! Solve time of the force allocator for 3 contacts, m = 4, 12, 20, over a fixed set of random
+//! planar grasps, side by side with the Clarabel interior-point solver on the same problems
+//! (`min |f|²  s.t.  G f = -w_ext,  A^c f <= 0`), optimum compared.
+//!
+//! Run: `cargo bench -p force-allocator --bench allocate`.
+
+#![allow(clippy::unwrap_used)]
+
+use std::time::Instant;
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT,
+};
+use force_allocator::{
+    friction_cone_rows, Allocator, Contact, GraspMap, Method, ReducedProblem, Status,
+};
+
+const GRASPS: usize = 200;
+const REPEATS: usize = 5;
+const MU: f64 = 0.5;
+
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> f64 {
+        // xorshift64*
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.next()
+    }
+}
+
+/// Three contacts on the ellipse x = 1.5 cos t, y = sin t with inward normals, one in each third
+/// of the boundary, and a random wrench; only grasps that can hold it are kept.
+fn grasps(faces: usize) -> Vec<(Vec<Contact>, [f64; 6])> {
+    let mut rng = Rng(0x5eed_0000 + faces as u64);
+    let mut out = Vec::new();
+    while out.len() < GRASPS {
+        let contacts: Vec<Contact> = (0..3)
+            .map(|k| {
+                let t = 2.0 * std::f64::consts::PI * (k as f64 + rng.uniform(0.1, 0.9)) / 3.0;
+                let (s, c) = t.sin_cos();
+                Contact::planar([1.5 * c, s], [-c, -1.5 * s]).unwrap()
+            })
+            .collect();
+        let wrench = std::array::from_fn(|_| rng.uniform(-1.0, 1.0));
+        let s = Allocator::new(Method::ActiveSet)
+            .solve(&contacts, MU, faces, wrench)
+            .unwrap();
+        if s.status == Status::Optimal {
+            out.push((contacts, wrench));
+        }
+    }
+    out
+}
+
+fn stats(samples: &mut [f64]) -> (f64, f64) {
+    samples.sort_by(f64::total_cmp);
+    let at = |q: f64| samples[((samples.len() - 1) as f64 * q).round() as usize];
+    (at(0.5), at(0.99))
+}
+
+/// Clarabel's problem in the contact forces: P = 2I, A = [G; A^c], cones zero(6), R+^(nm).
+fn clarabel_problem(
+    contacts: &[Contact],
+    faces: usize,
+    wrench: &[f64; 6],
+) -> (CscMatrix<f64>, CscMatrix<f64>, Vec<f64>, usize) {
+    let g = GraspMap::from_contacts(contacts).unwrap();
+    let rows = friction_cone_rows(MU, faces).unwrap();
+    let n = 3 * contacts.len();
+    let m_rows = 6 + contacts.len() * faces;
+    let mut dense = vec![vec![0.0; n]; m_rows];
+    for (r, row) in dense.iter_mut().enumerate().take(6) {
+        for (c, value) in row.iter_mut().enumerate() {
+            *value = g.get(r, c).unwrap();
+        }
+    }
+    for i in 0..contacts.len() {
+        for (j, face) in rows.iter().enumerate() {
+            for c in 0..3 {
+                dense[6 + i * faces + j][3 * i + c] = face[c];
+            }
+        }
+    }
+    let (mut colptr, mut rowval, mut nzval) = (vec![0], Vec::new(), Vec::new());
+    for c in 0..n {
+        for (r, row) in dense.iter().enumerate() {
+            if row[c] != 0.0 {
+                rowval.push(r);
+                nzval.push(row[c]);
+            }
+        }
+        colptr.push(rowval.len());
+    }
+    let a = CscMatrix::new(m_rows, n, colptr, rowval, nzval);
+    let p = CscMatrix::new(n, n, (0..=n).collect(), (0..n).collect(), vec![2.0; n]);
+    let mut b = vec![0.0; m_rows];
+    for (bi, wi) in b.iter_mut().zip(wrench) {
+        *bi = -wi;
+    }
+    (p, a, b, m_rows - 6)
+}
+
+fn main() {
+    println!("3 contacts, mu = {MU}, {GRASPS} random planar grasps x {REPEATS} repeats; times per problem, cold start");
+    println!();
+    println!("| m | method | median (us) | p99 (us) | max rel. diff of norm vs default |");
+    println!("|---|---|---|---|---|");
+    for faces in [4, 12, 20] {
+        let set = grasps(faces);
+        let mut reference = Vec::new();
+        // Default method, end to end (grasp map, SVD, A, b, solve).
+        let mut times = Vec::new();
+        for _ in 0..REPEATS {
+            reference.clear();
+            for (contacts, wrench) in &set {
+                let start = Instant::now();
+                let s = Allocator::new(Method::ActiveSet)
+                    .solve(contacts, MU, faces, *wrench)
+                    .unwrap();
+                times.push(start.elapsed().as_secs_f64() * 1e6);
+                reference.push(s.norm_n);
+            }
+        }
+        let (median, p99) = stats(&mut times);
+        println!(
+            "| {faces} | default (active set), contacts to forces | {median:.2} | {p99:.2} | 0 |"
+        );
+
+        // Default method, solve only (reduced problem prebuilt).
+        let problems: Vec<ReducedProblem> = set
+            .iter()
+            .map(|(c, w)| {
+                ReducedProblem::new(&GraspMap::from_contacts(c).unwrap(), MU, faces, *w).unwrap()
+            })
+            .collect();
+        let mut times = Vec::new();
+        let mut worst: f64 = 0.0;
+        for _ in 0..REPEATS {
+            for (problem, norm) in problems.iter().zip(&reference) {
+                let start = Instant::now();
+                let s = Allocator::new(Method::ActiveSet)
+                    .solve_reduced(problem)
+                    .unwrap();
+                times.push(start.elapsed().as_secs_f64() * 1e6);
+                worst = worst.max((s.norm_n - norm).abs() / norm);
+            }
+        }
+        let (median, p99) = stats(&mut times);
+        println!("| {faces} | default (active set), reduced problem only | {median:.2} | {p99:.2} | {worst:.1e} |");
+
+        // Algorithm 1 (thesis), end to end, cold.
+        let mut times = Vec::new();
+        let mut worst: f64 = 0.0;
+        let mut iterations = 0usize;
+        for (contacts, wrench) in &set {
+            let start = Instant::now();
+            let s = Allocator::new(Method::DualGradient)
+                .solve(contacts, MU, faces, *wrench)
+                .unwrap();
+            times.push(start.elapsed().as_secs_f64() * 1e6);
+            assert_eq!(s.status, Status::Optimal);
+            iterations += s.iterations;
+            let norm = reference[times.len() - 1];
+            worst = worst.max((s.norm_n - norm).abs() / norm);
+        }
+        let (median, p99) = stats(&mut times);
+        println!(
+            "| {faces} | Algorithm 1 (dual gradient), contacts to forces, mean {:.0} iterations | {median:.2} | {p99:.2} | {worst:.1e} |",
+            iterations as f64 / set.len() as f64
+        );
+
+        // Clarabel, default settings and tightened tolerances.
+        for (label, tight) in [
+            ("Clarabel 0.11 (default settings)", false),
+            ("Clarabel 0.11 (tolerances 1e-10)", true),
+        ] {
+            let data: Vec<_> = set
+                .iter()
+                .map(|(c, w)| clarabel_problem(c, faces, w))
+                .collect();
+            let mut times = Vec::new();
+            let mut worst: f64 = 0.0;
+            for repeat in 0..REPEATS {
+                for ((p, a, b, cone_rows), norm) in data.iter().zip(&reference) {
+                    let q = vec![0.0; p.n];
+                    let mut builder = DefaultSettingsBuilder::default();
+                    builder.verbose(false);
+                    if tight {
+                        builder
+                            .tol_gap_abs(1e-10)
+                            .tol_gap_rel(1e-10)
+                            .tol_feas(1e-10);
+                    }
+                    let settings = builder.build().unwrap();
+                    let cones = [ZeroConeT(6), NonnegativeConeT(*cone_rows)];
+                    let start = Instant::now();
+                    let mut solver = DefaultSolver::new(p, &q, a, b, &cones, settings).unwrap();
+                    solver.solve();
+                    times.push(start.elapsed().as_secs_f64() * 1e6);
+                    if repeat == 0 {
+                        assert!(matches!(
+                            solver.solution.status,
+                            SolverStatus::Solved | SolverStatus::AlmostSolved
+                        ));
+                        let x_norm = solver.solution.x.iter().map(|v| v * v).sum::<f64>().sqrt();
+                        worst = worst.max((x_norm - norm).abs() / norm);
+                    }
+                }
+            }
+            let (median, p99) = stats(&mut times);
+            println!("| {faces} | {label} | {median:.2} | {p99:.2} | {worst:.1e} |");
+        }
+    }
+}

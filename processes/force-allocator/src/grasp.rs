@@ -1,0 +1,286 @@
+//! Contacts, the grasp map `G` (eq. 2.4) and its decomposition into the particular solution
+//! `f^p = -G⁺ w_ext` (eq. 2.7) and an orthonormal basis `N` of the null space (eq. 2.8).
+
+use crate::AllocError;
+
+/// The largest number of contacts accepted (the pipeline uses 2 to 4).
+pub const MAX_CONTACTS: usize = 16;
+
+/// How far from unit length / orthogonal a contact frame may be (it is validated, never
+/// silently re-orthonormalised).
+const FRAME_TOLERANCE: f64 = 1e-6;
+
+/// Singular values below `RANK_TOLERANCE * sigma_max` count as zero.
+const RANK_TOLERANCE: f64 = 1e-9;
+
+/// A point contact with friction, in the object frame `O` (origin at the centre of mass).
+///
+/// The contact frame `C_i` is `[normal, tangent1, tangent2]` (eq. 2.1): `normal` is the unit
+/// inward normal `n̂_i`, the tangents span the tangent plane. Forces are expressed in this
+/// frame as `[alpha_n, alpha_t1, alpha_t2]`. The frame must be orthonormal; its handedness is
+/// free (the thesis's third contact of eq. 2.54 uses a left-handed one).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Contact {
+    /// Contact point `c_i` in the object frame, m.
+    pub position_m: [f64; 3],
+    /// Unit inward normal `n̂_i` in the object frame.
+    pub normal: [f64; 3],
+    /// First unit tangent `t̂_1,i` in the object frame.
+    pub tangent1: [f64; 3],
+    /// Second unit tangent `t̂_2,i` in the object frame.
+    pub tangent2: [f64; 3],
+}
+
+impl Contact {
+    /// A contact with an explicit frame; checks that every number is finite and that the frame
+    /// is orthonormal to 1e-6.
+    pub fn new(
+        position_m: [f64; 3],
+        normal: [f64; 3],
+        tangent1: [f64; 3],
+        tangent2: [f64; 3],
+    ) -> Result<Self, AllocError> {
+        let contact = Contact {
+            position_m,
+            normal,
+            tangent1,
+            tangent2,
+        };
+        contact.validate(0)?;
+        Ok(contact)
+    }
+
+    /// A contact of a planar grasp: the object lies in the `z = 0` plane of its frame, the
+    /// contact is at `position_m` with inward normal `inward_normal` (any non-zero length, it is
+    /// normalised); `tangent1` is the normal turned by +90° about `z` (in the plane) and
+    /// `tangent2` is the plane normal `+z`.
+    pub fn planar(position_m: [f64; 2], inward_normal: [f64; 2]) -> Result<Self, AllocError> {
+        let length =
+            (inward_normal[0] * inward_normal[0] + inward_normal[1] * inward_normal[1]).sqrt();
+        if !(length.is_finite() && length > 0.0) || !position_m.iter().all(|v| v.is_finite()) {
+            return Err(AllocError::InvalidContact {
+                index: 0,
+                reason: "planar contact needs a finite position and a finite non-zero normal"
+                    .into(),
+            });
+        }
+        let (nx, ny) = (inward_normal[0] / length, inward_normal[1] / length);
+        Contact::new(
+            [position_m[0], position_m[1], 0.0],
+            [nx, ny, 0.0],
+            [-ny, nx, 0.0],
+            [0.0, 0.0, 1.0],
+        )
+    }
+
+    /// Checks finiteness and orthonormality; `index` names the contact in the error.
+    pub(crate) fn validate(&self, index: usize) -> Result<(), AllocError> {
+        let all = [self.position_m, self.normal, self.tangent1, self.tangent2];
+        if !all.iter().flatten().all(|v| v.is_finite()) {
+            return Err(AllocError::InvalidContact {
+                index,
+                reason: "non-finite number".into(),
+            });
+        }
+        let axes = [
+            ("normal", self.normal),
+            ("tangent1", self.tangent1),
+            ("tangent2", self.tangent2),
+        ];
+        for (name, axis) in axes {
+            if (dot3(&axis, &axis).sqrt() - 1.0).abs() > FRAME_TOLERANCE {
+                return Err(AllocError::InvalidContact {
+                    index,
+                    reason: format!("{name} is not a unit vector"),
+                });
+            }
+        }
+        let pairs = [
+            ("normal", self.normal, "tangent1", self.tangent1),
+            ("normal", self.normal, "tangent2", self.tangent2),
+            ("tangent1", self.tangent1, "tangent2", self.tangent2),
+        ];
+        for (na, a, nb, b) in pairs {
+            if dot3(&a, &b).abs() > FRAME_TOLERANCE {
+                return Err(AllocError::InvalidContact {
+                    index,
+                    reason: format!("{na} and {nb} are not orthogonal"),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The grasp map `G ∈ R^{6×3n}` (eq. 2.4): `w = G f^c`, with `f^c` the stacked contact forces,
+/// each in its contact frame `[normal, t1, t2]`, and `w = [force; torque]` about the origin of the
+/// object frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GraspMap {
+    /// One 6-vector per column, `3n` columns.
+    columns: Vec<[f64; 6]>,
+}
+
+impl GraspMap {
+    /// Builds `G` from contacts: the column of axis `e` of contact `i` is `[e; p_i × e]`.
+    pub fn from_contacts(contacts: &[Contact]) -> Result<Self, AllocError> {
+        check_contact_count(contacts.len())?;
+        let mut columns = Vec::with_capacity(3 * contacts.len());
+        for (index, contact) in contacts.iter().enumerate() {
+            contact.validate(index)?;
+            for axis in [contact.normal, contact.tangent1, contact.tangent2] {
+                let torque = cross3(&contact.position_m, &axis);
+                columns.push([axis[0], axis[1], axis[2], torque[0], torque[1], torque[2]]);
+            }
+        }
+        Ok(GraspMap { columns })
+    }
+
+    /// Takes `G` as 6 rows of `3n` finite numbers (e.g. the printed eq. 2.54).
+    pub fn from_rows(rows: &[Vec<f64>]) -> Result<Self, AllocError> {
+        if rows.len() != 6 {
+            return Err(AllocError::InvalidGraspMap(format!(
+                "expected 6 rows, got {}",
+                rows.len()
+            )));
+        }
+        let width = rows.first().map_or(0, Vec::len);
+        if width == 0 || width % 3 != 0 {
+            return Err(AllocError::InvalidGraspMap(format!(
+                "expected 3n columns (n >= 1), got {width}"
+            )));
+        }
+        check_contact_count(width / 3)?;
+        let mut columns = vec![[0.0; 6]; width];
+        for (r, row) in rows.iter().enumerate() {
+            if row.len() != width {
+                return Err(AllocError::InvalidGraspMap(format!(
+                    "row {r} has {} columns, row 0 has {width}",
+                    row.len()
+                )));
+            }
+            for (c, &value) in row.iter().enumerate() {
+                if !value.is_finite() {
+                    return Err(AllocError::InvalidGraspMap(format!(
+                        "entry ({r}, {c}) is not finite"
+                    )));
+                }
+                if let Some(column) = columns.get_mut(c) {
+                    column[r] = value;
+                }
+            }
+        }
+        Ok(GraspMap { columns })
+    }
+
+    /// The number of contacts `n`.
+    pub fn contact_count(&self) -> usize {
+        self.columns.len() / 3
+    }
+
+    /// Entry `(row, col)`, or `None` outside the 6 x 3n matrix.
+    pub fn get(&self, row: usize, col: usize) -> Option<f64> {
+        self.columns.get(col).and_then(|c| c.get(row)).copied()
+    }
+
+    /// The wrench `G f` produced by the contact forces `forces_n` (one `[normal, t1, t2]` per
+    /// contact); `None` when the number of contacts differs.
+    pub fn wrench_of(&self, forces_n: &[[f64; 3]]) -> Option<[f64; 6]> {
+        if forces_n.len() != self.contact_count() {
+            return None;
+        }
+        let mut wrench = [0.0; 6];
+        for (column, value) in self.columns.iter().zip(forces_n.iter().flatten()) {
+            for (w, g) in wrench.iter_mut().zip(column) {
+                *w += g * value;
+            }
+        }
+        Some(wrench)
+    }
+}
+
+fn check_contact_count(n: usize) -> Result<(), AllocError> {
+    if n == 0 || n > MAX_CONTACTS {
+        return Err(AllocError::ContactCount(n));
+    }
+    Ok(())
+}
+
+/// `f^p` and `N` of eqs. 2.6-2.8 from the SVD of `G` (faer).
+pub(crate) struct Decomposition {
+    /// Numerical rank of `G`.
+    pub rank: usize,
+    /// `f^p = -G⁺ w_ext`, length `3n`.
+    pub particular: Vec<f64>,
+    /// Orthonormal basis of `null(G)`, column-major, `3n × (3n - rank)`.
+    pub null_basis: Vec<f64>,
+    /// `|G f^p + w_ext|`: non-zero when `w_ext` is outside the range of a rank-deficient `G`.
+    pub range_residual: f64,
+}
+
+pub(crate) fn decompose(g: &GraspMap, wrench_ext: &[f64; 6]) -> Result<Decomposition, AllocError> {
+    let cols = g.columns.len();
+    let matrix = faer::Mat::<f64>::from_fn(6, cols, |r, c| {
+        g.columns
+            .get(c)
+            .and_then(|col| col.get(r))
+            .copied()
+            .unwrap_or(0.0)
+    });
+    let svd = matrix
+        .svd()
+        .map_err(|_| AllocError::Numerical("SVD of the grasp map did not converge".into()))?;
+    let u = svd.U();
+    let v = svd.V();
+    let s = svd.S().column_vector();
+    let size = s.nrows();
+    let sigma_max = if size > 0 { s[0] } else { 0.0 };
+    let rank = (0..size)
+        .filter(|&k| s[k] > RANK_TOLERANCE * sigma_max && s[k] > 0.0)
+        .count();
+
+    // f^p = -sum_k v_k (u_k' w) / sigma_k over the range.
+    let mut particular = vec![0.0; cols];
+    for k in 0..rank {
+        let coefficient = (0..6).map(|r| u[(r, k)] * wrench_ext[r]).sum::<f64>() / s[k];
+        for (i, value) in particular.iter_mut().enumerate() {
+            *value -= v[(i, k)] * coefficient;
+        }
+    }
+    let mut null_basis = Vec::with_capacity(cols * (cols - rank));
+    for k in rank..cols {
+        for i in 0..cols {
+            null_basis.push(v[(i, k)]);
+        }
+    }
+    let mut produced = [0.0; 6];
+    for (column, value) in g.columns.iter().zip(&particular) {
+        for (w, gv) in produced.iter_mut().zip(column) {
+            *w += gv * value;
+        }
+    }
+    let range_residual = produced
+        .iter()
+        .zip(wrench_ext)
+        .map(|(p, w)| (p + w) * (p + w))
+        .sum::<f64>()
+        .sqrt();
+    Ok(Decomposition {
+        rank,
+        particular,
+        null_basis,
+        range_residual,
+    })
+}
+
+pub(crate) fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn cross3(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}

@@ -1,0 +1,705 @@
+//! Tests: thesis Tables 2.1-2.3, every answer checked against its KKT conditions, property tests
+//! comparing the two methods on random grasps.
+
+#![allow(clippy::unwrap_used)]
+
+use super::*;
+use proptest::prelude::*;
+
+const SQRT3: f64 = 1.732_050_807_568_877_2;
+
+/// The exact grasp map of eq. 2.54 (0.86, 1.73, 2.59 are sqrt(3)/2, sqrt(3), 1.5 sqrt(3)).
+fn thesis_grasp_map_rows() -> Vec<Vec<f64>> {
+    let h = SQRT3 / 2.0;
+    let t = 1.5 * SQRT3;
+    vec![
+        vec![-h, 0.5, 0.0, 1.0, 0.0, 0.0, -h, 0.5, 0.0],
+        vec![-0.5, -h, 0.0, 0.0, 1.0, 0.0, 0.5, h, 0.0],
+        vec![0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0],
+        vec![0.0, 0.0, t, 0.0, 0.0, 0.0, 0.0, 0.0, -t],
+        vec![0.0, 0.0, -0.5, 0.0, 0.0, 1.0, 0.0, 0.0, -0.5],
+        vec![2.0, -SQRT3, 0.0, 0.0, -1.0, 0.0, -2.0, SQRT3, 0.0],
+    ]
+}
+
+/// The contacts behind eq. 2.54 (read off its columns): the third frame is left-handed.
+fn thesis_contacts() -> Vec<Contact> {
+    let h = SQRT3 / 2.0;
+    vec![
+        Contact::new(
+            [0.5, 1.5 * SQRT3, 0.0],
+            [-h, -0.5, 0.0],
+            [0.5, -h, 0.0],
+            [0.0, 0.0, 1.0],
+        )
+        .unwrap(),
+        Contact::new(
+            [-1.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+        )
+        .unwrap(),
+        Contact::new(
+            [0.5, -1.5 * SQRT3, 0.0],
+            [-h, 0.5, 0.0],
+            [0.5, h, 0.0],
+            [0.0, 0.0, 1.0],
+        )
+        .unwrap(),
+    ]
+}
+
+fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// Every check the issue asks of every answer: equilibrium, cones, KKT.
+fn check_answer(grasp_map: &GraspMap, problem: &ReducedProblem, wrench: &[f64; 6], s: &Solution) {
+    assert_eq!(s.status, Status::Optimal);
+    let produced = grasp_map.wrench_of(&s.forces_n).unwrap();
+    let residual: Vec<f64> = produced.iter().zip(wrench).map(|(p, w)| p + w).collect();
+    assert!(
+        norm(&residual) <= 1e-9 * norm(wrench).max(1e-300),
+        "equilibrium residual {residual:?}"
+    );
+    let f_norm = s.norm_n;
+    for (i, force) in s.forces_n.iter().enumerate() {
+        for row in problem.cone_rows() {
+            let value = row[0] * force[0] + row[1] * force[1] + row[2] * force[2];
+            assert!(value <= 1e-9 * f_norm, "contact {i}: face value {value}");
+        }
+    }
+    // h = N'(f - f^p) since N is orthonormal.
+    let f: Vec<f64> = s.forces_n.iter().flatten().copied().collect();
+    let fp = problem.particular_force();
+    let h: Vec<f64> = (0..problem.null_dim())
+        .map(|k| {
+            let column = problem.null_basis_column(k).unwrap();
+            column
+                .iter()
+                .zip(&f)
+                .zip(fp)
+                .map(|((n, fi), pi)| n * (fi - pi))
+                .sum()
+        })
+        .collect();
+    let kkt = problem.kkt(&h, &s.multipliers);
+    let scale = f_norm.max(1e-300);
+    assert!(kkt.stationarity <= 1e-8 * scale, "{kkt:?}");
+    assert!(kkt.primal_violation <= 1e-9 * scale, "{kkt:?}");
+    assert_eq!(kkt.dual_violation, 0.0, "{kkt:?}");
+    assert!(kkt.complementarity <= 1e-8 * scale * scale, "{kkt:?}");
+}
+
+#[test]
+fn grasp_map_from_contacts_is_eq_2_54() {
+    let from_contacts = GraspMap::from_contacts(&thesis_contacts()).unwrap();
+    let exact = GraspMap::from_rows(&thesis_grasp_map_rows()).unwrap();
+    let printed = [
+        [-0.86, 0.50, 0.0, 1.0, 0.0, 0.0, -0.86, 0.50, 0.0],
+        [-0.50, -0.86, 0.0, 0.0, 1.0, 0.0, 0.50, 0.86, 0.0],
+        [0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0],
+        [0.0, 0.0, 2.59, 0.0, 0.0, 0.0, 0.0, 0.0, -2.59],
+        [0.0, 0.0, -0.50, 0.0, 0.0, 1.0, 0.0, 0.0, -0.50],
+        [2.0, -1.73, 0.0, 0.0, -1.0, 0.0, -2.0, 1.73, 0.0],
+    ];
+    for (r, row) in printed.iter().enumerate() {
+        for (c, value) in row.iter().enumerate() {
+            let a = from_contacts.get(r, c).unwrap();
+            assert!((a - exact.get(r, c).unwrap()).abs() < 1e-15, "({r},{c})");
+            assert!((a - value).abs() < 0.01, "({r},{c}) {a} vs printed {value}");
+        }
+    }
+    assert_eq!(from_contacts.get(6, 0), None);
+}
+
+#[test]
+fn decomposition_is_orthonormal_and_balances() {
+    let g = GraspMap::from_rows(&thesis_grasp_map_rows()).unwrap();
+    let w = [1.0, -2.0, 5.0, -4.0, 1.0, 2.0];
+    let problem = ReducedProblem::new(&g, 0.3, 12, w).unwrap();
+    assert_eq!(problem.rank(), 6);
+    assert_eq!(problem.null_dim(), 3);
+    assert_eq!(problem.constraint_count(), 36);
+    let fp = problem.particular_force();
+    let fp_forces: Vec<[f64; 3]> = fp.chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
+    let produced = g.wrench_of(&fp_forces).unwrap();
+    for (p, wi) in produced.iter().zip(&w) {
+        assert!((p + wi).abs() < 1e-12);
+    }
+    for j in 0..3 {
+        let nj = problem.null_basis_column(j).unwrap();
+        let forces: Vec<[f64; 3]> = nj.chunks(3).map(|c| [c[0], c[1], c[2]]).collect();
+        assert!(
+            norm(&g.wrench_of(&forces).unwrap()) < 1e-12,
+            "N is in null(G)"
+        );
+        let along_fp: f64 = nj.iter().zip(fp).map(|(a, b)| a * b).sum();
+        assert!(along_fp.abs() < 1e-12, "f^p is orthogonal to N");
+        for k in 0..3 {
+            let nk = problem.null_basis_column(k).unwrap();
+            let d: f64 = nj.iter().zip(nk).map(|(a, b)| a * b).sum();
+            assert!((d - if j == k { 1.0 } else { 0.0 }).abs() < 1e-12);
+        }
+    }
+    // A = A^c N and b = A^c f^p, row by row.
+    let rows = problem.cone_rows();
+    for i in 0..3 {
+        for (j, row) in rows.iter().enumerate() {
+            let r = i * 12 + j;
+            let b: f64 = (0..3).map(|c| row[c] * fp[3 * i + c]).sum();
+            assert!((problem.b()[r] - b).abs() < 1e-12);
+            for k in 0..3 {
+                let nk = problem.null_basis_column(k).unwrap();
+                let a: f64 = (0..3).map(|c| row[c] * nk[3 * i + c]).sum();
+                assert!((problem.a_row(r).unwrap()[k] - a).abs() < 1e-12);
+            }
+        }
+    }
+}
+
+#[test]
+fn cone_rows_follow_eq_2_28() {
+    for m in [3, 4, 5, 8, 12, 20] {
+        let mu = 0.3;
+        let rows = friction_cone_rows(mu, m).unwrap();
+        assert_eq!(rows.len(), m);
+        let step = 2.0 * std::f64::consts::PI / m as f64;
+        for (k, row) in rows.iter().enumerate() {
+            // Face k passes through the (reflected) vertices -v_k and -v_{k+1}, alpha_n = 1.
+            for vertex in [k + 1, k + 2] {
+                let phi = step * vertex as f64;
+                let value = row[0] - row[1] * mu * phi.cos() - row[2] * mu * phi.sin();
+                assert!(value.abs() < 1e-12, "m={m} k={k}");
+            }
+            // The axis is strictly inside, a force outside the true cone is not.
+            assert!(row[0] < 0.0);
+        }
+        for q in 0..64 {
+            let angle = q as f64 * 0.1;
+            let (s, c) = angle.sin_cos();
+            let inscribed = mu * (std::f64::consts::PI / m as f64).cos() * 0.999;
+            let inside = [1.0, inscribed * c, inscribed * s];
+            assert!(rows
+                .iter()
+                .all(|r| r[0] * inside[0] + r[1] * inside[1] + r[2] * inside[2] <= 0.0));
+            let outside = [1.0, mu * 1.001 * c, mu * 1.001 * s];
+            assert!(rows
+                .iter()
+                .any(|r| r[0] * outside[0] + r[1] * outside[1] + r[2] * outside[2] > 0.0));
+        }
+    }
+    assert_eq!(
+        friction_cone_rows(0.0, 4),
+        Err(AllocError::InvalidFriction(0.0))
+    );
+    assert_eq!(friction_cone_rows(0.3, 2), Err(AllocError::InvalidFaces(2)));
+}
+
+struct TableColumn {
+    m: usize,
+    forces: [[f64; 3]; 3],
+    norm: f64,
+}
+
+fn check_table(wrench: [f64; 6], columns: &[TableColumn]) {
+    let g = GraspMap::from_rows(&thesis_grasp_map_rows()).unwrap();
+    for method in [Method::ActiveSet, Method::DualGradient] {
+        for column in columns {
+            let problem = ReducedProblem::new(&g, 0.3, column.m, wrench).unwrap();
+            let mut allocator = Allocator::new(method);
+            let s = allocator.solve_reduced(&problem).unwrap();
+            check_answer(&g, &problem, &wrench, &s);
+            println!(
+                "{method:?} m={}: forces {:?} norm {:.4} iterations {}",
+                column.m, s.forces_n, s.norm_n, s.iterations
+            );
+            assert!(
+                (s.norm_n - column.norm).abs() < 1e-3,
+                "{method:?} m={} norm {}",
+                column.m,
+                s.norm_n
+            );
+            for (got, want) in s.forces_n.iter().zip(&column.forces) {
+                for (a, b) in got.iter().zip(want) {
+                    assert!(
+                        (a - b).abs() < 1e-3,
+                        "{method:?} m={}: {got:?} vs {want:?}",
+                        column.m
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn table_2_1_weight_only() {
+    let f = [
+        [1.1111, 0.0, 0.3333],
+        [1.9245, 0.0, 0.3333],
+        [1.1111, 0.0, 0.3333],
+    ];
+    let columns: Vec<TableColumn> = [4, 8, 12, 20]
+        .into_iter()
+        .map(|m| TableColumn {
+            m,
+            forces: f,
+            norm: 2.5507,
+        })
+        .collect();
+    check_table([0.0, 0.0, -1.0, 0.0, 0.0, 0.0], &columns);
+}
+
+#[test]
+fn table_2_2_general_wrench() {
+    let columns = [
+        TableColumn {
+            m: 4,
+            forces: [
+                [5.2555, -1.0131, -0.5635],
+                [10.1291, 0.2452, -2.3333],
+                [7.0104, 0.0, -2.1031],
+            ],
+            norm: 13.8071,
+        },
+        TableColumn {
+            m: 8,
+            forces: [
+                [4.8792, -1.2303, -0.5635],
+                [9.9119, -0.1310, -2.3333],
+                [7.0104, 0.0, -2.1031],
+            ],
+            norm: 13.5246,
+        },
+        TableColumn {
+            m: 12,
+            forces: [
+                [4.7853, -1.2846, -0.5635],
+                [9.8576, -0.2250, -2.3333],
+                [7.0104, 0.0, -2.1031],
+            ],
+            norm: 13.4575,
+        },
+        TableColumn {
+            m: 20,
+            forces: [
+                [4.2417, -1.1234, -0.5635],
+                [9.2770, -1.1292, -2.3333],
+                [7.3711, 0.6833, -2.1031],
+            ],
+            norm: 13.0988,
+        },
+    ];
+    check_table([1.0, -2.0, 5.0, -4.0, 1.0, 2.0], &columns);
+}
+
+/// Sec. 2.4, Table 2.3: the object of eq. 2.54 turned clockwise by 2 pi about z in 100 steps
+/// with its plane vertical, so the unit weight (world -y) moves in the object frame:
+/// `w_ext = [sin θ, -cos θ, 0, 0, 0, 0]`, θ_k = 2 pi k / 100, k = 0..99. The first solve is
+/// cold, the others warm-started from the previous one.
+#[test]
+fn table_2_3_rotation_with_warm_start() {
+    let g = GraspMap::from_rows(&thesis_grasp_map_rows()).unwrap();
+    println!("Table 2.3 (rotation, 100 samples, warm start), iterations per solve:");
+    println!("| method | m | average | maximum | maximum warm |");
+    println!("|---|---|---|---|---|");
+    for m in [12, 20] {
+        let mut norms = Vec::new();
+        for method in [Method::DualGradient, Method::ActiveSet] {
+            let mut allocator = Allocator::new(method);
+            let mut iterations = Vec::new();
+            let mut method_norms = Vec::new();
+            for k in 0..100 {
+                let theta = 2.0 * std::f64::consts::PI * k as f64 / 100.0;
+                let wrench = [theta.sin(), -theta.cos(), 0.0, 0.0, 0.0, 0.0];
+                let problem = ReducedProblem::new(&g, 0.3, m, wrench).unwrap();
+                let s = allocator.solve_reduced(&problem).unwrap();
+                check_answer(&g, &problem, &wrench, &s);
+                iterations.push(s.iterations);
+                method_norms.push(s.norm_n);
+            }
+            let average = iterations.iter().sum::<usize>() as f64 / iterations.len() as f64;
+            let maximum = iterations.iter().max().copied().unwrap_or(0);
+            let maximum_warm = iterations.iter().skip(1).max().copied().unwrap_or(0);
+            println!("| {method:?} | {m} | {average:.1} | {maximum} | {maximum_warm} |");
+            norms.push(method_norms);
+        }
+        for (a, b) in norms[0].iter().zip(&norms[1]) {
+            assert!((a - b).abs() <= 1e-8 * b, "methods disagree: {a} vs {b}");
+        }
+    }
+}
+
+#[test]
+fn warm_start_reuses_the_solution() {
+    let g = GraspMap::from_rows(&thesis_grasp_map_rows()).unwrap();
+    let w = [1.0, -2.0, 5.0, -4.0, 1.0, 2.0];
+    for method in [Method::ActiveSet, Method::DualGradient] {
+        let mut allocator = Allocator::new(method);
+        let cold = allocator.solve_grasp_map(&g, 0.3, 12, w).unwrap();
+        let warm = allocator.solve_grasp_map(&g, 0.3, 12, w).unwrap();
+        assert!(
+            warm.iterations <= 1 + cold.iterations / 10,
+            "{method:?}: {} vs {}",
+            warm.iterations,
+            cold.iterations
+        );
+        assert!((warm.norm_n - cold.norm_n).abs() < 1e-9 * cold.norm_n);
+        allocator.reset();
+        let again = allocator.solve_grasp_map(&g, 0.3, 12, w).unwrap();
+        assert_eq!(again.iterations, cold.iterations);
+        // A different face count does not use the stale state.
+        let other = allocator.solve_grasp_map(&g, 0.3, 8, w).unwrap();
+        assert_eq!(other.status, Status::Optimal);
+    }
+}
+
+#[test]
+fn pulling_wrench_is_infeasible_for_both_methods() {
+    // All three normals along +x: the contacts can only push the object towards +x.
+    let contacts = [
+        Contact::new(
+            [0.0, 1.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+        )
+        .unwrap(),
+        Contact::new(
+            [0.0, -1.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+        )
+        .unwrap(),
+        Contact::new(
+            [0.0, 0.0, 1.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+        )
+        .unwrap(),
+    ];
+    let g = GraspMap::from_contacts(&contacts).unwrap();
+    let pull = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]; // needs G f = (-1, ...)
+    let push = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let infeasible = ReducedProblem::new(&g, 0.5, 8, pull).unwrap();
+    assert_eq!(infeasible.rank(), 6);
+    assert!(infeasible.feasibility_margin().unwrap() > 0.0);
+    for method in [Method::ActiveSet, Method::DualGradient] {
+        let mut allocator = Allocator::new(method);
+        let s = allocator.solve(&contacts, 0.5, 8, pull).unwrap();
+        assert_eq!(s.status, Status::Infeasible, "{method:?}");
+        assert!(s.forces_n.is_empty());
+        let problem = ReducedProblem::new(&g, 0.5, 8, push).unwrap();
+        let s = allocator.solve(&contacts, 0.5, 8, push).unwrap();
+        check_answer(&g, &problem, &push, &s);
+    }
+}
+
+#[test]
+fn two_contacts_are_rank_deficient() {
+    // Two opposite fingers on the x axis of a planar object: G has rank 5 (no torque about the
+    // line through the contacts).
+    let contacts = [
+        Contact::planar([-1.0, 0.0], [1.0, 0.0]).unwrap(),
+        Contact::planar([1.0, 0.0], [-1.0, 0.0]).unwrap(),
+    ];
+    let g = GraspMap::from_contacts(&contacts).unwrap();
+    // Weight out of the plane, centre of mass off the line of the contacts: unbalanceable.
+    let weight = [0.0, 0.0, -1.0, 0.3, 0.0, 0.0];
+    // In-plane weight: balanced by friction.
+    let in_plane = [0.0, -1.0, 0.0, 0.0, 0.0, 0.0];
+    for method in [Method::ActiveSet, Method::DualGradient] {
+        let mut allocator = Allocator::new(method);
+        let s = allocator.solve(&contacts, 0.5, 8, weight).unwrap();
+        assert_eq!(s.status, Status::RankDeficient, "{method:?}");
+        assert_eq!(s.grasp_map_rank, 5);
+        let s = allocator.solve(&contacts, 0.5, 8, in_plane).unwrap();
+        let problem = ReducedProblem::new(&g, 0.5, 8, in_plane).unwrap();
+        assert_eq!(problem.null_dim(), 1);
+        check_answer(&g, &problem, &in_plane, &s);
+        assert_eq!(s.grasp_map_rank, 5);
+        // Each finger carries half the weight by friction: alpha_t = 0.5, alpha_n = 0.5/mu' with
+        // the pyramid's inscribed friction along t1 for m = 8 (a vertex at 90 degrees).
+        for force in &s.forces_n {
+            assert!((force[0] - 1.0).abs() < 1e-9, "{force:?}");
+        }
+    }
+}
+
+#[test]
+fn zero_wrench_needs_no_force() {
+    let g = GraspMap::from_rows(&thesis_grasp_map_rows()).unwrap();
+    for method in [Method::ActiveSet, Method::DualGradient] {
+        let s = Allocator::new(method)
+            .solve_grasp_map(&g, 0.3, 12, [0.0; 6])
+            .unwrap();
+        assert_eq!(s.status, Status::Optimal);
+        assert!(s.norm_n < 1e-15);
+    }
+}
+
+#[test]
+fn invalid_inputs_are_errors() {
+    let mut allocator = Allocator::new(Method::ActiveSet);
+    let contacts = thesis_contacts();
+    assert_eq!(
+        allocator.solve(&[], 0.3, 4, [0.0; 6]),
+        Err(AllocError::ContactCount(0))
+    );
+    assert_eq!(
+        allocator
+            .solve(&contacts, f64::NAN, 4, [0.0; 6])
+            .map(|_| ())
+            .unwrap_err()
+            .to_string(),
+        "friction coefficient must be finite and > 0, got NaN"
+    );
+    assert_eq!(
+        allocator.solve(&contacts, 0.3, 4, [f64::INFINITY, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        Err(AllocError::InvalidWrench)
+    );
+    let skewed = Contact::new([0.0; 3], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.7, 0.7]);
+    assert!(matches!(skewed, Err(AllocError::InvalidContact { .. })));
+    let mut bad = contacts.clone();
+    bad[1].normal = [2.0, 0.0, 0.0];
+    assert!(matches!(
+        allocator.solve(&bad, 0.3, 4, [0.0; 6]),
+        Err(AllocError::InvalidContact { index: 1, .. })
+    ));
+    assert!(GraspMap::from_rows(&vec![vec![0.0; 9]; 5]).is_err());
+    assert!(GraspMap::from_rows(&vec![vec![0.0; 8]; 6]).is_err());
+    let mut ragged = thesis_grasp_map_rows();
+    ragged[3].pop();
+    assert!(GraspMap::from_rows(&ragged).is_err());
+    assert!(Contact::planar([0.0, 0.0], [0.0, 0.0]).is_err());
+    assert!(Allocator::with_options(
+        Method::ActiveSet,
+        Options {
+            tolerance: 0.0,
+            max_iterations: 10
+        }
+    )
+    .is_err());
+}
+
+#[test]
+fn iteration_cap_is_reported_not_hidden() {
+    let g = GraspMap::from_rows(&thesis_grasp_map_rows()).unwrap();
+    let options = Options {
+        tolerance: 1e-12,
+        max_iterations: 3,
+    };
+    let mut allocator = Allocator::with_options(Method::DualGradient, options).unwrap();
+    let s = allocator
+        .solve_grasp_map(&g, 0.3, 12, [1.0, -2.0, 5.0, -4.0, 1.0, 2.0])
+        .unwrap();
+    assert_eq!(s.status, Status::IterationLimit);
+    assert!(s.forces_n.is_empty());
+}
+
+/// A random contact: position in a box, unit normal, random tangent frame.
+fn contact_strategy() -> impl Strategy<Value = Contact> {
+    (
+        prop::array::uniform3(-1.0..1.0f64),
+        prop::array::uniform3(-1.0..1.0f64),
+        -3.2..3.2f64,
+    )
+        .prop_filter_map("degenerate normal", |(p, n, spin)| contact_from(p, n, spin))
+}
+
+/// A random contact whose normal points roughly at the centre (so that many grasps are
+/// feasible).
+fn inward_contact_strategy() -> impl Strategy<Value = Contact> {
+    (
+        prop::array::uniform3(-1.0..1.0f64),
+        prop::array::uniform3(-0.6..0.6f64),
+        -3.2..3.2f64,
+    )
+        .prop_filter_map("degenerate", |(p, tilt, spin)| {
+            let r = norm(&p);
+            if r < 0.3 {
+                return None;
+            }
+            contact_from(
+                p,
+                [
+                    -p[0] / r + tilt[0],
+                    -p[1] / r + tilt[1],
+                    -p[2] / r + tilt[2],
+                ],
+                spin,
+            )
+        })
+}
+
+fn compare_methods(
+    contacts: &[Contact],
+    mu: f64,
+    faces: usize,
+    wrench: [f64; 6],
+) -> Result<(), TestCaseError> {
+    let g = GraspMap::from_contacts(contacts).unwrap();
+    let problem = ReducedProblem::new(&g, mu, faces, wrench).unwrap();
+    prop_assume!(problem.rank() == 6);
+    let margin = problem.feasibility_margin().unwrap();
+    let b_inf = problem.b().iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+    // Stay away from the feasibility boundary, where the answer is ill-posed and Algorithm 1
+    // (whose dual blows up there) would need unbounded iterations.
+    prop_assume!(margin.abs() > 1e-3 * b_inf);
+    let exact = Allocator::new(Method::ActiveSet)
+        .solve_reduced(&problem)
+        .unwrap();
+    let gradient = Allocator::new(Method::DualGradient)
+        .solve_reduced(&problem)
+        .unwrap();
+    if std::env::var_os("ALLOC_TRACE").is_some() {
+        println!(
+            "n={} m={faces} margin={margin:.3e} exact {:?}/{} gradient {:?}/{}",
+            contacts.len(),
+            exact.status,
+            exact.iterations,
+            gradient.status,
+            gradient.iterations
+        );
+    }
+    if margin > 0.0 {
+        prop_assert_eq!(exact.status, Status::Infeasible);
+        prop_assert_eq!(gradient.status, Status::Infeasible);
+    } else {
+        check_answer(&g, &problem, &wrench, &exact);
+        check_answer(&g, &problem, &wrench, &gradient);
+        prop_assert!(
+            (exact.norm_n - gradient.norm_n).abs() <= 1e-8 * exact.norm_n,
+            "norms {} vs {}",
+            exact.norm_n,
+            gradient.norm_n
+        );
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: 40,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x00a1_10c8),
+        ..ProptestConfig::default()
+    })]
+
+    #[test]
+    fn methods_agree_on_random_grasps(
+        contacts in prop::collection::vec(contact_strategy(), 3..=4),
+        mu in 0.2..1.0f64,
+        faces in prop::sample::select(vec![4usize, 6, 8, 12]),
+        wrench in prop::array::uniform6(-2.0..2.0f64),
+    ) {
+        compare_methods(&contacts, mu, faces, wrench)?;
+    }
+
+    #[test]
+    fn methods_agree_on_random_inward_grasps(
+        contacts in prop::collection::vec(inward_contact_strategy(), 3..=4),
+        mu in 0.3..1.0f64,
+        faces in prop::sample::select(vec![4usize, 8, 12, 20]),
+        wrench in prop::array::uniform6(-2.0..2.0f64),
+    ) {
+        compare_methods(&contacts, mu, faces, wrench)?;
+    }
+}
+
+/// A contact at `position` with normal along `n_raw` and its tangents turned by `spin`.
+fn contact_from(position: [f64; 3], n_raw: [f64; 3], spin: f64) -> Option<Contact> {
+    let length = norm(&n_raw);
+    if length < 0.2 {
+        return None;
+    }
+    let n = [n_raw[0] / length, n_raw[1] / length, n_raw[2] / length];
+    let helper = if n[0].abs() < 0.9 {
+        [1.0, 0.0, 0.0]
+    } else {
+        [0.0, 1.0, 0.0]
+    };
+    let d = helper[0] * n[0] + helper[1] * n[1] + helper[2] * n[2];
+    let u = [
+        helper[0] - d * n[0],
+        helper[1] - d * n[1],
+        helper[2] - d * n[2],
+    ];
+    let ul = norm(&u);
+    let u = [u[0] / ul, u[1] / ul, u[2] / ul];
+    let v = [
+        n[1] * u[2] - n[2] * u[1],
+        n[2] * u[0] - n[0] * u[2],
+        n[0] * u[1] - n[1] * u[0],
+    ];
+    let (s, c) = spin.sin_cos();
+    let t1 = [
+        c * u[0] + s * v[0],
+        c * u[1] + s * v[1],
+        c * u[2] + s * v[2],
+    ];
+    let t2 = [
+        -s * u[0] + c * v[0],
+        -s * u[1] + c * v[1],
+        -s * u[2] + c * v[2],
+    ];
+    Contact::new(position, n, t1, t2).ok()
+}
+
+/// A fixed-seed sweep that makes sure both outcomes are exercised: at least a fifth of the
+/// 48 random grasps are feasible and a fifth infeasible, and on every one the two methods agree.
+#[test]
+fn seeded_sweep_covers_feasible_and_infeasible() {
+    let mut state: u64 = 0x00c0_ffee_1234_5678;
+    let mut next = move || {
+        state ^= state >> 12;
+        state ^= state << 25;
+        state ^= state >> 27;
+        (state.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    let (mut feasible, mut infeasible, mut skipped) = (0, 0, 0);
+    for case in 0..48 {
+        let n = 3 + case % 2;
+        let contacts: Vec<Contact> = (0..n)
+            .filter_map(|_| {
+                let p = [next(), next(), next()];
+                // Mostly inward normals, tilted at random.
+                let raw = [
+                    -p[0] + 0.8 * next(),
+                    -p[1] + 0.8 * next(),
+                    -p[2] + 0.8 * next(),
+                ];
+                contact_from(p, raw, 3.0 * next())
+            })
+            .collect();
+        let wrench = std::array::from_fn(|_| 2.0 * next());
+        let mu = 0.6 + 0.35 * next();
+        let faces = [4, 8, 12, 20][case % 4];
+        if contacts.len() != n {
+            skipped += 1;
+            continue;
+        }
+        let g = GraspMap::from_contacts(&contacts).unwrap();
+        let problem = ReducedProblem::new(&g, mu, faces, wrench).unwrap();
+        let margin = problem.feasibility_margin().unwrap();
+        let b_inf = problem.b().iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+        if problem.rank() != 6 || margin.abs() <= 1e-3 * b_inf {
+            skipped += 1;
+            continue;
+        }
+        if margin > 0.0 {
+            infeasible += 1;
+        } else {
+            feasible += 1;
+        }
+        compare_methods(&contacts, mu, faces, wrench).unwrap();
+    }
+    println!("seeded sweep: {feasible} feasible, {infeasible} infeasible, {skipped} skipped");
+    assert!(
+        feasible >= 10 && infeasible >= 10,
+        "{feasible} feasible, {infeasible} infeasible"
+    );
+}

@@ -1,0 +1,616 @@
+//! The regrasp graph and the shortest regrasp sequence (thesis sec. 1.4), initial grasp
+//! synthesis by quality, and the executor that follows a plan as the controller reports.
+//!
+//! A node is an ordered configuration `[c_0, c_1, c_2]` (finger `f` on boundary sample `c_f`) on
+//! three distinct samples that is a three-finger force-closure grasp. One finger moves per step:
+//! - a **slide** moves it to an adjacent sample (`c_f +- 1 mod N`, the boundary is closed); both
+//!   configurations are force closure, the finger keeps contact (the thesis's adjacent cells of
+//!   one grid `I_k`, or the same cell in the adjacent grid);
+//! - a **jump** lifts it and places it on any other free sample; allowed only while the two
+//!   fingers that stay form a two-finger force-closure grasp on their own (thesis sec. 1.4.2).
+//!
+//! The thesis's graph `A` is `N^3 x N^3`; here it is never built: Dijkstra's algorithm generates
+//! the neighbours of a node from the grids on demand. All configurations reachable by one jump
+//! of finger `f` with the other two fixed form a clique of equal-cost edges, so the first time
+//! one member is settled the whole clique is relaxed and it is never scanned again; the search
+//! costs `O(V log V + N^3)` for `V` settled nodes. Node distances are stored only for
+//! force-closure configurations (rank of the node's bit in the grids).
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use crate::boundary::Boundary;
+use crate::closure::{epsilon_quality, force_closure_2, Friction};
+use crate::grids::ForceClosureGrids;
+use crate::PlannerError;
+
+/// The costs of the two kinds of move (unit costs by default).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MoveCosts {
+    /// Cost of one slide to an adjacent sample.
+    pub slide: f64,
+    /// Cost of one jump.
+    pub jump: f64,
+}
+
+impl Default for MoveCosts {
+    fn default() -> Self {
+        Self {
+            slide: 1.0,
+            jump: 1.0,
+        }
+    }
+}
+
+/// How a finger moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum MoveKind {
+    /// To an adjacent sample, keeping contact.
+    Slide,
+    /// Lifted and placed anywhere, while the other two fingers hold the object alone.
+    Jump,
+}
+
+impl MoveKind {
+    /// `"slide"` or `"jump"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            MoveKind::Slide => "slide",
+            MoveKind::Jump => "jump",
+        }
+    }
+}
+
+/// One step of a regrasp sequence.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Move {
+    /// The finger that moves (0, 1 or 2: the position in the configuration).
+    pub finger: usize,
+    /// The sample it leaves.
+    pub from: usize,
+    /// The sample it moves to.
+    pub to: usize,
+    /// Slide or jump.
+    pub kind: MoveKind,
+    /// The configuration after the move.
+    pub contacts: [usize; 3],
+}
+
+/// The outcome of a search.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlanStatus {
+    /// A sequence from the start to the goal was found (empty when they are equal).
+    Reached,
+    /// The start configuration is not a force-closure grasp.
+    StartNotForceClosure,
+    /// The goal configuration is not a force-closure grasp.
+    GoalNotForceClosure,
+    /// No sequence of legal moves joins the start to the goal.
+    Unreachable,
+}
+
+impl PlanStatus {
+    /// A stable snake-case name: `ok`, `start_not_force_closure`, `goal_not_force_closure`,
+    /// `unreachable`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PlanStatus::Reached => "ok",
+            PlanStatus::StartNotForceClosure => "start_not_force_closure",
+            PlanStatus::GoalNotForceClosure => "goal_not_force_closure",
+            PlanStatus::Unreachable => "unreachable",
+        }
+    }
+
+    /// A sentence for a person.
+    pub fn message(self) -> &'static str {
+        match self {
+            PlanStatus::Reached => "the goal is reached",
+            PlanStatus::StartNotForceClosure => "the start configuration is not force closure",
+            PlanStatus::GoalNotForceClosure => "the goal configuration is not force closure",
+            PlanStatus::Unreachable => {
+                "no sequence of force-closure slides and jumps reaches the goal from the start"
+            }
+        }
+    }
+}
+
+/// A regrasp sequence.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RegraspPlan {
+    /// Whether the goal was reached, and if not, why.
+    pub status: PlanStatus,
+    /// The start configuration.
+    pub start: [usize; 3],
+    /// The goal configuration.
+    pub goal: [usize; 3],
+    /// The moves, in order; the last one ends at the goal. Empty unless `status` is `Reached`.
+    pub moves: Vec<Move>,
+    /// The total cost of the moves.
+    pub cost: f64,
+}
+
+/// A synthesised grasp.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GraspChoice {
+    /// The three samples, in increasing order.
+    pub contacts: [usize; 3],
+    /// Its Ferrari-Canny epsilon quality ([`epsilon_quality`], torques about the object's centre
+    /// divided by its radius).
+    pub quality: f64,
+}
+
+/// The planner for one boundary and friction coefficient: the grids `I_k`, the two-finger
+/// force-closure table and the search.
+#[derive(Debug, Clone)]
+pub struct RegraspPlanner {
+    boundary: Boundary,
+    friction: Friction,
+    grids: ForceClosureGrids,
+    pair_closure: Vec<bool>,
+    rank_prefix: Vec<u32>,
+}
+
+impl RegraspPlanner {
+    /// Builds the grids (`O(N^3)`) and the two-finger table for `boundary` with friction `mu`.
+    pub fn new(boundary: Boundary, mu: f64) -> Result<Self, PlannerError> {
+        let friction = Friction::new(mu)?;
+        let grids = ForceClosureGrids::compute(&boundary, &friction)?;
+        let n = boundary.len();
+        let mut pair_closure = vec![false; n * n];
+        for a in 0..n {
+            for b in 0..n {
+                if let (Some(ca), Some(cb)) = (boundary.contact(a), boundary.contact(b)) {
+                    pair_closure[a * n + b] = a != b && force_closure_2(&[ca, cb], &friction);
+                }
+            }
+        }
+        let mut rank_prefix = Vec::with_capacity(grids.words().len() + 1);
+        let mut acc = 0u32;
+        for w in grids.words() {
+            rank_prefix.push(acc);
+            acc += w.count_ones();
+        }
+        rank_prefix.push(acc);
+        Ok(Self {
+            boundary,
+            friction,
+            grids,
+            pair_closure,
+            rank_prefix,
+        })
+    }
+
+    /// The boundary.
+    pub fn boundary(&self) -> &Boundary {
+        &self.boundary
+    }
+
+    /// The friction model.
+    pub fn friction(&self) -> &Friction {
+        &self.friction
+    }
+
+    /// The force-closure grids `I_k`.
+    pub fn grids(&self) -> &ForceClosureGrids {
+        &self.grids
+    }
+
+    /// Is `grasp` a valid node: three distinct samples in range forming a force-closure grasp?
+    pub fn is_force_closure(&self, grasp: [usize; 3]) -> bool {
+        let [a, b, c] = grasp;
+        a != b && b != c && a != c && self.grids.is_force_closure(a, b, c)
+    }
+
+    /// Do the two samples form a two-finger force-closure grasp on their own?
+    pub fn pair_is_force_closure(&self, a: usize, b: usize) -> bool {
+        let n = self.boundary.len();
+        a < n && b < n && self.pair_closure[a * n + b]
+    }
+
+    /// The kind of the single-finger move from `from` to `to` if it is legal, `None` otherwise.
+    /// Where both apply (an adjacent sample while the other two hold alone) the cheaper under
+    /// `costs` is named, a slide on a tie.
+    pub fn legal_move(
+        &self,
+        from: [usize; 3],
+        to: [usize; 3],
+        costs: MoveCosts,
+    ) -> Option<MoveKind> {
+        if !self.is_force_closure(from) || !self.is_force_closure(to) {
+            return None;
+        }
+        let moved: Vec<usize> = (0..3).filter(|&f| from[f] != to[f]).collect();
+        let &[f] = moved.as_slice() else {
+            return None;
+        };
+        let n = self.boundary.len();
+        let adjacent = (from[f] + 1) % n == to[f] || (to[f] + 1) % n == from[f];
+        let [a, b] = others(from, f);
+        let jump_ok = self.pair_is_force_closure(a, b);
+        match (adjacent, jump_ok) {
+            (true, true) if costs.jump < costs.slide => Some(MoveKind::Jump),
+            (true, _) => Some(MoveKind::Slide),
+            (false, true) => Some(MoveKind::Jump),
+            (false, false) => None,
+        }
+    }
+
+    /// The grasp of highest Ferrari-Canny quality over all triples of distinct samples (the
+    /// first in lexicographic order on a tie), or `None` when no triple is force closure.
+    pub fn synthesize_grasp(&self) -> Option<GraspChoice> {
+        let n = self.boundary.len();
+        let mut best: Option<GraspChoice> = None;
+        for a in 0..n {
+            for b in (a + 1)..n {
+                for c in (b + 1)..n {
+                    if !self.grids.is_force_closure(a, b, c) {
+                        continue;
+                    }
+                    let q = self.quality([a, b, c]);
+                    if best.is_none_or(|g| q > g.quality) {
+                        best = Some(GraspChoice {
+                            contacts: [a, b, c],
+                            quality: q,
+                        });
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// The Ferrari-Canny quality of a configuration (0 when it is not force closure or out of
+    /// range).
+    pub fn quality(&self, grasp: [usize; 3]) -> f64 {
+        let contacts: Option<Vec<_>> = grasp.iter().map(|&i| self.boundary.contact(i)).collect();
+        match contacts {
+            Some(cs) => epsilon_quality(
+                &cs,
+                &self.friction,
+                self.boundary.centre_m(),
+                self.boundary.radius_m(),
+            ),
+            None => 0.0,
+        }
+    }
+
+    /// The cheapest sequence of slides and jumps from `start` to `goal` (Dijkstra on the implicit
+    /// regrasp graph; ties broken deterministically). Start or goal that is not force closure, or
+    /// a goal that cannot be reached, is an answer (see [`PlanStatus`]), not an error; indices out
+    /// of range, fingers sharing a sample and costs that are not positive and finite are errors.
+    pub fn plan(
+        &self,
+        start: [usize; 3],
+        goal: [usize; 3],
+        costs: MoveCosts,
+    ) -> Result<RegraspPlan, PlannerError> {
+        let n = self.boundary.len();
+        for (name, grasp) in [("start", start), ("goal", goal)] {
+            if let Some(&i) = grasp.iter().find(|&&i| i >= n) {
+                return Err(PlannerError::IndexOutOfRange {
+                    what: name,
+                    index: i,
+                    len: n,
+                });
+            }
+            if grasp[0] == grasp[1] || grasp[1] == grasp[2] || grasp[0] == grasp[2] {
+                return Err(PlannerError::SharedSample { what: name, grasp });
+            }
+        }
+        for (name, v) in [("slide", costs.slide), ("jump", costs.jump)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(PlannerError::InvalidCost {
+                    what: name,
+                    value: v,
+                });
+            }
+        }
+        let answer = |status| RegraspPlan {
+            status,
+            start,
+            goal,
+            moves: Vec::new(),
+            cost: 0.0,
+        };
+        if !self.is_force_closure(start) {
+            return Ok(answer(PlanStatus::StartNotForceClosure));
+        }
+        if !self.is_force_closure(goal) {
+            return Ok(answer(PlanStatus::GoalNotForceClosure));
+        }
+        match self.search(start, goal, costs) {
+            None => Ok(answer(PlanStatus::Unreachable)),
+            Some(path) => {
+                let mut moves = Vec::with_capacity(path.len().saturating_sub(1));
+                let mut cost = 0.0;
+                for pair in path.windows(2) {
+                    let (from, to) = (pair[0], pair[1]);
+                    let kind = self
+                        .legal_move(from, to, costs)
+                        .ok_or(PlannerError::Internal("search produced an illegal move"))?;
+                    let finger = (0..3)
+                        .find(|&f| from[f] != to[f])
+                        .ok_or(PlannerError::Internal("search produced a null move"))?;
+                    cost += match kind {
+                        MoveKind::Slide => costs.slide,
+                        MoveKind::Jump => costs.jump,
+                    };
+                    moves.push(Move {
+                        finger,
+                        from: from[finger],
+                        to: to[finger],
+                        kind,
+                        contacts: to,
+                    });
+                }
+                Ok(RegraspPlan {
+                    status: PlanStatus::Reached,
+                    start,
+                    goal,
+                    moves,
+                    cost,
+                })
+            }
+        }
+    }
+
+    fn node(&self, g: [usize; 3]) -> usize {
+        self.grids.index(g[0], g[1], g[2])
+    }
+
+    fn config(&self, node: usize) -> [usize; 3] {
+        let n = self.boundary.len();
+        [node / (n * n), (node / n) % n, node % n]
+    }
+
+    /// Position of a force-closure node among the set bits of the grids.
+    fn rank(&self, node: usize) -> usize {
+        let (w, b) = (node / 64, node % 64);
+        let below = self.grids.words().get(w).map_or(0, |word| {
+            let mask = if b == 0 { 0 } else { u64::MAX >> (64 - b) };
+            (word & mask).count_ones()
+        });
+        self.rank_prefix.get(w).map_or(0, |&p| (p + below) as usize)
+    }
+
+    fn search(
+        &self,
+        start: [usize; 3],
+        goal: [usize; 3],
+        costs: MoveCosts,
+    ) -> Option<Vec<[usize; 3]>> {
+        let n = self.boundary.len();
+        let total = self.rank_prefix.last().map_or(0, |&t| t as usize);
+        let mut dist = vec![f64::INFINITY; total];
+        let mut pred = vec![u32::MAX; total];
+        let mut settled = vec![false; total];
+        // Jump cliques already relaxed: (finger, first other sample, second other sample).
+        let mut clique_done = vec![false; 3 * n * n];
+        let mut heap = BinaryHeap::new();
+        let start_node = self.node(start);
+        let goal_node = self.node(goal);
+        dist[self.rank(start_node)] = 0.0;
+        heap.push(Entry {
+            cost: 0.0,
+            node: start_node,
+        });
+        while let Some(Entry { cost, node }) = heap.pop() {
+            let r = self.rank(node);
+            if settled[r] {
+                continue;
+            }
+            settled[r] = true;
+            if node == goal_node {
+                break;
+            }
+            let cfg = self.config(node);
+            let mut relax = |to: [usize; 3], step: f64, heap: &mut BinaryHeap<Entry>| {
+                if !self.is_force_closure(to) {
+                    return;
+                }
+                let v = self.node(to);
+                let rv = self.rank(v);
+                let d = cost + step;
+                if d < dist[rv] {
+                    dist[rv] = d;
+                    pred[rv] = node as u32;
+                    heap.push(Entry { cost: d, node: v });
+                }
+            };
+            for f in 0..3 {
+                for to in [(cfg[f] + 1) % n, (cfg[f] + n - 1) % n] {
+                    let mut next = cfg;
+                    next[f] = to;
+                    relax(next, costs.slide, &mut heap);
+                }
+                let [a, b] = others(cfg, f);
+                if self.pair_is_force_closure(a, b) {
+                    let key = (f * n + a) * n + b;
+                    if !clique_done[key] {
+                        clique_done[key] = true;
+                        for to in 0..n {
+                            if to != cfg[f] {
+                                let mut next = cfg;
+                                next[f] = to;
+                                relax(next, costs.jump, &mut heap);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        let goal_rank = self.rank(goal_node);
+        if !settled[goal_rank] {
+            return None;
+        }
+        let mut path = vec![goal];
+        let mut node = goal_node;
+        while node != start_node {
+            let p = pred[self.rank(node)];
+            if p == u32::MAX {
+                return None;
+            }
+            node = p as usize;
+            path.push(self.config(node));
+        }
+        path.reverse();
+        Some(path)
+    }
+}
+
+/// The samples of the two fingers other than `f`, in finger order.
+fn others(cfg: [usize; 3], f: usize) -> [usize; 2] {
+    match f {
+        0 => [cfg[1], cfg[2]],
+        1 => [cfg[0], cfg[2]],
+        _ => [cfg[0], cfg[1]],
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Entry {
+    cost: f64,
+    node: usize,
+}
+
+impl Eq for Entry {}
+
+impl Ord for Entry {
+    // A min-heap on cost, then on node (deterministic ties).
+    fn cmp(&self, other: &Self) -> Ordering {
+        other
+            .cost
+            .total_cmp(&self.cost)
+            .then_with(|| other.node.cmp(&self.node))
+    }
+}
+
+impl PartialOrd for Entry {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+/// What the controller reports about the move it is executing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ProgressReport {
+    /// Move `step` (0-based index into the plan's moves) is complete: the finger is at its new
+    /// sample and the grasp holds.
+    Completed {
+        /// The move's index.
+        step: usize,
+    },
+    /// Move `step` failed (contact lost, finger blocked); the execution stops.
+    Failed {
+        /// The move's index.
+        step: usize,
+    },
+}
+
+/// Where an execution stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExecutionState {
+    /// Waiting for move `step` to complete.
+    Executing {
+        /// The index of the move being executed.
+        step: usize,
+    },
+    /// Every move is complete: the hand holds the goal.
+    Finished,
+    /// Move `step` failed.
+    Failed {
+        /// The index of the move that failed.
+        step: usize,
+    },
+}
+
+/// Holds a plan and its current step, and advances on the controller's progress reports.
+/// Duplicate reports for moves already completed are ignored; reports for moves not yet started
+/// are errors (they would skip a configuration).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanExecutor {
+    start: [usize; 3],
+    moves: Vec<Move>,
+    state: ExecutionState,
+}
+
+impl PlanExecutor {
+    /// An executor at the first move of `plan`, which must have reached its goal.
+    pub fn new(plan: &RegraspPlan) -> Result<Self, PlannerError> {
+        if plan.status != PlanStatus::Reached {
+            return Err(PlannerError::NotExecutable(plan.status));
+        }
+        let state = if plan.moves.is_empty() {
+            ExecutionState::Finished
+        } else {
+            ExecutionState::Executing { step: 0 }
+        };
+        Ok(Self {
+            start: plan.start,
+            moves: plan.moves.clone(),
+            state,
+        })
+    }
+
+    /// The current state.
+    pub fn state(&self) -> ExecutionState {
+        self.state
+    }
+
+    /// The number of moves completed so far.
+    pub fn completed(&self) -> usize {
+        match self.state {
+            ExecutionState::Executing { step } | ExecutionState::Failed { step } => step,
+            ExecutionState::Finished => self.moves.len(),
+        }
+    }
+
+    /// The move being executed, if any.
+    pub fn current_move(&self) -> Option<&Move> {
+        match self.state {
+            ExecutionState::Executing { step } => self.moves.get(step),
+            _ => None,
+        }
+    }
+
+    /// The configuration the hand holds now (after the completed moves).
+    pub fn contacts(&self) -> [usize; 3] {
+        match self.completed().checked_sub(1) {
+            None => self.start,
+            Some(i) => self.moves.get(i).map_or(self.start, |m| m.contacts),
+        }
+    }
+
+    /// The plan's moves.
+    pub fn moves(&self) -> &[Move] {
+        &self.moves
+    }
+
+    /// Applies a progress report and returns the new state.
+    pub fn report(&mut self, report: ProgressReport) -> Result<ExecutionState, PlannerError> {
+        let ExecutionState::Executing { step: current } = self.state else {
+            // Finished or failed: late reports change nothing.
+            return Ok(self.state);
+        };
+        let step = match report {
+            ProgressReport::Completed { step } | ProgressReport::Failed { step } => step,
+        };
+        if step < current {
+            return Ok(self.state);
+        }
+        if step > current {
+            return Err(PlannerError::OutOfOrderReport {
+                reported: step,
+                current,
+            });
+        }
+        self.state = match report {
+            ProgressReport::Completed { .. } if current + 1 >= self.moves.len() => {
+                ExecutionState::Finished
+            }
+            ProgressReport::Completed { .. } => ExecutionState::Executing { step: current + 1 },
+            ProgressReport::Failed { .. } => ExecutionState::Failed { step: current },
+        };
+        Ok(self.state)
+    }
+}

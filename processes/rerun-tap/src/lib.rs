@@ -1,0 +1,432 @@
+//! rerun-tap: subscribes to every dexpipe stream and logs it to rerun, as an `.rrd` recording
+//! or to a live viewer. The only crate that depends on the rerun SDK.
+//!
+//! Every message is logged at its own time: the `stamp` timeline holds the message's
+//! `header.stamp_ns` (`CLOCK_MONOTONIC`, so streams of all processes line up) and the `seq`
+//! timeline its sequence number. Entity paths:
+//!
+//! | stream | entity | archetype |
+//! |---|---|---|
+//! | `camera/frame` | `camera/image` | Image (grey), at most `image_rate_hz` |
+//! | `vision/contour` | `camera/image/contour` | LineStrips2D over the image, px |
+//! | `vision/contour` | `vision/area_px2`, `vision/principal_axis_rad` | Scalars |
+//! | `grasp/tracked` | `camera/image/grasp` | Points2D over the image, px |
+//! | `grasp/plan` | `object/contacts` | Points2D, object plane, m |
+//! | `grasp/plan` | `grasp/plan/step`, `grasp/plan/quality` | Scalars |
+//! | `force/setpoint` | `force/contacts_n` (normal, t1, t2 per contact), `force/norm_n`, `force/iterations`, `force/solve_us` | Scalars |
+//! | `control/command` | `control/actuator_force_n` (one per finger), `control/phase` | Scalars |
+//! | `plant/state` | `plant/position_m`, `plant/velocity_m_per_s`, `plant/force_n` (one per finger), `plant/object_status` | Scalars |
+//! | `health/<p>` | `health/<p>/msgs_in`, `msgs_out`, `invalid_in`, `missed_in`, `latency_us`, `cycle_us` | Scalars |
+//! | status changes | `log/<source>` | TextLog |
+//!
+//! Adding a stream is one line in [`Tap::subscribe_all`] plus its [`Tapped`] impl.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use ipc_types::*;
+use rerun::RecordingStream;
+
+/// Settings of the tap (`[processes.rerun-tap.settings]`).
+#[derive(Debug, Clone, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TapSettings {
+    /// Most camera images logged per second (0 logs none); contours are always logged.
+    pub image_rate_hz: f64,
+    /// Application id of the recording.
+    pub application_id: String,
+}
+
+impl Default for TapSettings {
+    fn default() -> Self {
+        Self {
+            image_rate_hz: 5.0,
+            application_id: "dexpipe".into(),
+        }
+    }
+}
+
+impl TapSettings {
+    /// Checks the values.
+    pub fn validate(&self) -> Result<(), TapError> {
+        if !(self.image_rate_hz.is_finite() && self.image_rate_hz >= 0.0) {
+            return Err(TapError::Settings(
+                "image_rate_hz: expected a non-negative number".into(),
+            ));
+        }
+        if self.application_id.is_empty() {
+            return Err(TapError::Settings("application_id: expected a name".into()));
+        }
+        Ok(())
+    }
+}
+
+/// Where the recording goes.
+#[derive(Debug, Clone)]
+pub enum Sink {
+    /// An `.rrd` file.
+    File(PathBuf),
+    /// A live viewer at this gRPC URL (e.g. `rerun+http://127.0.0.1:9876/proxy`).
+    Viewer(String),
+}
+
+/// Why the tap failed.
+#[derive(Debug, thiserror::Error)]
+pub enum TapError {
+    /// Bad settings.
+    #[error("invalid settings: {0}")]
+    Settings(String),
+    /// The recording could not be opened or written.
+    #[error("rerun: {0}")]
+    Rerun(String),
+    /// The transport failed.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+}
+
+/// A message the tap knows how to log.
+pub trait Tapped: Message {
+    /// Logs the message; the time cursor is already at the message's stamp and seq.
+    fn log_to(&self, tap: &mut TapState) -> Result<(), rerun::RecordingStreamError>;
+}
+
+/// What the tap remembers between messages (for text logs on change, image rate).
+#[derive(Debug)]
+pub struct TapState {
+    rec: RecordingStream,
+    last_text: BTreeMap<String, String>,
+    logged: u64,
+}
+
+impl TapState {
+    fn text_on_change(
+        &mut self,
+        source: &str,
+        text: String,
+        level: &str,
+    ) -> Result<(), rerun::RecordingStreamError> {
+        if self.last_text.get(source) != Some(&text) {
+            self.rec.log(
+                format!("log/{source}"),
+                &rerun::TextLog::new(text.as_str()).with_level(level),
+            )?;
+            self.last_text.insert(source.to_string(), text);
+        }
+        Ok(())
+    }
+
+    fn scalars(
+        &self,
+        path: &str,
+        values: impl IntoIterator<Item = f64>,
+    ) -> Result<(), rerun::RecordingStreamError> {
+        self.rec.log(path, &rerun::Scalars::new(values))
+    }
+}
+
+fn set_time(rec: &RecordingStream, header: &MsgHeader) {
+    rec.set_time("stamp", Duration::from_nanos(header.stamp_ns));
+    rec.set_time_sequence("seq", header.seq as i64);
+}
+
+impl Tapped for Contour {
+    fn log_to(&self, tap: &mut TapState) -> Result<(), rerun::RecordingStreamError> {
+        let strip: Vec<[f32; 2]> = self
+            .points()
+            .iter()
+            .chain(self.points().first())
+            .copied()
+            .collect();
+        tap.rec
+            .log("camera/image/contour", &rerun::LineStrips2D::new([strip]))?;
+        tap.scalars("vision/area_px2", [self.area_px2])?;
+        tap.scalars("vision/principal_axis_rad", [self.principal_axis_rad])?;
+        let status = ContourStatus::from_wire(self.status).map_or("?", |s| s.name());
+        tap.text_on_change("contour-extraction", format!("contour: {status}"), "INFO")
+    }
+}
+
+impl Tapped for TrackedGrasp {
+    fn log_to(&self, tap: &mut TapState) -> Result<(), rerun::RecordingStreamError> {
+        let n = (self.num_points as usize).min(MAX_CONTACTS);
+        let points = self.image_points_px[..n]
+            .iter()
+            .map(|p| [p[0] as f32, p[1] as f32]);
+        tap.rec.log(
+            "camera/image/grasp",
+            &rerun::Points2D::new(points).with_radii([4.0]),
+        )?;
+        let status = TrackStatus::from_wire(self.status).map_or("?", |s| s.name());
+        let method = TrackMethod::from_wire(self.method).map_or("?", |s| s.name());
+        let level = if self.status == TrackStatus::Lost.to_wire() { "WARN" } else { "INFO" };
+        tap.text_on_change("grasp-tracker", format!("grasp {status} ({method})"), level)
+    }
+}
+
+impl Tapped for GraspPlan {
+    fn log_to(&self, tap: &mut TapState) -> Result<(), rerun::RecordingStreamError> {
+        let n = (self.num_contacts as usize).min(MAX_CONTACTS);
+        let points = self.contacts[..n]
+            .iter()
+            .map(|c| [c.position_m[0] as f32, c.position_m[1] as f32]);
+        tap.rec.log("object/contacts", &rerun::Points2D::new(points))?;
+        tap.scalars("grasp/plan/step", [self.current_step as f64])?;
+        tap.scalars("grasp/plan/quality", [self.quality])?;
+        let status = PlanStatus::from_wire(self.status).map_or("?", |s| s.name());
+        let contacts: Vec<u32> = self.contacts[..n].iter().map(|c| c.boundary_index).collect();
+        tap.text_on_change(
+            "grasp-planner",
+            format!("plan {status}: contacts {contacts:?}, step {}/{}", self.current_step, self.num_steps),
+            "INFO",
+        )
+    }
+}
+
+impl Tapped for ForceSetpoint {
+    fn log_to(&self, tap: &mut TapState) -> Result<(), rerun::RecordingStreamError> {
+        let n = (self.num_contacts as usize).min(MAX_CONTACTS);
+        tap.scalars("force/contacts_n", self.forces_n[..n].iter().flatten().copied())?;
+        tap.scalars("force/norm_n", [self.norm_n])?;
+        tap.scalars("force/iterations", [self.iterations as f64])?;
+        tap.scalars("force/solve_us", [self.solve_ns as f64 / 1e3])?;
+        let status = AllocationStatus::from_wire(self.status).map_or("?", |s| s.name());
+        let level = if self.status == AllocationStatus::Optimal.to_wire() { "INFO" } else { "WARN" };
+        tap.text_on_change("force-allocator", format!("allocation {status}"), level)
+    }
+}
+
+impl Tapped for ControlCommand {
+    fn log_to(&self, tap: &mut TapState) -> Result<(), rerun::RecordingStreamError> {
+        let n = (self.num_fingers as usize).min(MAX_FINGERS);
+        tap.scalars(
+            "control/actuator_force_n",
+            self.fingers[..n].iter().map(|f| f.actuator_force_n),
+        )?;
+        tap.scalars("control/phase", [self.phase as f64])?;
+        let phase = TaskPhase::from_wire(self.phase).map_or("?", |s| s.name());
+        let status = CommandStatus::from_wire(self.status).map_or("?", |s| s.name());
+        let level = if self.status == CommandStatus::Ok.to_wire() { "INFO" } else { "WARN" };
+        tap.text_on_change("contact-controller", format!("phase {phase}, {status}"), level)
+    }
+}
+
+impl Tapped for PlantState {
+    fn log_to(&self, tap: &mut TapState) -> Result<(), rerun::RecordingStreamError> {
+        let fingers = &self.fingers[..(self.num_fingers as usize).min(MAX_FINGERS)];
+        tap.scalars("plant/position_m", fingers.iter().map(|f| f.position_m))?;
+        tap.scalars("plant/velocity_m_per_s", fingers.iter().map(|f| f.velocity_m_per_s))?;
+        tap.scalars("plant/force_n", fingers.iter().map(|f| f.force_n))?;
+        tap.scalars("plant/object_status", [self.object_status as f64])?;
+        let object = ObjectStatus::from_wire(self.object_status).map_or("?", |s| s.name());
+        let status = PlantStatus::from_wire(self.status).map_or("?", |s| s.name());
+        let level = if self.status == PlantStatus::Ok.to_wire() { "INFO" } else { "WARN" };
+        tap.text_on_change("plant", format!("plant {status}, object {object}"), level)
+    }
+}
+
+impl Tapped for Health {
+    fn log_to(&self, tap: &mut TapState) -> Result<(), rerun::RecordingStreamError> {
+        let p = self.process_name().to_string();
+        for (name, value) in [
+            ("msgs_in", self.msgs_in as f64),
+            ("msgs_out", self.msgs_out as f64),
+            ("invalid_in", self.invalid_in as f64),
+            ("missed_in", self.missed_in as f64),
+            ("latency_us", self.last_latency_ns as f64 / 1e3),
+            ("cycle_us", self.last_cycle_ns as f64 / 1e3),
+        ] {
+            tap.scalars(&format!("health/{p}/{name}"), [value])?;
+        }
+        let state = ProcessState::from_wire(self.state).unwrap_or(ProcessState::Running);
+        let level = match state {
+            ProcessState::Degraded => "WARN",
+            ProcessState::Fault => "ERROR",
+            _ => "INFO",
+        };
+        tap.text_on_change(&p, format!("{state}: {}", self.status()), level)
+    }
+}
+
+/// Counts of what the tap logged, per stream.
+#[derive(Debug, Default, Clone)]
+pub struct TapCounts {
+    /// Messages logged per service name.
+    pub per_stream: BTreeMap<String, u64>,
+    /// Frames received but not logged (image rate limit).
+    pub frames_skipped: u64,
+}
+
+/// The tap: one subscriber per stream, one per discovered heartbeat service.
+pub struct Tap<'t> {
+    transport: &'t Transport,
+    state: TapState,
+    settings: TapSettings,
+    frames: FrameSubscriber,
+    streams: Vec<Box<dyn Drain + 't>>,
+    health: BTreeMap<String, Subscriber<Health>>,
+    last_image_stamp_ns: Option<u64>,
+    counts: TapCounts,
+}
+
+trait Drain {
+    fn drain(&self, state: &mut TapState, counts: &mut TapCounts) -> Result<(), TapError>;
+}
+
+struct Stream<T: Tapped>(Subscriber<T>);
+
+impl<T: Tapped> Drain for Stream<T> {
+    fn drain(&self, state: &mut TapState, counts: &mut TapCounts) -> Result<(), TapError> {
+        drain_one(&self.0, state, counts)
+    }
+}
+
+fn drain_one<T: Tapped>(
+    sub: &Subscriber<T>,
+    state: &mut TapState,
+    counts: &mut TapCounts,
+) -> Result<(), TapError> {
+    let mut n = 0;
+    while let Some(message) = sub.receive() {
+        set_time(&state.rec, message.header());
+        message
+            .log_to(state)
+            .map_err(|err| TapError::Rerun(err.to_string()))?;
+        n += 1;
+    }
+    if n > 0 {
+        state.logged += n;
+        *counts.per_stream.entry(T::SERVICE.name.to_string()).or_default() += n;
+    }
+    Ok(())
+}
+
+impl<'t> Tap<'t> {
+    /// Opens the recording and subscribes to every stream.
+    pub fn new(transport: &'t Transport, settings: TapSettings, sink: &Sink) -> Result<Self, TapError> {
+        settings.validate()?;
+        let application_id = rerun::ApplicationId::try_new(settings.application_id.clone())
+            .map_err(|err| TapError::Settings(format!("application_id: {err}")))?;
+        let builder = rerun::RecordingStreamBuilder::new(application_id);
+        let rec = match sink {
+            Sink::File(path) => builder.save(path),
+            Sink::Viewer(url) => builder.connect_grpc_opts(url.as_str()),
+        }
+        .map_err(|err| TapError::Rerun(err.to_string()))?;
+        let mut tap = Self {
+            transport,
+            state: TapState {
+                rec,
+                last_text: BTreeMap::new(),
+                logged: 0,
+            },
+            settings,
+            frames: transport.frame_subscriber()?,
+            streams: Vec::new(),
+            health: BTreeMap::new(),
+            last_image_stamp_ns: None,
+            counts: TapCounts::default(),
+        };
+        tap.subscribe_all()?;
+        Ok(tap)
+    }
+
+    /// One line per stream.
+    fn subscribe_all(&mut self) -> Result<(), TapError> {
+        self.subscribe::<Contour>()?;
+        self.subscribe::<GraspPlan>()?;
+        self.subscribe::<TrackedGrasp>()?;
+        self.subscribe::<ForceSetpoint>()?;
+        self.subscribe::<ControlCommand>()?;
+        self.subscribe::<PlantState>()?;
+        Ok(())
+    }
+
+    fn subscribe<T: Tapped>(&mut self) -> Result<(), TapError> {
+        let sub = self.transport.subscriber::<T>()?;
+        self.streams.push(Box::new(Stream(sub)));
+        Ok(())
+    }
+
+    /// Subscribes to heartbeat services that appeared since the last call.
+    pub fn discover_health(&mut self) -> Result<(), TapError> {
+        for service in admin::list_services(self.transport.prefix())? {
+            if service.pattern != "publish-subscribe" {
+                continue;
+            }
+            if let Some(process) = service.name.strip_prefix(HEALTH_PREFIX) {
+                if !self.health.contains_key(process) {
+                    let sub = self.transport.health_subscriber(process)?;
+                    self.health.insert(process.to_string(), sub);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Logs everything waiting on every subscriber.
+    pub fn drain(&mut self) -> Result<(), TapError> {
+        self.drain_frames()?;
+        for stream in &self.streams {
+            stream.drain(&mut self.state, &mut self.counts)?;
+        }
+        for sub in self.health.values() {
+            drain_one(sub, &mut self.state, &mut self.counts)?;
+        }
+        Ok(())
+    }
+
+    fn drain_frames(&mut self) -> Result<(), TapError> {
+        let min_gap_ns = if self.settings.image_rate_hz > 0.0 {
+            (1e9 / self.settings.image_rate_hz) as u64
+        } else {
+            u64::MAX
+        };
+        while let Some(frame) = self.frames.receive() {
+            let header = frame.header();
+            let due = self
+                .last_image_stamp_ns
+                .is_none_or(|last| header.header.stamp_ns.saturating_sub(last) >= min_gap_ns);
+            if !due || self.settings.image_rate_hz == 0.0 {
+                self.counts.frames_skipped += 1;
+                continue;
+            }
+            self.last_image_stamp_ns = Some(header.header.stamp_ns);
+            set_time(&self.state.rec, &header.header);
+            let (w, h, stride) = (header.width_px, header.height_px, header.stride_bytes as usize);
+            let mut pixels = Vec::with_capacity(w as usize * h as usize);
+            for row in frame.pixels().chunks(stride).take(h as usize) {
+                pixels.extend_from_slice(&row[..w as usize]);
+            }
+            self.state
+                .rec
+                .log("camera/image", &rerun::Image::from_l8(pixels, [w, h]))
+                .map_err(|err| TapError::Rerun(err.to_string()))?;
+            *self
+                .counts
+                .per_stream
+                .entry(CAMERA_FRAME.name.to_string())
+                .or_default() += 1;
+        }
+        Ok(())
+    }
+
+    /// The wakeable sources, for the caller's [`Waiter`].
+    pub fn frames(&self) -> &FrameSubscriber {
+        &self.frames
+    }
+
+    /// What was logged so far.
+    pub fn counts(&self) -> &TapCounts {
+        &self.counts
+    }
+
+    /// Flushes everything to the sink (call at shutdown); gives up after `timeout` (a live
+    /// viewer may be gone).
+    pub fn flush(&self, timeout: Duration) -> Result<(), TapError> {
+        self.state
+            .rec
+            .flush_with_timeout(timeout)
+            .map_err(|err| TapError::Rerun(err.to_string()))
+    }
+}

@@ -1,0 +1,544 @@
+//! The run loop: start in dependency order, readiness on the first heartbeat, restarts with
+//! backoff and a limit, restart of silent children, orderly shutdown, and the summary.
+
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use ipc_types::{Health, ProcessState, Subscriber, Transport};
+
+use crate::child::{self, Ending, LaunchContext, Running};
+use crate::config::{PipelineConfig, ProcessSpec, RestartPolicy};
+use crate::console::Console;
+
+/// The supervisor's own node name.
+pub const SUPERVISOR_NODE: &str = "dexpipe";
+const TICK: Duration = Duration::from_millis(20);
+const STATUS_PERIOD: Duration = Duration::from_millis(250);
+
+/// Overrides from the command line.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// Run length, s (overrides `pipeline.duration_s`).
+    pub duration_s: Option<f64>,
+    /// Recording (overrides `pipeline.record`).
+    pub record: Option<PathBuf>,
+    /// iceoryx2 prefix (overrides `pipeline.prefix`).
+    pub prefix: Option<String>,
+    /// Log directory (overrides `pipeline.log_dir`).
+    pub log_dir: Option<PathBuf>,
+}
+
+/// Why a run could not be carried out (before or while starting).
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// A process's settings were rejected by its own `--check`.
+    #[error("{file}: key `processes.{process}.settings`: {message}")]
+    Settings {
+        file: String,
+        process: String,
+        message: String,
+    },
+    /// Files of the run could not be written.
+    #[error("cannot prepare {path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The transport failed.
+    #[error(transparent)]
+    Transport(#[from] ipc_types::TransportError),
+}
+
+/// What became of one process.
+#[derive(Debug, Clone)]
+pub struct ProcessReport {
+    /// Its name.
+    pub name: String,
+    /// Every pid it ran as.
+    pub pids: Vec<u32>,
+    /// Restarts performed.
+    pub restarts: u32,
+    /// Its last ending (None while it ran until the stop request).
+    pub last_ending: Option<Ending>,
+    /// True when it failed for good (restart limit reached, or policy never).
+    pub failed: bool,
+    /// True when it is required for a successful run.
+    pub required: bool,
+    /// Its last heartbeat.
+    pub last_health: Option<Health>,
+}
+
+/// The outcome of a run.
+#[derive(Debug, Clone)]
+pub struct RunReport {
+    /// Why the run ended.
+    pub reason: String,
+    /// Run time, s.
+    pub elapsed_s: f64,
+    /// Per process, in start order.
+    pub processes: Vec<ProcessReport>,
+    /// The recording, when one was written.
+    pub record: Option<PathBuf>,
+    /// Resources of the prefix left after the cleanup (should be none).
+    pub leftovers: Vec<PathBuf>,
+}
+
+impl RunReport {
+    /// True when no required process failed for good.
+    pub fn succeeded(&self) -> bool {
+        self.processes.iter().all(|p| !(p.required && p.failed))
+    }
+}
+
+#[derive(Debug)]
+enum Phase {
+    /// Waiting for its dependencies.
+    Waiting,
+    /// Started, no heartbeat yet.
+    Starting { since: Instant },
+    /// Heartbeat seen.
+    Ready,
+    /// Waiting to be restarted.
+    Backoff { until: Instant },
+    /// Exited and not restarted (finished or failed).
+    Ended,
+}
+
+struct Slot {
+    spec: ProcessSpec,
+    settings: Option<PathBuf>,
+    health: Subscriber<Health>,
+    phase: Phase,
+    running: Option<Running>,
+    last_beat: Instant,
+    report: ProcessReport,
+    kill_reason: Option<&'static str>,
+}
+
+impl Slot {
+    fn is_ready(&self) -> bool {
+        matches!(self.phase, Phase::Ready)
+    }
+}
+
+/// Runs a checked pipeline until its duration passes, a signal arrives, every source
+/// finishes, or a required process fails for good.
+pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, RunError> {
+    let console = Arc::new(Mutex::new(Console::new()));
+    let say = |text: String| {
+        if let Ok(mut c) = console.lock() {
+            c.say(&text);
+        }
+    };
+    if let Ok(mut c) = console.lock() {
+        c.fit_names(config.processes.iter().map(|p| p.name.as_str()));
+    }
+    let pipeline = &config.pipeline;
+    let prefix = options.prefix.clone().unwrap_or_else(|| pipeline.prefix.clone());
+    let log_dir = options.log_dir.clone().unwrap_or_else(|| pipeline.log_dir.clone());
+    let record = options.record.clone().or_else(|| pipeline.record.clone());
+    let duration = options.duration_s.or(pipeline.duration_s).map(Duration::from_secs_f64);
+    std::fs::create_dir_all(&log_dir).map_err(|source| RunError::Io {
+        path: log_dir.display().to_string(),
+        source,
+    })?;
+    let ctx = LaunchContext {
+        prefix: prefix.clone(),
+        log_dir: log_dir.clone(),
+        record: record.clone(),
+    };
+
+    // Check every process's settings before anything starts.
+    let mut settings_files = Vec::with_capacity(config.processes.len());
+    for spec in &config.processes {
+        let settings = child::write_settings(spec, &log_dir).map_err(|source| RunError::Io {
+            path: log_dir.display().to_string(),
+            source,
+        })?;
+        child::check(spec, &ctx, settings.as_deref()).map_err(|message| RunError::Settings {
+            file: config.source_name.clone(),
+            process: spec.name.clone(),
+            message,
+        })?;
+        settings_files.push(settings);
+    }
+
+    let cleaned = ipc_types::admin::remove_stale_resources(&prefix)?;
+    if cleaned.dead_nodes > 0 || !cleaned.files.is_empty() {
+        say(format!(
+            "removed stale resources of prefix {prefix:?}: {} dead nodes, {} files",
+            cleaned.dead_nodes,
+            cleaned.files.len()
+        ));
+    }
+    for spec in &config.processes {
+        let _ = std::fs::remove_file(log_dir.join(format!("{}.log", spec.name)));
+    }
+
+    let transport = Transport::open(SUPERVISOR_NODE, &prefix)?;
+    let mut slots = Vec::with_capacity(config.processes.len());
+    for (spec, settings) in config.processes.iter().zip(settings_files) {
+        slots.push(Slot {
+            health: transport.health_subscriber(&spec.name)?,
+            settings,
+            phase: Phase::Waiting,
+            running: None,
+            last_beat: Instant::now(),
+            report: ProcessReport {
+                name: spec.name.clone(),
+                pids: Vec::new(),
+                restarts: 0,
+                last_ending: None,
+                failed: false,
+                required: spec.section.required,
+                last_health: None,
+            },
+            kill_reason: None,
+            spec: spec.clone(),
+        });
+    }
+    say(format!(
+        "running {} ({} processes, prefix {prefix:?}, logs in {}{})",
+        pipeline.name,
+        slots.len(),
+        log_dir.display(),
+        duration.map_or(String::new(), |d| format!(", {:.1} s", d.as_secs_f64()))
+    ));
+
+    let started = Instant::now();
+    let startup_timeout = Duration::from_secs_f64(pipeline.startup_timeout_s);
+    let silence_timeout = Duration::from_secs_f64(pipeline.heartbeat_timeout_s);
+    let mut last_status = Instant::now();
+    let mut last_out: Vec<(u64, Instant)> = vec![(0, Instant::now()); slots.len()];
+    let reason;
+    loop {
+        if !transport.sleep(TICK) {
+            reason = "stop requested (signal)".to_string();
+            break;
+        }
+        let now = Instant::now();
+        if let Some(d) = duration {
+            if now.duration_since(started) >= d {
+                reason = format!("duration of {:.1} s reached", d.as_secs_f64());
+                break;
+            }
+        }
+        // Heartbeats.
+        for slot in &mut slots {
+            while let Some(beat) = slot.health.receive() {
+                let pid_matches = slot.running.as_ref().is_some_and(|r| r.pid == beat.pid);
+                if !pid_matches {
+                    continue;
+                }
+                slot.last_beat = now;
+                slot.report.last_health = Some(*beat);
+                if let Phase::Starting { since } = slot.phase {
+                    say(format!(
+                        "{} is ready (pid {}, {:.0} ms)",
+                        slot.spec.name,
+                        beat.pid,
+                        now.duration_since(since).as_secs_f64() * 1e3
+                    ));
+                    slot.phase = Phase::Ready;
+                }
+            }
+        }
+        // Exits, silence, startup timeouts, backoff expiry.
+        let mut fatal: Option<String> = None;
+        for slot in &mut slots {
+            if let Some(running) = &mut slot.running {
+                if let Some(ending) = running.try_ending() {
+                    let pid = running.pid;
+                    slot.running = None;
+                    slot.report.last_ending = Some(ending);
+                    let cause = slot.kill_reason.take();
+                    let failure = cause.is_some() || !ending.is_success();
+                    let policy = slot.spec.section.restart;
+                    let restart = match policy {
+                        RestartPolicy::Never => false,
+                        RestartPolicy::OnFailure => failure,
+                        RestartPolicy::Always => true,
+                    };
+                    let what = cause.map_or(ending.to_string(), |c| format!("{c}, {ending}"));
+                    if restart && slot.report.restarts < slot.spec.section.restart_limit {
+                        let backoff = slot.spec.section.restart_backoff_s
+                            * 2f64.powi(slot.report.restarts as i32);
+                        say(format!(
+                            "{} (pid {pid}) ended: {what}; restarting in {backoff:.2} s ({} of {})",
+                            slot.spec.name,
+                            slot.report.restarts + 1,
+                            slot.spec.section.restart_limit
+                        ));
+                        slot.phase = Phase::Backoff {
+                            until: now + Duration::from_secs_f64(backoff),
+                        };
+                    } else {
+                        slot.phase = Phase::Ended;
+                        if failure || policy == RestartPolicy::Always {
+                            slot.report.failed = failure;
+                        }
+                        if failure {
+                            let limit = if restart { " (restart limit reached)" } else { "" };
+                            say(format!("{} (pid {pid}) failed: {what}{limit}", slot.spec.name));
+                            if slot.spec.section.required {
+                                fatal = Some(format!("required process {} failed", slot.spec.name));
+                            }
+                        } else {
+                            say(format!("{} (pid {pid}) finished: {what}", slot.spec.name));
+                        }
+                    }
+                    continue;
+                }
+                match slot.phase {
+                    Phase::Ready if now.duration_since(slot.last_beat) > silence_timeout => {
+                        say(format!(
+                            "{} (pid {}) silent for {:.1} s: killing it",
+                            slot.spec.name,
+                            running.pid,
+                            now.duration_since(slot.last_beat).as_secs_f64()
+                        ));
+                        slot.kill_reason = Some("went silent");
+                        running.signal(libc::SIGKILL);
+                    }
+                    Phase::Starting { since } if now.duration_since(since) > startup_timeout => {
+                        say(format!(
+                            "{} (pid {}) sent no heartbeat within {:.1} s: killing it",
+                            slot.spec.name,
+                            running.pid,
+                            startup_timeout.as_secs_f64()
+                        ));
+                        slot.kill_reason = Some("no heartbeat at startup");
+                        running.signal(libc::SIGKILL);
+                    }
+                    _ => {}
+                }
+            }
+        }
+        if let Some(fatal) = fatal {
+            reason = fatal;
+            break;
+        }
+        // Starts: a waiting process whose dependencies are ready, or a backoff that expired.
+        let ready: Vec<String> = slots
+            .iter()
+            .filter(|s| s.is_ready() || matches!(s.phase, Phase::Ended) && !s.report.failed)
+            .map(|s| s.spec.name.clone())
+            .collect();
+        let mut spawn_failure = None;
+        for slot in &mut slots {
+            let due = match slot.phase {
+                Phase::Waiting => slot.spec.section.depends_on.iter().all(|d| ready.contains(d)),
+                Phase::Backoff { until } => now >= until,
+                _ => false,
+            };
+            if !due {
+                continue;
+            }
+            let restart = matches!(slot.phase, Phase::Backoff { .. });
+            let console_ref = &console;
+            match child::spawn(&slot.spec, &ctx, slot.settings.as_deref(), console_ref) {
+                Ok(running) => {
+                    if restart {
+                        slot.report.restarts += 1;
+                    }
+                    slot.report.pids.push(running.pid);
+                    slot.running = Some(running);
+                    slot.phase = Phase::Starting { since: now };
+                    slot.last_beat = now;
+                }
+                Err(err) => {
+                    slot.phase = Phase::Ended;
+                    slot.report.failed = true;
+                    spawn_failure = Some(format!("cannot start {}: {err}", slot.spec.name));
+                }
+            }
+        }
+        if let Some(failure) = spawn_failure {
+            reason = failure;
+            break;
+        }
+        // The task ends when every source has finished.
+        let sources: Vec<&Slot> = slots.iter().filter(|s| s.spec.section.source).collect();
+        if !sources.is_empty()
+            && sources
+                .iter()
+                .all(|s| matches!(s.phase, Phase::Ended) && !s.report.failed)
+        {
+            reason = "every source finished".to_string();
+            break;
+        }
+        if now.duration_since(last_status) >= STATUS_PERIOD {
+            let text = status_line(&slots, started, &mut last_out);
+            if let Ok(mut c) = console.lock() {
+                c.status(text);
+            }
+            last_status = now;
+        }
+    }
+
+    say(format!("stopping: {reason}"));
+    shutdown(&mut slots, Duration::from_secs_f64(pipeline.grace_period_s), &say);
+    // Final heartbeats carry the last counters.
+    for slot in &mut slots {
+        while let Some(beat) = slot.health.receive() {
+            if slot.report.pids.last() == Some(&beat.pid) {
+                slot.report.last_health = Some(*beat);
+            }
+        }
+    }
+    let elapsed_s = started.elapsed().as_secs_f64();
+    let processes = slots.into_iter().map(|s| s.report).collect();
+    drop(transport);
+    if let Err(err) = ipc_types::admin::remove_stale_resources(&prefix) {
+        say(format!("cleanup of prefix {prefix:?} failed: {err}"));
+    }
+    let leftovers = ipc_types::admin::resource_files(&prefix);
+    if let Ok(mut c) = console.lock() {
+        c.finish();
+    }
+    Ok(RunReport {
+        reason,
+        elapsed_s,
+        processes,
+        record: record.filter(|r| r.exists()),
+        leftovers,
+    })
+}
+
+/// Stops the children: SIGTERM to the sources, then (once they are gone) to the rest but the
+/// recorder, then to the recorder so that it flushes everything; SIGKILL to whatever is left
+/// when the grace period ends.
+fn shutdown(slots: &mut [Slot], grace: Duration, say: &impl Fn(String)) {
+    let deadline = Instant::now() + grace;
+    let stages: [fn(&ProcessSpec) -> bool; 3] = [
+        |s| s.section.source,
+        |s| !s.section.source && !s.section.recorder,
+        |s| s.section.recorder,
+    ];
+    for stage in stages {
+        for slot in slots.iter_mut().filter(|s| stage(&s.spec)) {
+            if let Some(running) = &slot.running {
+                running.signal(libc::SIGTERM);
+            }
+            slot.phase = Phase::Ended;
+        }
+        while Instant::now() < deadline {
+            let mut alive = false;
+            for slot in slots.iter_mut().filter(|s| stage(&s.spec)) {
+                if let Some(running) = &mut slot.running {
+                    match running.try_ending() {
+                        Some(ending) => {
+                            slot.report.last_ending = Some(ending);
+                            if !matches!(ending, Ending::Code(0) | Ending::Signal(libc::SIGTERM)) {
+                                say(format!("{} stopped with {ending}", slot.spec.name));
+                            }
+                            slot.running = None;
+                        }
+                        None => alive = true,
+                    }
+                }
+            }
+            if !alive {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+    for slot in slots.iter_mut() {
+        if let Some(mut running) = slot.running.take() {
+            say(format!(
+                "{} (pid {}) did not stop within the grace period of {:.1} s: SIGKILL",
+                slot.spec.name,
+                running.pid,
+                grace.as_secs_f64()
+            ));
+            running.signal(libc::SIGKILL);
+            let reap_deadline = Instant::now() + Duration::from_secs(2);
+            while running.try_ending().is_none() && Instant::now() < reap_deadline {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        }
+    }
+}
+
+fn status_line(slots: &[Slot], started: Instant, last_out: &mut [(u64, Instant)]) -> String {
+    let mut parts = vec![format!("{:6.1}s", started.elapsed().as_secs_f64())];
+    for (slot, (last, at)) in slots.iter().zip(last_out.iter_mut()) {
+        let state = match slot.phase {
+            Phase::Waiting => "wait".to_string(),
+            Phase::Starting { .. } => "start".to_string(),
+            Phase::Backoff { .. } => "backoff".to_string(),
+            Phase::Ended => if slot.report.failed { "FAILED" } else { "done" }.to_string(),
+            Phase::Ready => {
+                let health = slot.report.last_health.as_ref();
+                let state = health
+                    .and_then(|h| ProcessState::from_wire(h.state))
+                    .map_or("up", |s| match s {
+                        ProcessState::Running => "up",
+                        ProcessState::Degraded => "DEGRADED",
+                        ProcessState::Fault => "FAULT",
+                        ProcessState::Starting => "init",
+                        ProcessState::Stopping => "stop",
+                    });
+                let out = health.map_or(0, |h| h.msgs_out);
+                let dt = at.elapsed().as_secs_f64().max(1e-3);
+                let rate = out.saturating_sub(*last) as f64 / dt;
+                *last = out;
+                *at = Instant::now();
+                format!("{state} {rate:.0}/s")
+            }
+        };
+        let restarts = if slot.report.restarts > 0 {
+            format!(" r{}", slot.report.restarts)
+        } else {
+            String::new()
+        };
+        parts.push(format!("{} {state}{restarts}", slot.spec.name));
+    }
+    parts.join(" | ")
+}
+
+/// The summary printed at the end of a run.
+pub fn summary(report: &RunReport) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::new();
+    let _ = writeln!(out, "dexpipe run summary");
+    let _ = writeln!(out, "  ended:    {} after {:.1} s", report.reason, report.elapsed_s);
+    let _ = writeln!(
+        out,
+        "  {:<20} {:>8} {:>9} {:>10} {:>10} {:>8} {:>7} {:>12}  last ending",
+        "process", "pid", "restarts", "in", "out", "invalid", "missed", "latency_us"
+    );
+    for p in &report.processes {
+        let h = p.last_health.as_ref();
+        let _ = writeln!(
+            out,
+            "  {:<20} {:>8} {:>9} {:>10} {:>10} {:>8} {:>7} {:>12}  {}{}",
+            p.name,
+            p.pids.last().map_or("-".into(), |pid| pid.to_string()),
+            p.restarts,
+            h.map_or(0, |h| h.msgs_in),
+            h.map_or(0, |h| h.msgs_out),
+            h.map_or(0, |h| h.invalid_in),
+            h.map_or(0, |h| h.missed_in),
+            h.map_or("-".into(), |h| format!("{:.1}", h.last_latency_ns as f64 / 1e3)),
+            p.last_ending.map_or("stopped".into(), |e| e.to_string()),
+            if p.failed { " (FAILED)" } else { "" },
+        );
+    }
+    if let Some(record) = &report.record {
+        let size = std::fs::metadata(record).map(|m| m.len()).unwrap_or(0);
+        let _ = writeln!(out, "  recording: {} ({:.1} MiB)", record.display(), size as f64 / 1048576.0);
+    }
+    if !report.leftovers.is_empty() {
+        let _ = writeln!(out, "  WARNING: resources left: {:?}", report.leftovers);
+    }
+    let _ = writeln!(
+        out,
+        "  result:   {}",
+        if report.succeeded() { "success" } else { "FAILURE" }
+    );
+    out
+}

@@ -1,0 +1,290 @@
+//! Multi-process integration tests of dexpipe, their fixture processes (`test-source`,
+//! `test-sink`: small test-only processes, not product stubs) and the harness the tests share:
+//! unique iceoryx2 prefixes, a supervisor handle that watches its console, deadlines instead
+//! of sleeps, and the check that nothing is left in /dev/shm.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::{channel, Receiver, RecvTimeoutError};
+use std::time::{Duration, Instant};
+
+use ipc_types::*;
+
+/// A test-only message on the `test/sequence` service, with overflow off: the publisher
+/// waits for a slow subscriber, so nothing is lost.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+pub struct Sequence {
+    /// Common header.
+    pub header: MsgHeader,
+    /// The value, equal to `header.seq` when sent by `test-source`.
+    pub value: u64,
+    /// A NaN here marks a malformed message.
+    pub payload: f64,
+}
+
+// SAFETY: repr(C), integers and floats only.
+unsafe impl Message for Sequence {
+    const SERVICE: ServiceDef = ServiceDef {
+        name: "test/sequence",
+        qos: Qos {
+            history: 0,
+            subscriber_buffer: 64,
+            max_publishers: 2,
+            max_subscribers: 4,
+            max_nodes: 8,
+            safe_overflow: false,
+        },
+    };
+    fn header(&self) -> &MsgHeader {
+        &self.header
+    }
+    fn header_mut(&mut self) -> &mut MsgHeader {
+        &mut self.header
+    }
+    fn validate(&self) -> Result<(), InvalidMessage> {
+        if !self.payload.is_finite() {
+            return Err(InvalidMessage {
+                field: "payload",
+                reason: "not a finite number",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Serialises the multi-process tests of one test binary: each starts several processes with
+/// 1 kHz streams, and on a 2-core machine running them side by side would only measure the
+/// scheduler. Hold the guard for the whole test.
+pub fn serial() -> std::sync::MutexGuard<'static, ()> {
+    static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    SERIAL.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// A prefix no other test or run uses.
+pub fn unique_prefix(test: &str) -> String {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.subsec_nanos())
+        .unwrap_or(0);
+    format!("dxt_{test}_{}_{nanos}_", std::process::id())
+}
+
+/// The directory holding the workspace binaries (`target/<profile>`).
+pub fn bin_dir() -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    // target/<profile>/deps/<test-binary>
+    exe.parent()
+        .and_then(Path::parent)
+        .map(Path::to_path_buf)
+        .expect("target directory")
+}
+
+/// The path of a workspace binary; panics with the command that builds it when missing.
+pub fn binary(name: &str) -> PathBuf {
+    let path = bin_dir().join(name);
+    assert!(
+        path.exists(),
+        "{} is missing: run the tests with `cargo test --workspace`, which builds every binary",
+        path.display()
+    );
+    path
+}
+
+/// The files of `prefix` left in /dev/shm and the iceoryx2 root directory.
+pub fn leftovers(prefix: &str) -> Vec<PathBuf> {
+    admin::resource_files(prefix)
+}
+
+/// A scratch directory removed on drop.
+pub struct Scratch {
+    /// Its path.
+    pub path: PathBuf,
+}
+
+impl Scratch {
+    /// A new empty directory under the system temp dir.
+    pub fn new(test: &str) -> Self {
+        let path = std::env::temp_dir().join(unique_prefix(test));
+        std::fs::create_dir_all(&path).expect("scratch dir");
+        Self { path }
+    }
+
+    /// Writes `text` to `name` inside and returns the path.
+    pub fn write(&self, name: &str, text: &str) -> PathBuf {
+        let path = self.path.join(name);
+        std::fs::write(&path, text).expect("write scratch file");
+        path
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.path);
+    }
+}
+
+/// A `dexpipe` supervisor started by a test, with its console lines collected.
+pub struct Supervisor {
+    /// The process.
+    pub child: Child,
+    lines: Receiver<String>,
+    /// Every console line seen so far.
+    pub seen: Vec<String>,
+}
+
+impl Supervisor {
+    /// Starts `dexpipe` with `args`.
+    pub fn start(args: &[&str]) -> Self {
+        let mut child = Command::new(binary("dexpipe"))
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("start dexpipe");
+        let (tx, lines) = channel();
+        for stream in [
+            child.stderr.take().map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
+            child.stdout.take().map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
+        ]
+        .into_iter()
+        .flatten()
+        {
+            let tx = tx.clone();
+            std::thread::spawn(move || {
+                for line in BufReader::new(stream).lines().map_while(Result::ok) {
+                    if tx.send(line).is_err() {
+                        break;
+                    }
+                }
+            });
+        }
+        Self {
+            child,
+            lines,
+            seen: Vec::new(),
+        }
+    }
+
+    /// Waits until a console line satisfies `pred` (returns it) or `timeout` passes (panics
+    /// with everything seen).
+    pub fn wait_for_line(&mut self, timeout: Duration, pred: impl Fn(&str) -> bool) -> String {
+        let deadline = Instant::now() + timeout;
+        if let Some(line) = self.seen.iter().find(|l| pred(l)) {
+            return line.clone();
+        }
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.lines.recv_timeout(left) {
+                Ok(line) => {
+                    eprintln!("  | {line}");
+                    self.seen.push(line.clone());
+                    if pred(&line) {
+                        return line;
+                    }
+                }
+                Err(RecvTimeoutError::Timeout) | Err(RecvTimeoutError::Disconnected) => {
+                    panic!(
+                        "no matching supervisor line within {timeout:?}; seen:\n{}",
+                        self.seen.join("\n")
+                    )
+                }
+            }
+        }
+    }
+
+    /// Collects the remaining lines and the exit code, waiting at most `timeout`.
+    pub fn wait_exit(&mut self, timeout: Duration) -> i32 {
+        let deadline = Instant::now() + timeout;
+        loop {
+            while let Ok(line) = self.lines.try_recv() {
+                eprintln!("  | {line}");
+                self.seen.push(line);
+            }
+            if let Some(status) = self.child.try_wait().expect("wait dexpipe") {
+                // Drain what the reader threads still hold.
+                while let Ok(line) = self.lines.recv_timeout(Duration::from_millis(200)) {
+                    eprintln!("  | {line}");
+                    self.seen.push(line);
+                }
+                return status.code().unwrap_or(-1);
+            }
+            if Instant::now() > deadline {
+                let _ = self.child.kill();
+                panic!("dexpipe did not exit within {timeout:?}; seen:\n{}", self.seen.join("\n"));
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+
+    /// Sends `signal` to the supervisor.
+    pub fn signal(&self, signal: i32) {
+        send_signal(self.child.id(), signal);
+    }
+
+    /// All console output so far, one string.
+    pub fn output(&self) -> String {
+        self.seen.join("\n")
+    }
+}
+
+impl Drop for Supervisor {
+    fn drop(&mut self) {
+        if let Ok(None) = self.child.try_wait() {
+            let _ = self.child.kill();
+            let _ = self.child.wait();
+        }
+    }
+}
+
+/// Sends `signal` to `pid`.
+pub fn send_signal(pid: u32, signal: i32) {
+    // SAFETY: kill has no memory effects.
+    unsafe {
+        libc::kill(pid as i32, signal);
+    }
+}
+
+/// True while a process with `pid` exists (and is not a zombie of ours).
+pub fn process_alive(pid: u32) -> bool {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat"));
+    match stat {
+        Ok(stat) => !stat
+            .rsplit(')')
+            .next()
+            .is_some_and(|rest| rest.trim_start().starts_with('Z')),
+        Err(_) => false,
+    }
+}
+
+/// Extracts the pid from a supervisor line `"<name> is ready (pid N, ...)"`.
+pub fn ready_pid(line: &str) -> Option<u32> {
+    let rest = line.split("(pid ").nth(1)?;
+    rest.split([',', ')']).next()?.trim().parse().ok()
+}
+
+/// Polls `cond` every 10 ms until it holds or `timeout` passes.
+pub fn wait_until(timeout: Duration, what: &str, mut cond: impl FnMut() -> bool) {
+    let deadline = Instant::now() + timeout;
+    while !cond() {
+        assert!(Instant::now() < deadline, "timed out after {timeout:?} waiting for {what}");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+}
+
+/// The `rerun` command-line tool, if installed.
+pub fn rerun_cli() -> Option<PathBuf> {
+    let ok = |p: &Path| {
+        Command::new(p)
+            .arg("--version")
+            .output()
+            .is_ok_and(|o| o.status.success())
+    };
+    std::env::var_os("PATH")
+        .into_iter()
+        .flat_map(|p| std::env::split_paths(&p).collect::<Vec<_>>())
+        .map(|d| d.join("rerun"))
+        .find(|p| ok(p))
+}
