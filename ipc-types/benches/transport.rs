@@ -17,7 +17,12 @@ use std::time::{Duration, Instant};
 
 use ipc_types::*;
 
-const SIZES: [(usize, &str); 4] = [(64, "64 B"), (64 << 10, "64 KiB"), (1 << 20, "1 MiB"), (4 << 20, "4 MiB")];
+const SIZES: [(usize, &str); 4] = [
+    (64, "64 B"),
+    (64 << 10, "64 KiB"),
+    (1 << 20, "1 MiB"),
+    (4 << 20, "4 MiB"),
+];
 
 #[derive(Clone, Copy, PartialEq)]
 enum Mode {
@@ -36,7 +41,8 @@ fn header(bytes: usize) -> FrameHeader {
 }
 
 fn touch(pixels: &[u8]) -> u64 {
-    pixels.iter().step_by(4096).map(|&b| b as u64).sum::<u64>() + *pixels.last().unwrap_or(&0) as u64
+    pixels.iter().step_by(4096).map(|&b| b as u64).sum::<u64>()
+        + *pixels.last().unwrap_or(&0) as u64
 }
 
 fn samples_for(bytes: usize) -> (usize, Duration) {
@@ -81,7 +87,10 @@ fn iceoryx_latency(prefix: &str, bytes: usize, mode: Mode) -> Stats {
             let deadline = Instant::now() + Duration::from_secs(60);
             while lat.len() < count && Instant::now() < deadline {
                 if mode == Mode::EventDriven {
-                    waiter.wait(Duration::from_millis(100), &mut woken).expect("wait").ok();
+                    waiter
+                        .wait(Duration::from_millis(100), &mut woken)
+                        .expect("wait")
+                        .ok();
                     if !woken.fired(&on_frame) {
                         continue;
                     }
@@ -214,7 +223,10 @@ fn socket_throughput(bytes: usize) -> (f64, f64) {
 fn main() {
     // `cargo bench` passes `--bench`; a filter argument is not supported.
     let prefix = format!("dxbench_{}_", std::process::id());
-    println!("transport one-way latency (us) and throughput, {} cores", std::thread::available_parallelism().map_or(0, |n| n.get()));
+    println!(
+        "transport one-way latency (us) and throughput, {} cores",
+        std::thread::available_parallelism().map_or(0, |n| n.get())
+    );
     println!();
     println!("| payload | transport | p50 us | p99 us | max us | msgs/s | GB/s |");
     println!("|---|---|---:|---:|---:|---:|---:|");
@@ -250,6 +262,10 @@ fn main() {
             event / first,
             socket / event
         );
+    }
+    // iceoryx2 keeps one node-counter segment per prefix; remove it as the supervisor does.
+    if let Err(err) = admin::remove_stale_resources(&prefix) {
+        eprintln!("cleanup failed: {err}");
     }
     let leftovers = admin::resource_files(&prefix);
     assert!(leftovers.is_empty(), "bench left {leftovers:?}");

@@ -81,7 +81,10 @@ pub fn list_services(prefix: &str) -> Result<Vec<ServiceInfo>, TransportError> {
             name: static_details.name().as_str().to_string(),
             pattern,
             payload_type,
-            nodes: details.dynamic_details.as_ref().map_or(0, |d| d.nodes.len()),
+            nodes: details
+                .dynamic_details
+                .as_ref()
+                .map_or(0, |d| d.nodes.len()),
         });
         CallbackProgression::Continue
     })
@@ -151,7 +154,14 @@ pub fn remove_stale_resources(prefix: &str) -> Result<CleanupReport, TransportEr
 
 /// The iceoryx2 root directory (`/tmp/iceoryx2/` by default).
 pub fn root_dir() -> PathBuf {
-    PathBuf::from(Config::global_config().global.root_path().as_string().to_string())
+    crate::transport::quiet_iceoryx2_log();
+    PathBuf::from(
+        Config::global_config()
+            .global
+            .root_path()
+            .as_string()
+            .to_string(),
+    )
 }
 
 /// Every file or directory whose name starts with `prefix` in `/dev/shm` and, recursively, in

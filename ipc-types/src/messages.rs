@@ -133,7 +133,10 @@ impl MsgHeader {
             return Err(invalid("header.seq", "sequence numbers start at 1"));
         }
         if self.origin_stamp_ns > self.stamp_ns {
-            return Err(invalid("header.origin_stamp_ns", "origin is later than the stamp"));
+            return Err(invalid(
+                "header.origin_stamp_ns",
+                "origin is later than the stamp",
+            ));
         }
         Ok(())
     }
@@ -152,7 +155,10 @@ pub const IDENTITY_TRANSFORM: Transform = [
     [0.0, 0.0, 0.0, 1.0],
 ];
 
-fn finite_rows<const N: usize>(field: &'static str, rows: &[[f64; N]]) -> Result<(), InvalidMessage> {
+fn finite_rows<const N: usize>(
+    field: &'static str,
+    rows: &[[f64; N]],
+) -> Result<(), InvalidMessage> {
     rows.iter().try_for_each(|row| finite(field, row))
 }
 
@@ -641,7 +647,11 @@ impl ControlCommand {
         for f in &self.fingers[..n] {
             finite(
                 "fingers",
-                &[f.actuator_force_n, f.position_setpoint_m, f.force_setpoint_n],
+                &[
+                    f.actuator_force_n,
+                    f.position_setpoint_m,
+                    f.force_setpoint_n,
+                ],
             )?;
             known("fingers.mode", ControlMode::from_wire(f.mode))?;
         }

@@ -10,11 +10,11 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use std::time::Instant;
 
+use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher as IoxPublisher;
 use iceoryx2::port::subscriber::Subscriber as IoxSubscriber;
-use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
 use iceoryx2::waitset::WaitSetRunResult;
@@ -182,7 +182,7 @@ pub fn config_for_prefix(prefix: &str) -> Result<Config, TransportError> {
 
 /// iceoryx2 logs through its own logger; keep it to errors (it would warn on every start that
 /// no iceoryx2 config file exists, which is expected) unless `IOX2_LOG_LEVEL` says otherwise.
-fn quiet_iceoryx2_log() {
+pub(crate) fn quiet_iceoryx2_log() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| iceoryx2::prelude::set_log_level_from_env_or(LogLevel::Error));
 }
@@ -259,8 +259,10 @@ impl Transport {
     fn pubsub<T: Message>(
         &self,
         name: &str,
-    ) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>, TransportError>
-    {
+    ) -> Result<
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>,
+        TransportError,
+    > {
         let qos = T::SERVICE.qos;
         let service_name = ServiceName::new(name).map_err(|err| service_err(name, err))?;
         self.node
@@ -334,8 +336,7 @@ impl Transport {
         TransportError,
     > {
         let def = CAMERA_FRAME;
-        let service_name =
-            ServiceName::new(def.name).map_err(|err| service_err(def.name, err))?;
+        let service_name = ServiceName::new(def.name).map_err(|err| service_err(def.name, err))?;
         self.node
             .service_builder(&service_name)
             .publish_subscribe::<[u8]>()
@@ -352,7 +353,10 @@ impl Transport {
 
     /// The `camera/frame` publisher, its shared memory statically allocated for frames of up
     /// to `max_frame_bytes` (the largest configured `stride * height`).
-    pub fn frame_publisher(&self, max_frame_bytes: usize) -> Result<FramePublisher, TransportError> {
+    pub fn frame_publisher(
+        &self,
+        max_frame_bytes: usize,
+    ) -> Result<FramePublisher, TransportError> {
         let name = CAMERA_FRAME.name;
         let publisher = self
             .frame_service()?
@@ -628,9 +632,10 @@ impl<T: Message> Subscriber<T> {
                     return None;
                 }
                 Err(err) => {
-                    self.checker
-                        .warn
-                        .warn(&self.checker.service, format_args!("receive failed: {err:?}"));
+                    self.checker.warn.warn(
+                        &self.checker.service,
+                        format_args!("receive failed: {err:?}"),
+                    );
                     return None;
                 }
             };
@@ -692,10 +697,17 @@ impl FramePublisher {
             });
         }
         let name = CAMERA_FRAME.name;
-        let mut sample = self
+        let sample = self
             .publisher
             .loan_slice_uninit(bytes)
             .map_err(|err| send_err(name, err))?;
+        // SAFETY: the frame segment is shared memory that the OS zero-fills when it is created
+        // and that only ever holds bytes written by earlier frames, so every byte of the slice
+        // is initialised; `u8` has no invalid bit patterns. Skipping the zeroing keeps the
+        // renderer the only writer of each pixel (no extra pass over a 2 MB frame).
+        let mut sample = unsafe { sample.assume_init() };
+        render(sample.payload_mut());
+        // Stamped once the pixels are written: the stamp is the publish time.
         self.seq += 1;
         let now = monotonic_now_ns();
         let user_header = sample.user_header_mut();
@@ -707,12 +719,6 @@ impl FramePublisher {
             schema_version: SCHEMA_VERSION,
             reserved: 0,
         };
-        // SAFETY: the frame segment is shared memory that the OS zero-fills when it is created
-        // and that only ever holds bytes written by earlier frames, so every byte of the slice
-        // is initialised; `u8` has no invalid bit patterns. Skipping the zeroing keeps the
-        // renderer the only writer of each pixel (no extra pass over a 2 MB frame).
-        let mut sample = unsafe { sample.assume_init() };
-        render(sample.payload_mut());
         sample.send().map_err(|err| send_err(name, err))?;
         self.notifier.notify().map_err(|err| send_err(name, err))?;
         self.counters.msgs_out.fetch_add(1, Ordering::Relaxed);
@@ -767,9 +773,10 @@ impl FrameSubscriber {
                     return None;
                 }
                 Err(err) => {
-                    self.checker
-                        .warn
-                        .warn(&self.checker.service, format_args!("receive failed: {err:?}"));
+                    self.checker.warn.warn(
+                        &self.checker.service,
+                        format_args!("receive failed: {err:?}"),
+                    );
                     return None;
                 }
             };
@@ -935,7 +942,11 @@ impl Waiter {
 
     /// Waits until an attachment fires or `timeout` passes, and records what fired in `woken`.
     /// `Err(Stop::Signal)` once a termination signal was received.
-    pub fn wait(&self, timeout: Duration, woken: &mut Woken) -> Result<Result<(), Stop>, TransportError> {
+    pub fn wait(
+        &self,
+        timeout: Duration,
+        woken: &mut Woken,
+    ) -> Result<Result<(), Stop>, TransportError> {
         woken.ids.clear();
         let result = self
             .waitset

@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used)]
 //! The transport in one process: publish, wake, receive, validate, frames, heartbeats,
 //! cleanup. Each test runs under its own prefix.
 
@@ -14,7 +15,8 @@ fn prefix(test: &str) -> String {
 fn assert_clean_after_cleanup(prefix: &str) {
     let left = admin::resource_files(prefix);
     assert!(
-        left.iter().all(|p| p.to_string_lossy().ends_with(".global_mgmt")),
+        left.iter()
+            .all(|p| p.to_string_lossy().ends_with(".global_mgmt")),
         "left after the last node: {left:?}"
     );
     admin::remove_stale_resources(prefix).unwrap();
@@ -43,7 +45,10 @@ fn messages_are_stamped_delivered_in_order_and_wake_the_waiter() {
                 .unwrap();
             assert_eq!(seq, i);
         }
-        waiter.wait(Duration::from_secs(5), &mut woken).unwrap().unwrap();
+        waiter
+            .wait(Duration::from_secs(5), &mut woken)
+            .unwrap()
+            .unwrap();
         assert!(woken.fired(&on_state));
         // Copy out: a subscriber may borrow only a couple of samples at a time.
         let got: Vec<PlantState> = std::iter::from_fn(|| sub.receive().map(|m| *m)).collect();
@@ -72,42 +77,46 @@ fn messages_are_stamped_delivered_in_order_and_wake_the_waiter() {
 fn invalid_messages_are_counted_and_dropped() {
     let prefix = prefix("invalid");
     {
-    let transport = Transport::open("invalid", &prefix).unwrap();
-    let sub = transport.subscriber::<ControlCommand>().unwrap();
-    let mut publisher = transport.publisher::<ControlCommand>().unwrap();
-    let valid = |c: &mut ControlCommand| {
-        c.phase = TaskPhase::Hold.to_wire();
-        c.status = CommandStatus::Ok.to_wire();
-        c.num_fingers = 2;
-        c.fingers[0].mode = ControlMode::Force.to_wire();
-    };
-    publisher.publish(None, valid).unwrap();
-    publisher
-        .publish(None, |c| {
-            valid(c);
-            c.fingers[1].actuator_force_n = f64::NAN;
-        })
-        .unwrap();
-    publisher
-        .publish(None, |c| {
-            valid(c);
-            c.num_fingers = MAX_FINGERS as u32 + 1;
-        })
-        .unwrap();
-    publisher
-        .publish(None, |c| {
-            valid(c);
-            c.phase = 77;
-        })
-        .unwrap();
-    publisher.publish(None, valid).unwrap();
-    let got: Vec<u64> = std::iter::from_fn(|| sub.receive())
-        .map(|m| m.header.seq)
-        .collect();
-    assert_eq!(got, [1, 5]);
-    assert_eq!(sub.invalid_count(), 3);
-    assert_eq!(sub.missed_count(), 0, "a dropped message is not a missed one");
-    assert_eq!(transport.counters().snapshot().invalid_in, 3);
+        let transport = Transport::open("invalid", &prefix).unwrap();
+        let sub = transport.subscriber::<ControlCommand>().unwrap();
+        let mut publisher = transport.publisher::<ControlCommand>().unwrap();
+        let valid = |c: &mut ControlCommand| {
+            c.phase = TaskPhase::Hold.to_wire();
+            c.status = CommandStatus::Ok.to_wire();
+            c.num_fingers = 2;
+            c.fingers[0].mode = ControlMode::Force.to_wire();
+        };
+        publisher.publish(None, valid).unwrap();
+        publisher
+            .publish(None, |c| {
+                valid(c);
+                c.fingers[1].actuator_force_n = f64::NAN;
+            })
+            .unwrap();
+        publisher
+            .publish(None, |c| {
+                valid(c);
+                c.num_fingers = MAX_FINGERS as u32 + 1;
+            })
+            .unwrap();
+        publisher
+            .publish(None, |c| {
+                valid(c);
+                c.phase = 77;
+            })
+            .unwrap();
+        publisher.publish(None, valid).unwrap();
+        let got: Vec<u64> = std::iter::from_fn(|| sub.receive())
+            .map(|m| m.header.seq)
+            .collect();
+        assert_eq!(got, [1, 5]);
+        assert_eq!(sub.invalid_count(), 3);
+        assert_eq!(
+            sub.missed_count(),
+            0,
+            "a dropped message is not a missed one"
+        );
+        assert_eq!(transport.counters().snapshot().invalid_in, 3);
     }
     assert_clean_after_cleanup(&prefix);
 }
@@ -147,56 +156,60 @@ fn validation_names_the_field() {
 fn frames_travel_as_slices_with_their_header_and_oversize_is_refused() {
     let prefix = prefix("frames");
     {
-    let transport = Transport::open("frames", &prefix).unwrap();
-    let sub = transport.frame_subscriber().unwrap();
-    let (w, h, stride) = (64u32, 48u32, 80u32);
-    let mut publisher = transport.frame_publisher((stride * h) as usize).unwrap();
-    let header = FrameHeader {
-        width_px: w,
-        height_px: h,
-        stride_bytes: stride,
-        format: PixelFormat::Mono8.to_wire(),
-        intrinsics: Intrinsics {
-            fx_px: 50.0,
-            fy_px: 50.0,
-            cx_px: 32.0,
-            cy_px: 24.0,
-        },
-        ..Default::default()
-    };
-    let mut written_at = 0usize;
-    publisher
-        .publish(header, None, |pixels| {
-            written_at = pixels.as_ptr() as usize;
-            for (i, p) in pixels.iter_mut().enumerate() {
-                *p = (i % 256) as u8;
-            }
-        })
-        .unwrap();
-    let frame = sub.receive().expect("a frame");
-    assert_eq!(frame.header().width_px, w);
-    assert_eq!(frame.header().header.seq, 1);
-    assert_eq!(frame.pixels().len(), (stride * h) as usize);
-    assert!(frame.pixels().iter().enumerate().all(|(i, &p)| p == (i % 256) as u8));
-    assert_ne!(written_at, 0);
-    drop(frame);
-    let too_big = FrameHeader {
-        height_px: h + 1,
-        ..header
-    };
-    assert!(matches!(
-        publisher.publish(too_big, None, |_| {}),
-        Err(TransportError::FrameTooLarge { .. })
-    ));
-    // A header that lies about its stride is dropped by the subscriber.
-    let bad = FrameHeader {
-        stride_bytes: w - 1,
-        height_px: h,
-        ..header
-    };
-    publisher.publish(bad, None, |_| {}).unwrap();
-    assert!(sub.receive().is_none());
-    assert_eq!(sub.invalid_count(), 1);
+        let transport = Transport::open("frames", &prefix).unwrap();
+        let sub = transport.frame_subscriber().unwrap();
+        let (w, h, stride) = (64u32, 48u32, 80u32);
+        let mut publisher = transport.frame_publisher((stride * h) as usize).unwrap();
+        let header = FrameHeader {
+            width_px: w,
+            height_px: h,
+            stride_bytes: stride,
+            format: PixelFormat::Mono8.to_wire(),
+            intrinsics: Intrinsics {
+                fx_px: 50.0,
+                fy_px: 50.0,
+                cx_px: 32.0,
+                cy_px: 24.0,
+            },
+            ..Default::default()
+        };
+        let mut written_at = 0usize;
+        publisher
+            .publish(header, None, |pixels| {
+                written_at = pixels.as_ptr() as usize;
+                for (i, p) in pixels.iter_mut().enumerate() {
+                    *p = (i % 256) as u8;
+                }
+            })
+            .unwrap();
+        let frame = sub.receive().expect("a frame");
+        assert_eq!(frame.header().width_px, w);
+        assert_eq!(frame.header().header.seq, 1);
+        assert_eq!(frame.pixels().len(), (stride * h) as usize);
+        assert!(frame
+            .pixels()
+            .iter()
+            .enumerate()
+            .all(|(i, &p)| p == (i % 256) as u8));
+        assert_ne!(written_at, 0);
+        drop(frame);
+        let too_big = FrameHeader {
+            height_px: h + 1,
+            ..header
+        };
+        assert!(matches!(
+            publisher.publish(too_big, None, |_| {}),
+            Err(TransportError::FrameTooLarge { .. })
+        ));
+        // A header that lies about its stride is dropped by the subscriber.
+        let bad = FrameHeader {
+            stride_bytes: w - 1,
+            height_px: h,
+            ..header
+        };
+        publisher.publish(bad, None, |_| {}).unwrap();
+        assert!(sub.receive().is_none());
+        assert_eq!(sub.invalid_count(), 1);
     }
     assert_clean_after_cleanup(&prefix);
 }
@@ -205,18 +218,18 @@ fn frames_travel_as_slices_with_their_header_and_oversize_is_refused() {
 fn heartbeats_carry_the_counters_and_the_state() {
     let prefix = prefix("heartbeat");
     {
-    let transport = Transport::open("beating", &prefix).unwrap();
-    let health = transport.health_subscriber("beating").unwrap();
-    let mut heartbeat = transport.heartbeat().unwrap();
-    heartbeat.set_state(ProcessState::Degraded, "inputs stale");
-    transport.counters().cycle_overrun();
-    heartbeat.beat().unwrap();
-    let h = health.receive().expect("a heartbeat");
-    assert_eq!(h.process_name(), "beating");
-    assert_eq!(h.status(), "inputs stale");
-    assert_eq!(h.state, ProcessState::Degraded.to_wire());
-    assert_eq!(h.pid, std::process::id());
-    assert_eq!(h.cycle_overruns, 1);
+        let transport = Transport::open("beating", &prefix).unwrap();
+        let health = transport.health_subscriber("beating").unwrap();
+        let mut heartbeat = transport.heartbeat().unwrap();
+        heartbeat.set_state(ProcessState::Degraded, "inputs stale");
+        transport.counters().cycle_overrun();
+        heartbeat.beat().unwrap();
+        let h = health.receive().expect("a heartbeat");
+        assert_eq!(h.process_name(), "beating");
+        assert_eq!(h.status(), "inputs stale");
+        assert_eq!(h.state, ProcessState::Degraded.to_wire());
+        assert_eq!(h.pid, std::process::id());
+        assert_eq!(h.cycle_overruns, 1);
     }
     assert_clean_after_cleanup(&prefix);
 }
@@ -231,7 +244,9 @@ fn services_are_listed_and_resources_removed_with_the_last_node() {
         assert!(services
             .iter()
             .any(|s| s.name == "grasp/plan" && s.pattern == "publish-subscribe"));
-        assert!(services.iter().any(|s| s.name == "grasp/plan" && s.pattern == "event"));
+        assert!(services
+            .iter()
+            .any(|s| s.name == "grasp/plan" && s.pattern == "event"));
         let nodes = admin::list_nodes(&prefix).unwrap();
         assert!(nodes.iter().any(|n| n.name == "lister" && n.alive));
         assert!(!admin::resource_files(&prefix).is_empty());

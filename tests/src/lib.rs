@@ -59,7 +59,9 @@ unsafe impl Message for Sequence {
 /// scheduler. Hold the guard for the whole test.
 pub fn serial() -> std::sync::MutexGuard<'static, ()> {
     static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    SERIAL.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+    SERIAL
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 /// A prefix no other test or run uses.
@@ -146,8 +148,14 @@ impl Supervisor {
             .expect("start dexpipe");
         let (tx, lines) = channel();
         for stream in [
-            child.stderr.take().map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
-            child.stdout.take().map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
+            child
+                .stderr
+                .take()
+                .map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
+            child
+                .stdout
+                .take()
+                .map(|s| Box::new(s) as Box<dyn std::io::Read + Send>),
         ]
         .into_iter()
         .flatten()
@@ -213,7 +221,10 @@ impl Supervisor {
             }
             if Instant::now() > deadline {
                 let _ = self.child.kill();
-                panic!("dexpipe did not exit within {timeout:?}; seen:\n{}", self.seen.join("\n"));
+                panic!(
+                    "dexpipe did not exit within {timeout:?}; seen:\n{}",
+                    self.seen.join("\n")
+                );
             }
             std::thread::sleep(Duration::from_millis(10));
         }
@@ -269,7 +280,10 @@ pub fn ready_pid(line: &str) -> Option<u32> {
 pub fn wait_until(timeout: Duration, what: &str, mut cond: impl FnMut() -> bool) {
     let deadline = Instant::now() + timeout;
     while !cond() {
-        assert!(Instant::now() < deadline, "timed out after {timeout:?} waiting for {what}");
+        assert!(
+            Instant::now() < deadline,
+            "timed out after {timeout:?} waiting for {what}"
+        );
         std::thread::sleep(Duration::from_millis(10));
     }
 }

@@ -1,3 +1,4 @@
+#![allow(clippy::unwrap_used)]
 //! The backbone through the supervisor: real binaries, an isolated prefix per test, deadlines
 //! instead of sleeps, and nothing left in /dev/shm.
 
@@ -136,7 +137,11 @@ fn stream_at_1khz_for_5s_is_lossless_in_order_and_recorded() {
     assert_eq!(r["states_invalid"], 0, "{r:?}");
     assert!(logs.join("test-source.log").exists());
     assert_recording_has_every_stream(&rrd);
-    assert!(leftovers(&prefix).is_empty(), "left: {:?}", leftovers(&prefix));
+    assert!(
+        leftovers(&prefix).is_empty(),
+        "left: {:?}",
+        leftovers(&prefix)
+    );
 }
 
 #[test]
@@ -172,8 +177,11 @@ fn malformed_messages_are_counted_and_dropped_and_the_consumer_keeps_running() {
     // The sink consumed to the very end: the last message came after the last malformed one.
     assert_eq!(r["sequence_last"], 3000, "{r:?}");
     let sink_log = std::fs::read_to_string(logs.join("test-sink.log")).unwrap();
-    assert!(sink_log.contains("not a finite number"), "{sink_log}");
-    assert!(sink_log.contains("length over capacity"), "{sink_log}");
+    // Logged once per burst (one line a second names the field and how many more followed).
+    assert!(
+        sink_log.contains("plant/state: dropped an invalid message: field `"),
+        "{sink_log}"
+    );
     assert!(leftovers(&prefix).is_empty());
 }
 
@@ -193,7 +201,12 @@ fn sigkilled_child_is_restarted_and_its_stream_resumes_and_nothing_is_left() {
     let result = scratch.path.join("sink.txt");
     let cfg = scratch.write(
         "run.toml",
-        &config("restart", "rate_hz = 500.0\nall_streams = false", &result, false),
+        &config(
+            "restart",
+            "rate_hz = 500.0\nall_streams = false",
+            &result,
+            false,
+        ),
     );
     let logs = scratch.path.join("logs");
     let mut sup = Supervisor::start(&[
@@ -217,26 +230,34 @@ fn sigkilled_child_is_restarted_and_its_stream_resumes_and_nothing_is_left() {
         let probe = Transport::open("test-probe", &prefix).expect("probe");
         let health = probe.health_subscriber("test-sink").expect("health");
         let mut first: Option<Health> = None;
-        wait_until(Duration::from_secs(20), "the restarted sink to receive", || {
-            while let Some(h) = health.receive() {
-                if h.pid != new_pid {
-                    continue;
+        wait_until(
+            Duration::from_secs(20),
+            "the restarted sink to receive",
+            || {
+                while let Some(h) = health.receive() {
+                    if h.pid != new_pid {
+                        continue;
+                    }
+                    match &first {
+                        None => first = Some(*h),
+                        Some(f) if h.msgs_in > f.msgs_in + 100 => return true,
+                        Some(_) => {}
+                    }
                 }
-                match &first {
-                    None => first = Some(*h),
-                    Some(f) if h.msgs_in > f.msgs_in + 100 => return true,
-                    Some(_) => {}
-                }
-            }
-            false
-        });
+                false
+            },
+        );
     }
     sup.signal(libc::SIGINT);
     assert_eq!(sup.wait_exit(RUN_TIMEOUT), 0, "{}", sup.output());
     for pid in [sink_pid, new_pid, source_pid] {
         assert!(!process_alive(pid), "pid {pid} outlived the supervisor");
     }
-    assert!(leftovers(&prefix).is_empty(), "left: {:?}", leftovers(&prefix));
+    assert!(
+        leftovers(&prefix).is_empty(),
+        "left: {:?}",
+        leftovers(&prefix)
+    );
 }
 
 #[test]
@@ -291,7 +312,11 @@ fn sigint_stops_every_child_within_the_grace_period_and_flushes_the_recording() 
     // The sink wrote its result on SIGTERM: it stopped cleanly, not by SIGKILL.
     assert!(parse_result(&result)["states_received"] > 0);
     assert_recording_has_every_stream(&rrd);
-    assert!(leftovers(&prefix).is_empty(), "left: {:?}", leftovers(&prefix));
+    assert!(
+        leftovers(&prefix).is_empty(),
+        "left: {:?}",
+        leftovers(&prefix)
+    );
 }
 
 fn run_bad(cfg_text: &str, expect: &[&str]) {
@@ -330,7 +355,10 @@ fn bad_configs_fail_clearly_before_anything_starts() {
     );
     // A missing binary.
     run_bad(
-        &good.replace("binary = \"test-sink\"", "binary = \"no-such-dexpipe-binary\""),
+        &good.replace(
+            "binary = \"test-sink\"",
+            "binary = \"no-such-dexpipe-binary\"",
+        ),
         &["processes.test-sink.binary", "no-such-dexpipe-binary"],
     );
     // A dependency cycle.

@@ -85,7 +85,11 @@ pub fn parse_json<T: DeserializeOwned>(text: &str) -> Result<T, ToolError> {
     let de = &mut serde_json::Deserializer::from_str(text);
     serde_path_to_error::deserialize(de).map_err(|err| {
         let path = err.path().to_string();
-        let field = if path == "." { "<root>".to_string() } else { path };
+        let field = if path == "." {
+            "<root>".to_string()
+        } else {
+            path
+        };
         ToolError::Input {
             field,
             message: err.into_inner().to_string(),
@@ -119,8 +123,10 @@ mod tests {
 
     #[test]
     fn malformed_input_names_the_field() {
-        let err = parse_json::<Problem>(r#"{"mu": 0.3, "contacts": [{"normal": [1, 0]}, {"normal": "x"}]}"#)
-            .expect_err("must fail");
+        let err = parse_json::<Problem>(
+            r#"{"mu": 0.3, "contacts": [{"normal": [1, 0]}, {"normal": "x"}]}"#,
+        )
+        .expect_err("must fail");
         match err {
             ToolError::Input { field, .. } => assert_eq!(field, "contacts[1].normal"),
             other => panic!("unexpected error {other:?}"),

@@ -24,6 +24,7 @@
 
 mod camera;
 mod file_source;
+pub mod node;
 mod path;
 mod render;
 mod shape;

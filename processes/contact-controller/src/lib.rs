@@ -40,6 +40,7 @@
 pub mod control;
 pub mod design;
 pub mod hand;
+pub mod node;
 pub mod sequencer;
 pub mod watchdog;
 

@@ -34,6 +34,7 @@
 //! points has area N - B/2 - 1 (Pick's theorem), not N.
 
 mod moments;
+pub mod node;
 mod threshold;
 
 pub use moments::{polygon_moments, Moments};

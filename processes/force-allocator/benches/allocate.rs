@@ -155,25 +155,30 @@ fn main() {
         let (median, p99) = stats(&mut times);
         println!("| {faces} | default (active set), reduced problem only | {median:.2} | {p99:.2} | {worst:.1e} |");
 
-        // Algorithm 1 (thesis), end to end, cold.
+        // Algorithm 1 (thesis), end to end, cold; cases that hit the iteration cap are counted.
         let mut times = Vec::new();
         let mut worst: f64 = 0.0;
-        let mut iterations = 0usize;
-        for (contacts, wrench) in &set {
+        let (mut iterations, mut converged, mut capped) = (0usize, 0usize, 0usize);
+        for ((contacts, wrench), norm) in set.iter().zip(&reference) {
             let start = Instant::now();
             let s = Allocator::new(Method::DualGradient)
                 .solve(contacts, MU, faces, *wrench)
                 .unwrap();
-            times.push(start.elapsed().as_secs_f64() * 1e6);
-            assert_eq!(s.status, Status::Optimal);
-            iterations += s.iterations;
-            let norm = reference[times.len() - 1];
-            worst = worst.max((s.norm_n - norm).abs() / norm);
+            let elapsed = start.elapsed().as_secs_f64() * 1e6;
+            match s.status {
+                Status::Optimal => {
+                    times.push(elapsed);
+                    converged += 1;
+                    iterations += s.iterations;
+                    worst = worst.max((s.norm_n - norm).abs() / norm);
+                }
+                _ => capped += 1,
+            }
         }
         let (median, p99) = stats(&mut times);
         println!(
-            "| {faces} | Algorithm 1 (dual gradient), contacts to forces, mean {:.0} iterations | {median:.2} | {p99:.2} | {worst:.1e} |",
-            iterations as f64 / set.len() as f64
+            "| {faces} | Algorithm 1 (dual gradient), contacts to forces: {converged} converged (mean {:.0} iterations), {capped} at the 10^6 cap | {median:.2} | {p99:.2} | {worst:.1e} |",
+            iterations as f64 / converged.max(1) as f64
         );
 
         // Clarabel, default settings and tightened tolerances.

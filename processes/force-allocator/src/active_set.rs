@@ -79,11 +79,8 @@ impl Factor {
         let q = self.r.len();
         let mut x = w.to_vec();
         for i in (0..q).rev() {
-            let mut value = x[i];
-            for j in i + 1..q {
-                value -= self.r[j][i] * x[j];
-            }
-            x[i] = value / self.r[i][i];
+            let tail: f64 = (i + 1..q).map(|j| self.r[j][i] * x[j]).sum();
+            x[i] = (x[i] - tail) / self.r[i][i];
         }
         x
     }
@@ -93,11 +90,8 @@ impl Factor {
         let q = self.r.len();
         let mut y = c.to_vec();
         for i in 0..q {
-            let mut value = y[i];
-            for j in 0..i {
-                value -= self.r[i][j] * y[j];
-            }
-            y[i] = value / self.r[i][i];
+            let head: f64 = self.r[i].iter().zip(&y).take(i).map(|(r, v)| r * v).sum();
+            y[i] = (y[i] - head) / self.r[i][i];
         }
         y
     }

@@ -57,7 +57,7 @@ impl Contact {
     pub fn planar(position_m: [f64; 2], inward_normal: [f64; 2]) -> Result<Self, AllocError> {
         let length =
             (inward_normal[0] * inward_normal[0] + inward_normal[1] * inward_normal[1]).sqrt();
-        if !(length.is_finite() && length > 0.0) || !position_m.iter().all(|v| v.is_finite()) {
+        if !(length.is_finite() && length > 0.0 && position_m.iter().all(|v| v.is_finite())) {
             return Err(AllocError::InvalidContact {
                 index: 0,
                 reason: "planar contact needs a finite position and a finite non-zero normal"
@@ -145,7 +145,7 @@ impl GraspMap {
             )));
         }
         let width = rows.first().map_or(0, Vec::len);
-        if width == 0 || width % 3 != 0 {
+        if width == 0 || !width.is_multiple_of(3) {
             return Err(AllocError::InvalidGraspMap(format!(
                 "expected 3n columns (n >= 1), got {width}"
             )));

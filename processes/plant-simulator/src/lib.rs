@@ -23,6 +23,8 @@ mod finger;
 mod noise;
 mod paths;
 
+pub mod node;
+
 pub use finger::{ContactKind, ContactModel, FingerConfig, FingerTruth};
 pub use noise::GaussianNoise;
 pub use paths::{CameraKeyframe, CameraPath, ObjectKeyframe, ObjectPath, Transform};

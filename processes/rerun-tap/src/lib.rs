@@ -159,7 +159,11 @@ impl Tapped for TrackedGrasp {
         )?;
         let status = TrackStatus::from_wire(self.status).map_or("?", |s| s.name());
         let method = TrackMethod::from_wire(self.method).map_or("?", |s| s.name());
-        let level = if self.status == TrackStatus::Lost.to_wire() { "WARN" } else { "INFO" };
+        let level = if self.status == TrackStatus::Lost.to_wire() {
+            "WARN"
+        } else {
+            "INFO"
+        };
         tap.text_on_change("grasp-tracker", format!("grasp {status} ({method})"), level)
     }
 }
@@ -170,14 +174,21 @@ impl Tapped for GraspPlan {
         let points = self.contacts[..n]
             .iter()
             .map(|c| [c.position_m[0] as f32, c.position_m[1] as f32]);
-        tap.rec.log("object/contacts", &rerun::Points2D::new(points))?;
+        tap.rec
+            .log("object/contacts", &rerun::Points2D::new(points))?;
         tap.scalars("grasp/plan/step", [self.current_step as f64])?;
         tap.scalars("grasp/plan/quality", [self.quality])?;
         let status = PlanStatus::from_wire(self.status).map_or("?", |s| s.name());
-        let contacts: Vec<u32> = self.contacts[..n].iter().map(|c| c.boundary_index).collect();
+        let contacts: Vec<u32> = self.contacts[..n]
+            .iter()
+            .map(|c| c.boundary_index)
+            .collect();
         tap.text_on_change(
             "grasp-planner",
-            format!("plan {status}: contacts {contacts:?}, step {}/{}", self.current_step, self.num_steps),
+            format!(
+                "plan {status}: contacts {contacts:?}, step {}/{}",
+                self.current_step, self.num_steps
+            ),
             "INFO",
         )
     }
@@ -186,12 +197,19 @@ impl Tapped for GraspPlan {
 impl Tapped for ForceSetpoint {
     fn log_to(&self, tap: &mut TapState) -> Result<(), rerun::RecordingStreamError> {
         let n = (self.num_contacts as usize).min(MAX_CONTACTS);
-        tap.scalars("force/contacts_n", self.forces_n[..n].iter().flatten().copied())?;
+        tap.scalars(
+            "force/contacts_n",
+            self.forces_n[..n].iter().flatten().copied(),
+        )?;
         tap.scalars("force/norm_n", [self.norm_n])?;
         tap.scalars("force/iterations", [self.iterations as f64])?;
         tap.scalars("force/solve_us", [self.solve_ns as f64 / 1e3])?;
         let status = AllocationStatus::from_wire(self.status).map_or("?", |s| s.name());
-        let level = if self.status == AllocationStatus::Optimal.to_wire() { "INFO" } else { "WARN" };
+        let level = if self.status == AllocationStatus::Optimal.to_wire() {
+            "INFO"
+        } else {
+            "WARN"
+        };
         tap.text_on_change("force-allocator", format!("allocation {status}"), level)
     }
 }
@@ -206,8 +224,16 @@ impl Tapped for ControlCommand {
         tap.scalars("control/phase", [self.phase as f64])?;
         let phase = TaskPhase::from_wire(self.phase).map_or("?", |s| s.name());
         let status = CommandStatus::from_wire(self.status).map_or("?", |s| s.name());
-        let level = if self.status == CommandStatus::Ok.to_wire() { "INFO" } else { "WARN" };
-        tap.text_on_change("contact-controller", format!("phase {phase}, {status}"), level)
+        let level = if self.status == CommandStatus::Ok.to_wire() {
+            "INFO"
+        } else {
+            "WARN"
+        };
+        tap.text_on_change(
+            "contact-controller",
+            format!("phase {phase}, {status}"),
+            level,
+        )
     }
 }
 
@@ -215,12 +241,19 @@ impl Tapped for PlantState {
     fn log_to(&self, tap: &mut TapState) -> Result<(), rerun::RecordingStreamError> {
         let fingers = &self.fingers[..(self.num_fingers as usize).min(MAX_FINGERS)];
         tap.scalars("plant/position_m", fingers.iter().map(|f| f.position_m))?;
-        tap.scalars("plant/velocity_m_per_s", fingers.iter().map(|f| f.velocity_m_per_s))?;
+        tap.scalars(
+            "plant/velocity_m_per_s",
+            fingers.iter().map(|f| f.velocity_m_per_s),
+        )?;
         tap.scalars("plant/force_n", fingers.iter().map(|f| f.force_n))?;
         tap.scalars("plant/object_status", [self.object_status as f64])?;
         let object = ObjectStatus::from_wire(self.object_status).map_or("?", |s| s.name());
         let status = PlantStatus::from_wire(self.status).map_or("?", |s| s.name());
-        let level = if self.status == PlantStatus::Ok.to_wire() { "INFO" } else { "WARN" };
+        let level = if self.status == PlantStatus::Ok.to_wire() {
+            "INFO"
+        } else {
+            "WARN"
+        };
         tap.text_on_change("plant", format!("plant {status}, object {object}"), level)
     }
 }
@@ -296,14 +329,21 @@ fn drain_one<T: Tapped>(
     }
     if n > 0 {
         state.logged += n;
-        *counts.per_stream.entry(T::SERVICE.name.to_string()).or_default() += n;
+        *counts
+            .per_stream
+            .entry(T::SERVICE.name.to_string())
+            .or_default() += n;
     }
     Ok(())
 }
 
 impl<'t> Tap<'t> {
     /// Opens the recording and subscribes to every stream.
-    pub fn new(transport: &'t Transport, settings: TapSettings, sink: &Sink) -> Result<Self, TapError> {
+    pub fn new(
+        transport: &'t Transport,
+        settings: TapSettings,
+        sink: &Sink,
+    ) -> Result<Self, TapError> {
         settings.validate()?;
         let application_id = rerun::ApplicationId::try_new(settings.application_id.clone())
             .map_err(|err| TapError::Settings(format!("application_id: {err}")))?;
@@ -393,7 +433,11 @@ impl<'t> Tap<'t> {
             }
             self.last_image_stamp_ns = Some(header.header.stamp_ns);
             set_time(&self.state.rec, &header.header);
-            let (w, h, stride) = (header.width_px, header.height_px, header.stride_bytes as usize);
+            let (w, h, stride) = (
+                header.width_px,
+                header.height_px,
+                header.stride_bytes as usize,
+            );
             let mut pixels = Vec::with_capacity(w as usize * h as usize);
             for row in frame.pixels().chunks(stride).take(h as usize) {
                 pixels.extend_from_slice(&row[..w as usize]);

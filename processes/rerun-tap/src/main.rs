@@ -77,7 +77,9 @@ fn run(args: Args) -> anyhow::Result<()> {
         if woken.fired(&drain) {
             let started = std::time::Instant::now();
             tap.drain()?;
-            transport.counters().set_last_cycle_ns(started.elapsed().as_nanos() as u64);
+            transport
+                .counters()
+                .set_last_cycle_ns(started.elapsed().as_nanos() as u64);
         }
         if woken.fired(&discover) {
             tap.discover_health()?;

@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::{Arc, Mutex};
 
-use crate::console::Console;
 use crate::config::ProcessSpec;
+use crate::console::Console;
 
 /// How a child process ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -109,7 +109,11 @@ pub fn command(spec: &ProcessSpec, ctx: &LaunchContext, settings: Option<&Path>)
 }
 
 /// Checks a child's settings without starting it: runs `<binary> --check [--settings FILE]`.
-pub fn check(spec: &ProcessSpec, ctx: &LaunchContext, settings: Option<&Path>) -> Result<(), String> {
+pub fn check(
+    spec: &ProcessSpec,
+    ctx: &LaunchContext,
+    settings: Option<&Path>,
+) -> Result<(), String> {
     let mut cmd = command(spec, ctx, settings);
     cmd.arg("--check").stdin(Stdio::null());
     let output = cmd

@@ -33,7 +33,9 @@ pub enum ConfigError {
         message: String,
     },
     /// A process depends on one that is not configured.
-    #[error("{file}: key `processes.{process}.depends_on`: no process named {missing:?} is configured")]
+    #[error(
+        "{file}: key `processes.{process}.depends_on`: no process named {missing:?} is configured"
+    )]
     UnknownDependency {
         file: String,
         process: String,
@@ -90,6 +92,9 @@ pub struct PipelineSection {
     pub log_dir: PathBuf,
     /// Recording written by the recorder process when `--record` is not given.
     pub record: Option<PathBuf>,
+    /// When true the run succeeds only if the plant reported the object held at some point.
+    #[serde(default)]
+    pub require_held: bool,
 }
 
 fn default_name() -> String {
@@ -258,7 +263,10 @@ fn check_values(schema: &FileSchema, file: &str) -> Result<(), ConfigError> {
     }
     if let Some(d) = p.duration_s {
         if !(d.is_finite() && d > 0.0) {
-            return Err(err("pipeline.duration_s".into(), "expected a positive number of seconds"));
+            return Err(err(
+                "pipeline.duration_s".into(),
+                "expected a positive number of seconds",
+            ));
         }
     }
     if p.prefix.is_empty()
@@ -278,12 +286,17 @@ fn check_values(schema: &FileSchema, file: &str) -> Result<(), ConfigError> {
     }
     let recorders = schema.processes.values().filter(|s| s.recorder).count();
     if recorders > 1 {
-        return Err(err("processes.*.recorder".into(), "at most one process can be the recorder"));
+        return Err(err(
+            "processes.*.recorder".into(),
+            "at most one process can be the recorder",
+        ));
     }
     for (name, s) in &schema.processes {
         if name.is_empty()
             || name.len() > ipc_types::PROCESS_NAME_LEN
-            || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
+            || !name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
         {
             return Err(err(
                 format!("processes.{name}"),
@@ -297,7 +310,10 @@ fn check_values(schema: &FileSchema, file: &str) -> Result<(), ConfigError> {
             ));
         }
         if s.binary.is_empty() {
-            return Err(err(format!("processes.{name}.binary"), "expected an executable name"));
+            return Err(err(
+                format!("processes.{name}.binary"),
+                "expected an executable name",
+            ));
         }
     }
     Ok(())
@@ -375,7 +391,11 @@ pub fn resolve_binary(binary: &str, bin_dir: Option<&Path>) -> Option<PathBuf> {
     }
     let beside = bin_dir.map(|d| d.join(binary));
     let on_path = std::env::var_os("PATH")
-        .map(|p| std::env::split_paths(&p).map(|d| d.join(binary)).collect::<Vec<_>>())
+        .map(|p| {
+            std::env::split_paths(&p)
+                .map(|d| d.join(binary))
+                .collect::<Vec<_>>()
+        })
         .unwrap_or_default();
     beside.into_iter().chain(on_path).find(|p| is_executable(p))
 }
@@ -414,14 +434,20 @@ depends_on = ["b", "a"]
         let err = parse(&text).unwrap_err().to_string();
         assert!(err.starts_with("test.toml:"), "{err}");
         assert!(err.contains("speed"), "{err}");
-        let text = BASE.replace("binary = \"true\"\ndepends_on = [\"a\"]", "binary = \"true\"\ndepend_on = [\"a\"]");
+        let text = BASE.replace(
+            "binary = \"true\"\ndepends_on = [\"a\"]",
+            "binary = \"true\"\ndepend_on = [\"a\"]",
+        );
         let err = parse(&text).unwrap_err().to_string();
         assert!(err.contains("depend_on"), "{err}");
     }
 
     #[test]
     fn wrong_type_says_what_was_expected() {
-        let text = BASE.replace("prefix = \"t_\"", "prefix = \"t_\"\ngrace_period_s = \"long\"");
+        let text = BASE.replace(
+            "prefix = \"t_\"",
+            "prefix = \"t_\"\ngrace_period_s = \"long\"",
+        );
         let err = parse(&text).unwrap_err().to_string();
         assert!(err.contains("grace_period_s"), "{err}");
         assert!(err.contains("expected"), "{err}");
@@ -429,7 +455,10 @@ depends_on = ["b", "a"]
 
     #[test]
     fn cycle_is_reported() {
-        let text = BASE.replace("[processes.a]\nbinary = \"true\"", "[processes.a]\nbinary = \"true\"\ndepends_on = [\"c\"]");
+        let text = BASE.replace(
+            "[processes.a]\nbinary = \"true\"",
+            "[processes.a]\nbinary = \"true\"\ndepends_on = [\"c\"]",
+        );
         match parse(&text).unwrap_err() {
             ConfigError::Cycle { cycle, .. } => {
                 assert_eq!(cycle.first(), cycle.last());
@@ -441,16 +470,28 @@ depends_on = ["b", "a"]
 
     #[test]
     fn missing_binary_and_dependency() {
-        let text = BASE.replace("[processes.c]\nbinary = \"true\"", "[processes.c]\nbinary = \"no-such-binary-dexpipe\"");
-        assert!(matches!(parse(&text).unwrap_err(), ConfigError::MissingBinary { .. }));
+        let text = BASE.replace(
+            "[processes.c]\nbinary = \"true\"",
+            "[processes.c]\nbinary = \"no-such-binary-dexpipe\"",
+        );
+        assert!(matches!(
+            parse(&text).unwrap_err(),
+            ConfigError::MissingBinary { .. }
+        ));
         let text = BASE.replace("depends_on = [\"a\"]", "depends_on = [\"x\"]");
-        assert!(matches!(parse(&text).unwrap_err(), ConfigError::UnknownDependency { .. }));
+        assert!(matches!(
+            parse(&text).unwrap_err(),
+            ConfigError::UnknownDependency { .. }
+        ));
     }
 
     #[test]
     fn out_of_range_values() {
         let text = BASE.replace("prefix = \"t_\"", "prefix = \"t/../\"");
-        assert!(parse(&text).unwrap_err().to_string().contains("pipeline.prefix"));
+        assert!(parse(&text)
+            .unwrap_err()
+            .to_string()
+            .contains("pipeline.prefix"));
         let text = BASE.replace("prefix = \"t_\"", "prefix = \"t_\"\nduration_s = -1.0");
         assert!(parse(&text).unwrap_err().to_string().contains("duration_s"));
     }

@@ -25,7 +25,10 @@ pub fn topics(prefix: &str) -> Result<String, InspectError> {
         .filter(|s| s.pattern == "publish-subscribe")
         .collect();
     if pubsub.is_empty() {
-        let _ = writeln!(out, "no services under prefix {prefix:?} (is a pipeline running with this prefix?)");
+        let _ = writeln!(
+            out,
+            "no services under prefix {prefix:?} (is a pipeline running with this prefix?)"
+        );
         return Ok(out);
     }
     let _ = writeln!(out, "{:<28} {:>6}  payload", "service", "nodes");
@@ -75,7 +78,12 @@ pub fn echo(prefix: &str, service: &str, count: Option<u64>) -> Result<(), Inspe
                         / frame.pixels().len().max(1) as f64;
                     if print(format!(
                         "seq {} stamp {} {}x{} stride {} mean grey {:.1}",
-                        h.header.seq, h.header.stamp_ns, h.width_px, h.height_px, h.stride_bytes, mean
+                        h.header.seq,
+                        h.header.stamp_ns,
+                        h.width_px,
+                        h.height_px,
+                        h.stride_bytes,
+                        mean
                     )) {
                         break;
                     }
@@ -92,64 +100,81 @@ pub fn echo(prefix: &str, service: &str, count: Option<u64>) -> Result<(), Inspe
             m.centroid_px[0],
             m.centroid_px[1]
         )),
-        "grasp/plan" => echo_typed!(transport.subscriber::<GraspPlan>()?, |m: &GraspPlan| format!(
-            "seq {} {} contacts {:?} step {}/{} quality {:.4}",
-            m.header.seq,
-            PlanStatus::from_wire(m.status).map_or("?", |s| s.name()),
-            m.contacts[..(m.num_contacts as usize).min(MAX_CONTACTS)]
-                .iter()
-                .map(|c| c.boundary_index)
-                .collect::<Vec<_>>(),
-            m.current_step,
-            m.num_steps,
-            m.quality
-        )),
-        "grasp/tracked" => echo_typed!(transport.subscriber::<TrackedGrasp>()?, |m: &TrackedGrasp| format!(
-            "seq {} contour {} {} {} points {:?}",
-            m.header.seq,
-            m.contour_seq,
-            TrackMethod::from_wire(m.method).map_or("?", |s| s.name()),
-            TrackStatus::from_wire(m.status).map_or("?", |s| s.name()),
-            &m.image_points_px[..(m.num_points as usize).min(MAX_CONTACTS)]
-        )),
-        "force/setpoint" => echo_typed!(transport.subscriber::<ForceSetpoint>()?, |m: &ForceSetpoint| format!(
-            "seq {} {} norm {:.3} N forces {:?} iterations {} solve {} ns",
-            m.header.seq,
-            AllocationStatus::from_wire(m.status).map_or("?", |s| s.name()),
-            m.norm_n,
-            &m.forces_n[..(m.num_contacts as usize).min(MAX_CONTACTS)],
-            m.iterations,
-            m.solve_ns
-        )),
-        "control/command" => echo_typed!(transport.subscriber::<ControlCommand>()?, |m: &ControlCommand| format!(
-            "seq {} state {} {} {} u_n {:?}",
-            m.header.seq,
-            m.state_seq,
-            TaskPhase::from_wire(m.phase).map_or("?", |s| s.name()),
-            CommandStatus::from_wire(m.status).map_or("?", |s| s.name()),
-            m.fingers[..(m.num_fingers as usize).min(MAX_FINGERS)]
-                .iter()
-                .map(|f| f.actuator_force_n)
-                .collect::<Vec<_>>()
-        )),
-        "plant/state" => echo_typed!(transport.subscriber::<PlantState>()?, |m: &PlantState| format!(
-            "seq {} t {:.3} s {} {} x_m {:?} f_n {:?}",
-            m.header.seq,
-            m.sim_time_ns as f64 / 1e9,
-            ObjectStatus::from_wire(m.object_status).map_or("?", |s| s.name()),
-            PlantStatus::from_wire(m.status).map_or("?", |s| s.name()),
-            m.fingers[..(m.num_fingers as usize).min(MAX_FINGERS)]
-                .iter()
-                .map(|f| f.position_m)
-                .collect::<Vec<_>>(),
-            m.fingers[..(m.num_fingers as usize).min(MAX_FINGERS)]
-                .iter()
-                .map(|f| f.force_n)
-                .collect::<Vec<_>>()
-        )),
+        "grasp/plan" => echo_typed!(
+            transport.subscriber::<GraspPlan>()?,
+            |m: &GraspPlan| format!(
+                "seq {} {} contacts {:?} step {}/{} quality {:.4}",
+                m.header.seq,
+                PlanStatus::from_wire(m.status).map_or("?", |s| s.name()),
+                m.contacts[..(m.num_contacts as usize).min(MAX_CONTACTS)]
+                    .iter()
+                    .map(|c| c.boundary_index)
+                    .collect::<Vec<_>>(),
+                m.current_step,
+                m.num_steps,
+                m.quality
+            )
+        ),
+        "grasp/tracked" => echo_typed!(
+            transport.subscriber::<TrackedGrasp>()?,
+            |m: &TrackedGrasp| format!(
+                "seq {} contour {} {} {} points {:?}",
+                m.header.seq,
+                m.contour_seq,
+                TrackMethod::from_wire(m.method).map_or("?", |s| s.name()),
+                TrackStatus::from_wire(m.status).map_or("?", |s| s.name()),
+                &m.image_points_px[..(m.num_points as usize).min(MAX_CONTACTS)]
+            )
+        ),
+        "force/setpoint" => echo_typed!(
+            transport.subscriber::<ForceSetpoint>()?,
+            |m: &ForceSetpoint| format!(
+                "seq {} {} norm {:.3} N forces {:?} iterations {} solve {} ns",
+                m.header.seq,
+                AllocationStatus::from_wire(m.status).map_or("?", |s| s.name()),
+                m.norm_n,
+                &m.forces_n[..(m.num_contacts as usize).min(MAX_CONTACTS)],
+                m.iterations,
+                m.solve_ns
+            )
+        ),
+        "control/command" => echo_typed!(
+            transport.subscriber::<ControlCommand>()?,
+            |m: &ControlCommand| format!(
+                "seq {} state {} {} {} u_n {:?}",
+                m.header.seq,
+                m.state_seq,
+                TaskPhase::from_wire(m.phase).map_or("?", |s| s.name()),
+                CommandStatus::from_wire(m.status).map_or("?", |s| s.name()),
+                m.fingers[..(m.num_fingers as usize).min(MAX_FINGERS)]
+                    .iter()
+                    .map(|f| f.actuator_force_n)
+                    .collect::<Vec<_>>()
+            )
+        ),
+        "plant/state" => echo_typed!(
+            transport.subscriber::<PlantState>()?,
+            |m: &PlantState| format!(
+                "seq {} t {:.3} s {} {} x_m {:?} f_n {:?}",
+                m.header.seq,
+                m.sim_time_ns as f64 / 1e9,
+                ObjectStatus::from_wire(m.object_status).map_or("?", |s| s.name()),
+                PlantStatus::from_wire(m.status).map_or("?", |s| s.name()),
+                m.fingers[..(m.num_fingers as usize).min(MAX_FINGERS)]
+                    .iter()
+                    .map(|f| f.position_m)
+                    .collect::<Vec<_>>(),
+                m.fingers[..(m.num_fingers as usize).min(MAX_FINGERS)]
+                    .iter()
+                    .map(|f| f.force_n)
+                    .collect::<Vec<_>>()
+            )
+        ),
         other => match other.strip_prefix(HEALTH_PREFIX) {
             Some(process) if !process.is_empty() => {
-                echo_typed!(transport.health_subscriber(process)?, |m: &Health| describe_health(m))
+                echo_typed!(transport.health_subscriber(process)?, |m: &Health| {
+                    describe_health(m)
+                })
             }
             _ => return Err(InspectError::UnknownService(other.to_string())),
         },
@@ -208,7 +233,10 @@ pub fn status(prefix: &str, wait: Duration) -> Result<String, InspectError> {
     for (process, health) in processes.iter().zip(latest) {
         match health {
             Some(h) => out.push_str(&describe_health(&h)),
-            None => out.push_str(&format!("{process}: no heartbeat within {:.1} s", wait.as_secs_f64())),
+            None => out.push_str(&format!(
+                "{process}: no heartbeat within {:.1} s",
+                wait.as_secs_f64()
+            )),
         }
         out.push('\n');
     }

@@ -142,7 +142,10 @@ fn main() -> ExitCode {
                     ExitCode::from(2)
                 }
                 Err(err) => {
-                    eprintln!("dexpipe: {:#}", anyhow::Error::from(err).context("the run could not start"));
+                    eprintln!(
+                        "dexpipe: {:#}",
+                        anyhow::Error::from(err).context("the run could not start")
+                    );
                     ExitCode::FAILURE
                 }
             }

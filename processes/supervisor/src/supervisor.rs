@@ -5,7 +5,10 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use ipc_types::{Health, ProcessState, Subscriber, Transport};
+use ipc_types::{
+    CommandStatus, ControlCommand, Health, ObjectStatus, PlantState, ProcessState, Subscriber,
+    TaskPhase, Transport,
+};
 
 use crate::child::{self, Ending, LaunchContext, Running};
 use crate::config::{PipelineConfig, ProcessSpec, RestartPolicy};
@@ -83,12 +86,60 @@ pub struct RunReport {
     pub record: Option<PathBuf>,
     /// Resources of the prefix left after the cleanup (should be none).
     pub leftovers: Vec<PathBuf>,
+    /// What the task did, from `control/command` and `plant/state`.
+    pub task: TaskReport,
+    /// The run must see the object held to succeed (`pipeline.require_held`).
+    pub require_held: bool,
+}
+
+/// The task as the supervisor saw it on `control/command` and `plant/state`.
+#[derive(Debug, Clone, Default)]
+pub struct TaskReport {
+    /// Task phases reached, in order of first appearance.
+    pub phases: Vec<TaskPhase>,
+    /// The plant reported the object held at least once.
+    pub held: bool,
+    /// The plant reported the object slipping at least once.
+    pub slipped: bool,
+    /// The controller's command was in its safe state at least once.
+    pub safe_commands: bool,
+    /// Last end-to-end latency plant/state -> control/command seen, ns.
+    pub last_command_latency_ns: Option<u64>,
+}
+
+impl TaskReport {
+    fn observe_command(&mut self, command: &ControlCommand) {
+        if let Some(phase) = TaskPhase::from_wire(command.phase) {
+            if !self.phases.contains(&phase) {
+                self.phases.push(phase);
+            }
+        }
+        if command.status == CommandStatus::Safe.to_wire() {
+            self.safe_commands = true;
+        }
+        self.last_command_latency_ns = Some(
+            command
+                .header
+                .stamp_ns
+                .saturating_sub(command.header.origin_stamp_ns),
+        );
+    }
+
+    fn observe_state(&mut self, state: &PlantState) {
+        match ObjectStatus::from_wire(state.object_status) {
+            Some(ObjectStatus::Held) => self.held = true,
+            Some(ObjectStatus::Slipping) => self.slipped = true,
+            _ => {}
+        }
+    }
 }
 
 impl RunReport {
-    /// True when no required process failed for good.
+    /// True when no required process failed for good (and, with `require_held`, the object
+    /// was held).
     pub fn succeeded(&self) -> bool {
         self.processes.iter().all(|p| !(p.required && p.failed))
+            && (!self.require_held || self.task.held)
     }
 }
 
@@ -136,10 +187,19 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
         c.fit_names(config.processes.iter().map(|p| p.name.as_str()));
     }
     let pipeline = &config.pipeline;
-    let prefix = options.prefix.clone().unwrap_or_else(|| pipeline.prefix.clone());
-    let log_dir = options.log_dir.clone().unwrap_or_else(|| pipeline.log_dir.clone());
+    let prefix = options
+        .prefix
+        .clone()
+        .unwrap_or_else(|| pipeline.prefix.clone());
+    let log_dir = options
+        .log_dir
+        .clone()
+        .unwrap_or_else(|| pipeline.log_dir.clone());
     let record = options.record.clone().or_else(|| pipeline.record.clone());
-    let duration = options.duration_s.or(pipeline.duration_s).map(Duration::from_secs_f64);
+    let duration = options
+        .duration_s
+        .or(pipeline.duration_s)
+        .map(Duration::from_secs_f64);
     std::fs::create_dir_all(&log_dir).map_err(|source| RunError::Io {
         path: log_dir.display().to_string(),
         source,
@@ -178,6 +238,9 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
     }
 
     let transport = Transport::open(SUPERVISOR_NODE, &prefix)?;
+    let commands = transport.subscriber::<ControlCommand>()?;
+    let states = transport.subscriber::<PlantState>()?;
+    let mut task = TaskReport::default();
     let mut slots = Vec::with_capacity(config.processes.len());
     for (spec, settings) in config.processes.iter().zip(settings_files) {
         slots.push(Slot {
@@ -245,6 +308,13 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
                 }
             }
         }
+        // The task: every command and state waiting (the buffers hold 256 periods).
+        while let Some(command) = commands.receive() {
+            task.observe_command(&command);
+        }
+        while let Some(state) = states.receive() {
+            task.observe_state(&state);
+        }
         // Exits, silence, startup timeouts, backoff expiry.
         let mut fatal: Option<String> = None;
         for slot in &mut slots {
@@ -280,8 +350,15 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
                             slot.report.failed = failure;
                         }
                         if failure {
-                            let limit = if restart { " (restart limit reached)" } else { "" };
-                            say(format!("{} (pid {pid}) failed: {what}{limit}", slot.spec.name));
+                            let limit = if restart {
+                                " (restart limit reached)"
+                            } else {
+                                ""
+                            };
+                            say(format!(
+                                "{} (pid {pid}) failed: {what}{limit}",
+                                slot.spec.name
+                            ));
                             if slot.spec.section.required {
                                 fatal = Some(format!("required process {} failed", slot.spec.name));
                             }
@@ -329,7 +406,12 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
         let mut spawn_failure = None;
         for slot in &mut slots {
             let due = match slot.phase {
-                Phase::Waiting => slot.spec.section.depends_on.iter().all(|d| ready.contains(d)),
+                Phase::Waiting => slot
+                    .spec
+                    .section
+                    .depends_on
+                    .iter()
+                    .all(|d| ready.contains(d)),
                 Phase::Backoff { until } => now >= until,
                 _ => false,
             };
@@ -379,7 +461,11 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
     }
 
     say(format!("stopping: {reason}"));
-    shutdown(&mut slots, Duration::from_secs_f64(pipeline.grace_period_s), &say);
+    shutdown(
+        &mut slots,
+        Duration::from_secs_f64(pipeline.grace_period_s),
+        &say,
+    );
     // Final heartbeats carry the last counters.
     for slot in &mut slots {
         while let Some(beat) = slot.health.receive() {
@@ -390,6 +476,8 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
     }
     let elapsed_s = started.elapsed().as_secs_f64();
     let processes = slots.into_iter().map(|s| s.report).collect();
+    drop(commands);
+    drop(states);
     drop(transport);
     if let Err(err) = ipc_types::admin::remove_stale_resources(&prefix) {
         say(format!("cleanup of prefix {prefix:?} failed: {err}"));
@@ -404,6 +492,8 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
         processes,
         record: record.filter(|r| r.exists()),
         leftovers,
+        task,
+        require_held: pipeline.require_held,
     })
 }
 
@@ -505,7 +595,11 @@ pub fn summary(report: &RunReport) -> String {
     use std::fmt::Write as _;
     let mut out = String::new();
     let _ = writeln!(out, "dexpipe run summary");
-    let _ = writeln!(out, "  ended:    {} after {:.1} s", report.reason, report.elapsed_s);
+    let _ = writeln!(
+        out,
+        "  ended:    {} after {:.1} s",
+        report.reason, report.elapsed_s
+    );
     let _ = writeln!(
         out,
         "  {:<20} {:>8} {:>9} {:>10} {:>10} {:>8} {:>7} {:>12}  last ending",
@@ -523,14 +617,54 @@ pub fn summary(report: &RunReport) -> String {
             h.map_or(0, |h| h.msgs_out),
             h.map_or(0, |h| h.invalid_in),
             h.map_or(0, |h| h.missed_in),
-            h.map_or("-".into(), |h| format!("{:.1}", h.last_latency_ns as f64 / 1e3)),
+            h.map_or("-".into(), |h| format!(
+                "{:.1}",
+                h.last_latency_ns as f64 / 1e3
+            )),
             p.last_ending.map_or("stopped".into(), |e| e.to_string()),
             if p.failed { " (FAILED)" } else { "" },
         );
     }
+    let task = &report.task;
+    if !task.phases.is_empty() {
+        let phases: Vec<&str> = task.phases.iter().map(|p| p.name()).collect();
+        let _ = writeln!(out, "  task:     phases {}", phases.join(" -> "));
+        let _ = writeln!(
+            out,
+            "            object {}{}{}",
+            if task.held { "held" } else { "never held" },
+            if task.slipped {
+                ", slipped at times"
+            } else {
+                ""
+            },
+            if task.safe_commands {
+                "; the controller went to its safe state"
+            } else {
+                ""
+            },
+        );
+        if let Some(ns) = task.last_command_latency_ns {
+            let _ = writeln!(
+                out,
+                "            plant/state -> control/command {:.1} us (last)",
+                ns as f64 / 1e3
+            );
+        }
+    } else if report.require_held {
+        let _ = writeln!(out, "  task:     no control/command seen");
+    }
+    if report.require_held && !task.held {
+        let _ = writeln!(out, "  the object was never held (pipeline.require_held)");
+    }
     if let Some(record) = &report.record {
         let size = std::fs::metadata(record).map(|m| m.len()).unwrap_or(0);
-        let _ = writeln!(out, "  recording: {} ({:.1} MiB)", record.display(), size as f64 / 1048576.0);
+        let _ = writeln!(
+            out,
+            "  recording: {} ({:.1} MiB)",
+            record.display(),
+            size as f64 / 1048576.0
+        );
     }
     if !report.leftovers.is_empty() {
         let _ = writeln!(out, "  WARNING: resources left: {:?}", report.leftovers);
@@ -538,7 +672,11 @@ pub fn summary(report: &RunReport) -> String {
     let _ = writeln!(
         out,
         "  result:   {}",
-        if report.succeeded() { "success" } else { "FAILURE" }
+        if report.succeeded() {
+            "success"
+        } else {
+            "FAILURE"
+        }
     );
     out
 }

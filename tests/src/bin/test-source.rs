@@ -87,7 +87,11 @@ fn run(args: Args) -> anyhow::Result<()> {
         if woken.fired(&tick) {
             // Catch up on late ticks so that the rate holds on average.
             let due = (started.elapsed().as_secs_f64() * settings.rate_hz) as u64 + 1;
-            let due = if settings.count > 0 { due.min(settings.count) } else { due };
+            let due = if settings.count > 0 {
+                due.min(settings.count)
+            } else {
+                due
+            };
             while sent < due {
                 sent += 1;
                 let value = sent;
@@ -95,7 +99,8 @@ fn run(args: Args) -> anyhow::Result<()> {
                     m.value = value;
                     m.payload = 1.0;
                 })?;
-                let malformed = settings.malformed_every > 0 && sent % settings.malformed_every == 0;
+                let malformed =
+                    settings.malformed_every > 0 && sent.is_multiple_of(settings.malformed_every);
                 let kind = (sent / settings.malformed_every.max(1)) % 2;
                 states.publish(None, |s| {
                     s.sim_time_ns = value * 1_000_000;

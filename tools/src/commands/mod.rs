@@ -1,8 +1,8 @@
 //! One module per toolbox command. A command module has `Args` (its `clap::Args`) and
 //! `run(args) -> Result<serde_json::Value, ToolError>`.
 pub mod allocate;
-pub mod force_closure;
-pub mod regrasp;
 pub mod contours;
 pub mod design_controller;
+pub mod force_closure;
+pub mod regrasp;
 pub mod simulate_contact;

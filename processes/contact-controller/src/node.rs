@@ -1,0 +1,716 @@
+//! The contact-controller process: the [`HandController`] on `plant/state` ->
+//! `control/command`.
+//!
+//! The loop has its own interval timer at the control period, so that it keeps publishing
+//! (safe) commands when the plant is gone: each period without a fresh `plant/state` is a
+//! `HandController::step(None, ..)`, and after `stale_limit_periods` of them the command is
+//! `Safe` (no force, fingers retract) and the heartbeat says `Fault`, until states return.
+//! With `react_to_state = true` (the default) a `plant/state` is answered as soon as it
+//! arrives rather than at the next tick, which keeps the round trip short; the tick then only
+//! steps when no state came in its period.
+//!
+//! `grasp/plan`, `grasp/tracked` and `force/setpoint` are read as their latest valid message.
+//! With `require_plan = false` and `require_tracking = false` (the defaults) a missing or
+//! not-ready plan or track does not hold the task in its approach, so that the controller and
+//! the plant run on their own (`config/contact.toml`).
+
+use std::time::{Duration, Instant};
+
+use ipc_types::{
+    AllocationStatus, CommandStatus as WireStatus, ControlCommand, ControlMode, ForceSetpoint,
+    GraspPlan, PlanStatus, PlantState, ProcessState, TaskPhase as WirePhase, TrackedGrasp,
+    Transport, TransportError, Waiter, Woken, HEARTBEAT_PERIOD,
+};
+use serde::Deserialize;
+
+use crate::{
+    design, CommandMode, CommandStatus, DesignRequest, FingerMeasurement, Gains, HandCommand,
+    HandConfig, HandController, MoveKind, PlanInput, PlantSample, RegraspMove, SequencerConfig,
+    SequencerInputs, Switching, TaskPhase, TrackStatus, MAX_FINGERS,
+};
+
+/// The process name: its node name and its heartbeat service `health/contact-controller`.
+pub const PROCESS_NAME: &str = "contact-controller";
+
+/// A setting that cannot be used: the key and why.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("key `{key}`: {reason}")]
+pub struct SettingsError {
+    /// The offending key.
+    pub key: String,
+    /// What is wrong with its value.
+    pub reason: String,
+}
+
+/// The switching rule, as written in the settings.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SwitchingSetting {
+    /// The thesis's force hysteresis (sec. 4.4.3).
+    Hysteresis,
+    /// The position-switching baseline (sec. 4.3).
+    Position,
+}
+
+/// The settings of the process (`[processes.contact-controller.settings]`); every key is
+/// optional. The contact parameters must describe the plant (the design rests on them).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerSettings {
+    /// Number of fingers, 1 to 4 (must match the plant).
+    pub num_fingers: usize,
+    /// Contact stiffness k_c, N/m.
+    pub stiffness_n_per_m: f64,
+    /// Contact damping b_c, N s/m.
+    pub damping_ns_per_m: f64,
+    /// Finger mass m, kg.
+    pub mass_kg: f64,
+    /// Force set-point f_c^d the gains are designed for (and the default normal force), N.
+    pub force_setpoint_n: f64,
+    /// p1 of P_o.
+    pub p1: f64,
+    /// p2 of P_o (0 < p2 < p1).
+    pub p2: f64,
+    /// Wanted robustness margin, m.
+    pub margin_m: f64,
+    /// k_f; unset = centre of its admissible interval.
+    pub kf: Option<f64>,
+    /// k_p, N/m; unset = m * 1 s^-2.
+    pub kp_n_per_m: Option<f64>,
+    /// k_d, N s/m; unset = 2 sqrt(k_p m).
+    pub kd_ns_per_m: Option<f64>,
+    /// x1^d, m; unset = `x1d_factor` times the bound of (4.8).
+    pub x1d_m: Option<f64>,
+    /// See `x1d_m`; > 1.
+    pub x1d_factor: f64,
+    /// Place of gamma1 in its interval, (0, 1).
+    pub gamma1_fraction: f64,
+    /// Place of gamma2 in its interval, (0, 1).
+    pub gamma2_fraction: f64,
+    /// The saturated controllers of sec. 4.7.
+    pub saturated: bool,
+    /// u_P, N; unset = f_c^d.
+    pub position_saturation_n: Option<f64>,
+    /// k, N s/m; unset = u_P / x2*.
+    pub saturated_damping_ns_per_m: Option<f64>,
+    /// u_F, N; unset = 2 f_c^d.
+    pub force_saturation_n: Option<f64>,
+    /// Expected force measurement noise, N (sets the contact-detection filter).
+    pub force_noise_sigma_n: f64,
+    /// Hysteresis (the thesis) or position switching (the baseline).
+    pub switching: SwitchingSetting,
+    /// Periods without a fresh plant state before the safe command.
+    pub stale_limit_periods: u32,
+    /// Control period, s.
+    pub period_s: f64,
+    /// Answer a plant state as soon as it arrives (else at the next tick).
+    pub react_to_state: bool,
+    /// Where open fingers wait (the retract point of the safe state), m.
+    pub open_position_m: f64,
+    /// Time in Hold before the regrasp sequence (or release), s.
+    pub hold_s: f64,
+    /// Duration of a slide, s.
+    pub slide_s: f64,
+    /// Time a jumping finger stays off, s.
+    pub jump_off_s: f64,
+    /// Release after the hold and the sequence; otherwise hold for good.
+    pub release: bool,
+    /// Wait for a force-closure `grasp/plan` before closing.
+    pub require_plan: bool,
+    /// Wait for a tracked grasp on `grasp/tracked` before closing.
+    pub require_tracking: bool,
+}
+
+impl Default for ControllerSettings {
+    fn default() -> Self {
+        let d = DesignRequest::new(1e4, 300.0, 1000.0, 5.0);
+        Self {
+            num_fingers: 3,
+            stiffness_n_per_m: d.kc_n_per_m,
+            damping_ns_per_m: d.bc_ns_per_m,
+            mass_kg: d.mass_kg,
+            force_setpoint_n: d.force_setpoint_n,
+            p1: d.p1,
+            p2: d.p2,
+            margin_m: d.margin_m,
+            kf: None,
+            kp_n_per_m: None,
+            kd_ns_per_m: None,
+            x1d_m: None,
+            x1d_factor: d.x1d_factor,
+            gamma1_fraction: d.gamma1_fraction,
+            gamma2_fraction: d.gamma2_fraction,
+            saturated: false,
+            position_saturation_n: None,
+            saturated_damping_ns_per_m: None,
+            force_saturation_n: None,
+            force_noise_sigma_n: 0.0,
+            switching: SwitchingSetting::Hysteresis,
+            stale_limit_periods: 3,
+            period_s: 1e-3,
+            react_to_state: true,
+            open_position_m: -1e-3,
+            hold_s: 1.0,
+            slide_s: 0.5,
+            jump_off_s: 0.5,
+            release: false,
+            require_plan: false,
+            require_tracking: false,
+        }
+    }
+}
+
+impl ControllerSettings {
+    /// The design request of every finger.
+    pub fn design_request(&self) -> DesignRequest {
+        let mut r = DesignRequest::new(
+            self.stiffness_n_per_m,
+            self.damping_ns_per_m,
+            self.mass_kg,
+            self.force_setpoint_n,
+        );
+        r.p1 = self.p1;
+        r.p2 = self.p2;
+        r.margin_m = self.margin_m;
+        r.kf = self.kf;
+        r.kp_n_per_m = self.kp_n_per_m;
+        r.kd_ns_per_m = self.kd_ns_per_m;
+        r.x1d_m = self.x1d_m;
+        r.x1d_factor = self.x1d_factor;
+        r.gamma1_fraction = self.gamma1_fraction;
+        r.gamma2_fraction = self.gamma2_fraction;
+        r.saturated = self.saturated;
+        r.position_saturation_n = self.position_saturation_n;
+        r.saturated_damping_ns_per_m = self.saturated_damping_ns_per_m;
+        r.force_saturation_n = self.force_saturation_n;
+        r.force_noise_sigma_n = self.force_noise_sigma_n;
+        r.control_period_s = self.period_s;
+        r
+    }
+
+    /// The hand's configuration (runs the design).
+    pub fn hand_config(&self) -> Result<HandConfig, SettingsError> {
+        let err = |key: &str, reason: String| {
+            Err(SettingsError {
+                key: key.to_string(),
+                reason,
+            })
+        };
+        if !(1..=MAX_FINGERS).contains(&self.num_fingers) {
+            return err(
+                "num_fingers",
+                format!("{} must be between 1 and {MAX_FINGERS}", self.num_fingers),
+            );
+        }
+        if !(self.period_s.is_finite() && self.period_s >= 1e-5 && self.period_s <= 1.0) {
+            return err(
+                "period_s",
+                format!("{} must be in [1e-5, 1] s", self.period_s),
+            );
+        }
+        if self.stale_limit_periods == 0 {
+            return err("stale_limit_periods", "must be at least 1".into());
+        }
+        for (key, v) in [
+            ("open_position_m", self.open_position_m),
+            ("hold_s", self.hold_s),
+            ("slide_s", self.slide_s),
+            ("jump_off_s", self.jump_off_s),
+        ] {
+            if !v.is_finite() || (key != "open_position_m" && v < 0.0) {
+                return err(key, format!("{v} must be finite (and >= 0 for a time)"));
+            }
+        }
+        let d = design(&self.design_request()).map_err(|e| SettingsError {
+            key: "design".into(),
+            reason: e.to_string(),
+        })?;
+        Ok(HandConfig {
+            fingers: vec![Gains::from(&d); self.num_fingers],
+            switching: match self.switching {
+                SwitchingSetting::Hysteresis => Switching::Hysteresis,
+                SwitchingSetting::Position => Switching::Position,
+            },
+            stale_limit_periods: self.stale_limit_periods,
+            sequencer: SequencerConfig {
+                num_fingers: self.num_fingers,
+                open_position_m: self.open_position_m,
+                default_force_n: self.force_setpoint_n,
+                hold_s: self.hold_s,
+                slide_s: self.slide_s,
+                jump_off_s: self.jump_off_s,
+                release: self.release,
+            },
+        })
+    }
+
+    /// Checks every key (including the controller design).
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        let config = self.hand_config()?;
+        HandController::new(config)
+            .map(|_| ())
+            .map_err(|e| SettingsError {
+                key: "settings".into(),
+                reason: e.to_string(),
+            })
+    }
+}
+
+/// The node's logic without the transport: messages in, `control/command` out.
+#[derive(Debug, Clone)]
+pub struct ControllerNode {
+    settings: ControllerSettings,
+    hand: HandController,
+    inputs: SequencerInputs,
+    /// `seq` and stamp of the newest plant state seen.
+    last_state: Option<(u64, u64)>,
+    completed_steps: u32,
+    last_command: Option<HandCommand>,
+}
+
+impl ControllerNode {
+    /// A node with validated `settings`.
+    pub fn new(settings: ControllerSettings) -> Result<Self, SettingsError> {
+        let hand = HandController::new(settings.hand_config()?).map_err(|e| SettingsError {
+            key: "settings".into(),
+            reason: e.to_string(),
+        })?;
+        let mut node = Self {
+            settings,
+            hand,
+            inputs: SequencerInputs::default(),
+            last_state: None,
+            completed_steps: 0,
+            last_command: None,
+        };
+        node.inputs.plan = node.default_plan();
+        if !node.settings.require_tracking {
+            node.inputs.tracked = TrackStatus::Synthesised;
+        }
+        Ok(node)
+    }
+
+    fn default_plan(&self) -> PlanInput {
+        PlanInput {
+            grasp_ready: !self.settings.require_plan,
+            moves: Vec::new(),
+        }
+    }
+
+    /// The hand controller.
+    pub fn hand(&self) -> &HandController {
+        &self.hand
+    }
+
+    /// The inputs the sequencer reads.
+    pub fn inputs(&self) -> &SequencerInputs {
+        &self.inputs
+    }
+
+    /// Takes a `grasp/plan`.
+    pub fn on_plan(&mut self, plan: &GraspPlan) {
+        let status = PlanStatus::from_wire(plan.status);
+        let ready = matches!(status, Some(PlanStatus::Planned | PlanStatus::Done))
+            && plan.force_closure == 1;
+        let n = (plan.num_steps as usize).min(plan.steps.len());
+        let moves = plan.steps[..n]
+            .iter()
+            .map(|s| RegraspMove {
+                finger: s.finger as usize,
+                kind: match ipc_types::MoveKind::from_wire(s.kind) {
+                    Some(ipc_types::MoveKind::Jump) => MoveKind::Jump,
+                    _ => MoveKind::Slide,
+                },
+            })
+            .collect();
+        self.inputs.plan = PlanInput {
+            grasp_ready: ready || !self.settings.require_plan,
+            moves,
+        };
+    }
+
+    /// Takes a `grasp/tracked`.
+    pub fn on_tracked(&mut self, tracked: &TrackedGrasp) {
+        let status = match ipc_types::TrackStatus::from_wire(tracked.status) {
+            Some(ipc_types::TrackStatus::Synthesised) => TrackStatus::Synthesised,
+            Some(ipc_types::TrackStatus::Translated) => TrackStatus::Translated,
+            _ => TrackStatus::Lost,
+        };
+        self.inputs.tracked = if status == TrackStatus::Lost && !self.settings.require_tracking {
+            TrackStatus::Synthesised
+        } else {
+            status
+        };
+    }
+
+    /// Takes a `force/setpoint`: the normal components of an optimal allocation.
+    pub fn on_setpoint(&mut self, setpoint: &ForceSetpoint) {
+        if AllocationStatus::from_wire(setpoint.status) != Some(AllocationStatus::Optimal) {
+            self.inputs.normal_forces_n = None;
+            return;
+        }
+        let n = (setpoint.num_contacts as usize).min(MAX_FINGERS);
+        let mut forces = [self.settings.force_setpoint_n; MAX_FINGERS];
+        for (f, c) in forces.iter_mut().zip(&setpoint.forces_n[..n]) {
+            *f = c[0];
+        }
+        self.inputs.normal_forces_n = Some(forces);
+    }
+
+    /// One control period: `state` is the plant state received in it, if any. Returns the
+    /// command to publish with the `seq` and stamp of the plant state it answers (the newest
+    /// seen; 0 before any).
+    pub fn step(&mut self, state: Option<&PlantState>) -> (ControlCommand, u64) {
+        let sample = state.map(|s| {
+            self.last_state = Some((s.header.seq, s.header.stamp_ns));
+            let n = (s.num_fingers as usize).min(MAX_FINGERS);
+            let mut fingers = [FingerMeasurement::default(); MAX_FINGERS];
+            for (out, f) in fingers.iter_mut().zip(&s.fingers[..n]) {
+                *out = FingerMeasurement {
+                    position_m: f.position_m,
+                    velocity_m_per_s: f.velocity_m_per_s,
+                    force_n: f.force_n,
+                };
+            }
+            self.inputs.approach_complete = s.approach_complete == 1;
+            PlantSample {
+                approach_complete: s.approach_complete == 1,
+                num_fingers: n,
+                fingers,
+            }
+        });
+        let before = self.hand.phase();
+        let command = self
+            .hand
+            .step(sample.as_ref(), &self.inputs, self.settings.period_s);
+        match (before, command.phase) {
+            (_, TaskPhase::Regrasp { step }) => {
+                self.completed_steps = self.completed_steps.max(step as u32);
+            }
+            (TaskPhase::Regrasp { step }, _) if command.status == CommandStatus::Ok => {
+                self.completed_steps = self.completed_steps.max(step as u32 + 1);
+            }
+            _ => {}
+        }
+        self.last_command = Some(command);
+        let (seq, stamp) = self.last_state.unwrap_or((0, 0));
+        let mut msg = ControlCommand {
+            state_seq: seq,
+            phase: wire_phase(command.phase).to_wire(),
+            status: match command.status {
+                CommandStatus::Ok => WireStatus::Ok,
+                CommandStatus::Safe => WireStatus::Safe,
+            }
+            .to_wire(),
+            num_fingers: command.num_fingers as u32,
+            completed_steps: self.completed_steps,
+            ..ControlCommand::default()
+        };
+        for (out, f) in msg
+            .fingers
+            .iter_mut()
+            .zip(&command.fingers[..command.num_fingers])
+        {
+            out.actuator_force_n = f.actuator_force_n;
+            out.position_setpoint_m = f.position_setpoint_m;
+            out.force_setpoint_n = f.force_setpoint_n;
+            out.mode = match f.mode {
+                CommandMode::Off => ControlMode::Off,
+                CommandMode::Position => ControlMode::Position,
+                CommandMode::Force => ControlMode::Force,
+            }
+            .to_wire();
+        }
+        (msg, stamp)
+    }
+
+    /// The state and status text for the heartbeat: `Fault` while the command is safe.
+    pub fn health(&self) -> (ProcessState, String) {
+        let phase = wire_phase(self.hand.phase());
+        match &self.last_command {
+            None => (ProcessState::Starting, "no period run yet".into()),
+            Some(c) if c.status == CommandStatus::Safe => (
+                ProcessState::Fault,
+                format!(
+                    "safe: no fresh plant/state for {} periods (phase {phase})",
+                    self.hand.watchdog().missed_periods()
+                ),
+            ),
+            Some(c) => {
+                let modes: Vec<&str> = c.fingers[..c.num_fingers]
+                    .iter()
+                    .map(|f| match f.mode {
+                        CommandMode::Off => "off",
+                        CommandMode::Position => "position",
+                        CommandMode::Force => "force",
+                    })
+                    .collect();
+                (
+                    ProcessState::Running,
+                    format!(
+                        "phase {phase}, modes {}, {} regrasp steps done",
+                        modes.join("/"),
+                        self.completed_steps
+                    ),
+                )
+            }
+        }
+    }
+}
+
+fn wire_phase(phase: TaskPhase) -> WirePhase {
+    match phase {
+        TaskPhase::Idle => WirePhase::Idle,
+        TaskPhase::Approach => WirePhase::Approach,
+        TaskPhase::Close => WirePhase::Close,
+        TaskPhase::Hold => WirePhase::Hold,
+        TaskPhase::Regrasp { .. } => WirePhase::Regrasp,
+        TaskPhase::Release => WirePhase::Release,
+        TaskPhase::Done => WirePhase::Done,
+    }
+}
+
+/// Why the node stopped other than by a signal.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    /// The settings are unusable.
+    #[error("invalid contact-controller settings: {0}")]
+    Settings(#[from] SettingsError),
+    /// The transport failed.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+}
+
+/// The process loop: subscribes `plant/state`, `grasp/plan`, `grasp/tracked` and
+/// `force/setpoint`, publishes `control/command` and the heartbeat, until SIGINT or SIGTERM.
+pub fn run(settings: ControllerSettings, transport: &Transport) -> Result<(), NodeError> {
+    run_until(settings, transport, None)
+}
+
+/// [`run`], ending also at `deadline` (for benchmarks and tests in one process).
+pub fn run_until(
+    settings: ControllerSettings,
+    transport: &Transport,
+    deadline: Option<Instant>,
+) -> Result<(), NodeError> {
+    let period = Duration::from_secs_f64(settings.period_s);
+    let react = settings.react_to_state;
+    let mut node = ControllerNode::new(settings)?;
+    let states = transport.subscriber::<PlantState>()?;
+    let plans = transport.subscriber::<GraspPlan>()?;
+    let tracked = transport.subscriber::<TrackedGrasp>()?;
+    let setpoints = transport.subscriber::<ForceSetpoint>()?;
+    let mut commands = transport.publisher::<ControlCommand>()?;
+    let mut heartbeat = transport.heartbeat()?;
+    let waiter = Waiter::new()?;
+    let tick = waiter.every(period)?;
+    let on_state = waiter.attach(&states)?;
+    let beat = waiter.every(HEARTBEAT_PERIOD)?;
+    let mut woken = Woken::default();
+    let mut stepped_this_period = false;
+    let (state, text) = node.health();
+    heartbeat.set_state(state, &text);
+    heartbeat.beat()?;
+    while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
+        if deadline.is_some_and(|d| Instant::now() >= d) {
+            break;
+        }
+        let ticked = woken.fired(&tick);
+        let state_event = woken.fired(&on_state);
+        if !(ticked || state_event) {
+            if woken.fired(&beat) {
+                let (state, text) = node.health();
+                heartbeat.set_state(state, &text);
+                heartbeat.beat()?;
+            }
+            continue;
+        }
+        // With react_to_state, answer a state on arrival; otherwise only at ticks.
+        let take_state = if react { true } else { ticked };
+        let fresh = if take_state { states.latest() } else { None };
+        let must_step = fresh.is_some() || (ticked && !stepped_this_period);
+        if must_step {
+            let started = Instant::now();
+            if let Some(p) = plans.latest() {
+                node.on_plan(&p);
+            }
+            if let Some(t) = tracked.latest() {
+                node.on_tracked(&t);
+            }
+            if let Some(s) = setpoints.latest() {
+                node.on_setpoint(&s);
+            }
+            let (msg, origin) = node.step(fresh.as_deref());
+            drop(fresh);
+            commands.publish((origin > 0).then_some(origin), |m| *m = msg)?;
+            let took = started.elapsed();
+            transport
+                .counters()
+                .set_last_cycle_ns(took.as_nanos() as u64);
+            if took > period {
+                transport.counters().cycle_overrun();
+            }
+            stepped_this_period = true;
+        }
+        if ticked {
+            // A new period starts: the next tick steps unless a state arrives first.
+            stepped_this_period = false;
+        }
+        if woken.fired(&beat) {
+            let (state, text) = node.health();
+            heartbeat.set_state(state, &text);
+            heartbeat.beat()?;
+        }
+    }
+    heartbeat.set_state(ProcessState::Stopping, "stopping on a signal");
+    let _ = heartbeat.beat();
+    Ok(())
+}
+
+#[cfg(test)]
+mod node_tests {
+    use super::*;
+
+    #[test]
+    fn defaults_validate_and_unknown_keys_are_refused() {
+        let s: ControllerSettings = toml::from_str("").expect("empty settings");
+        assert_eq!(s, ControllerSettings::default());
+        s.validate().expect("defaults are valid");
+        assert!(toml::from_str::<ControllerSettings>("stale_limit = 3").is_err());
+        let s: ControllerSettings =
+            toml::from_str("switching = \"position\"\nsaturated = true").expect("settings");
+        s.validate().expect("valid");
+    }
+
+    #[test]
+    fn bad_settings_name_their_key() {
+        let key = |text: &str| {
+            toml::from_str::<ControllerSettings>(text)
+                .expect("parse")
+                .validate()
+                .expect_err("invalid")
+                .key
+        };
+        assert_eq!(key("num_fingers = 0"), "num_fingers");
+        assert_eq!(key("stale_limit_periods = 0"), "stale_limit_periods");
+        assert_eq!(key("force_setpoint_n = -1.0"), "design");
+        assert_eq!(key("hold_s = -1.0"), "hold_s");
+    }
+
+    fn state(seq: u64, position_m: f64) -> PlantState {
+        let mut s = PlantState {
+            num_fingers: 3,
+            approach_complete: 1,
+            ..PlantState::default()
+        };
+        s.header.seq = seq;
+        s.header.stamp_ns = 1000 + seq;
+        for f in &mut s.fingers[..3] {
+            f.position_m = position_m;
+        }
+        s
+    }
+
+    #[test]
+    fn answers_states_and_goes_safe_on_the_third_missed_period() {
+        let mut node = ControllerNode::new(ControllerSettings::default()).expect("node");
+        let (first, _) = node.step(None);
+        assert_eq!(first.status, WireStatus::Safe.to_wire());
+        for seq in 1..=5 {
+            let (cmd, origin) = node.step(Some(&state(seq, -1e-3)));
+            assert_eq!(cmd.state_seq, seq);
+            assert_eq!(origin, 1000 + seq);
+            assert_eq!(cmd.status, WireStatus::Ok.to_wire());
+            assert_eq!(cmd.num_fingers, 3);
+        }
+        assert_eq!(node.health().0, ProcessState::Running);
+        let statuses: Vec<u32> = (0..3).map(|_| node.step(None).0.status).collect();
+        assert_eq!(
+            statuses,
+            [
+                WireStatus::Ok.to_wire(),
+                WireStatus::Ok.to_wire(),
+                WireStatus::Safe.to_wire()
+            ]
+        );
+        let (safe, _) = node.step(None);
+        assert_eq!(safe.state_seq, 5);
+        assert!(safe.fingers[..3]
+            .iter()
+            .all(|f| f.actuator_force_n == 0.0 && f.mode == ControlMode::Off.to_wire()));
+        assert_eq!(node.health().0, ProcessState::Fault);
+        let (back, _) = node.step(Some(&state(6, -1e-3)));
+        assert_eq!(back.status, WireStatus::Ok.to_wire());
+        assert_eq!(back.state_seq, 6);
+    }
+
+    #[test]
+    fn plan_and_tracking_gate_the_close_only_when_required() {
+        let settings = ControllerSettings {
+            require_plan: true,
+            require_tracking: true,
+            ..ControllerSettings::default()
+        };
+        let mut node = ControllerNode::new(settings).expect("node");
+        for seq in 1..=10 {
+            node.step(Some(&state(seq, -1e-3)));
+        }
+        assert_eq!(node.hand().phase(), TaskPhase::Approach);
+        let mut plan = GraspPlan {
+            status: PlanStatus::Planned.to_wire(),
+            force_closure: 1,
+            num_steps: 1,
+            ..empty_plan()
+        };
+        plan.steps[0].kind = ipc_types::MoveKind::Jump.to_wire();
+        plan.steps[0].finger = 2;
+        node.on_plan(&plan);
+        assert_eq!(node.inputs().plan.moves[0].kind, MoveKind::Jump);
+        node.step(Some(&state(11, -1e-3)));
+        assert_eq!(node.hand().phase(), TaskPhase::Approach, "no track yet");
+        node.on_tracked(&TrackedGrasp {
+            status: ipc_types::TrackStatus::Translated.to_wire(),
+            ..TrackedGrasp::default()
+        });
+        node.step(Some(&state(12, -1e-3)));
+        assert_eq!(node.hand().phase(), TaskPhase::Close);
+        // Without the requirements the default run closes at once.
+        let mut free = ControllerNode::new(ControllerSettings::default()).expect("node");
+        free.step(Some(&state(1, -1e-3)));
+        free.step(Some(&state(2, -1e-3)));
+        assert_eq!(free.hand().phase(), TaskPhase::Close);
+    }
+
+    fn empty_plan() -> GraspPlan {
+        GraspPlan {
+            header: ipc_types::MsgHeader::default(),
+            contour_seq: 0,
+            status: 0,
+            num_contacts: 0,
+            contacts: [ipc_types::PlanContact::default(); ipc_types::MAX_CONTACTS],
+            force_closure: 0,
+            num_steps: 0,
+            current_step: 0,
+            mu: 0.0,
+            quality: 0.0,
+            steps: [ipc_types::RegraspStep::default(); ipc_types::MAX_REGRASP_STEPS],
+        }
+    }
+
+    #[test]
+    fn an_optimal_allocation_sets_the_normal_forces() {
+        let mut node = ControllerNode::new(ControllerSettings::default()).expect("node");
+        let mut sp = ForceSetpoint {
+            status: AllocationStatus::Optimal.to_wire(),
+            num_contacts: 2,
+            ..ForceSetpoint::default()
+        };
+        sp.forces_n[0] = [3.0, 0.1, 0.0];
+        sp.forces_n[1] = [4.0, 0.0, 0.2];
+        node.on_setpoint(&sp);
+        assert_eq!(node.inputs().normal_forces_n, Some([3.0, 4.0, 5.0, 5.0]));
+        sp.status = AllocationStatus::Infeasible.to_wire();
+        node.on_setpoint(&sp);
+        assert_eq!(node.inputs().normal_forces_n, None);
+    }
+}
