@@ -814,11 +814,18 @@ pub struct Heartbeat {
 
 impl Heartbeat {
     /// Sets the state and status text reported from the next beat on; logs a change.
+    /// A change of state is logged at info, a new status text alone at debug (processes put
+    /// counters in it).
     pub fn set_state(&mut self, state: ProcessState, status_text: &str) {
-        if state != self.state || status_text != self.status_text {
+        if state != self.state {
             log::info!("state {} -> {state}: {status_text}", self.state);
-            self.state = state;
-            self.status_text = status_text.to_string();
+        } else if status_text != self.status_text {
+            log::debug!("{state}: {status_text}");
+        }
+        self.state = state;
+        if status_text != self.status_text {
+            self.status_text.clear();
+            self.status_text.push_str(status_text);
         }
     }
 

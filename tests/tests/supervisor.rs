@@ -248,6 +248,24 @@ fn sigkilled_child_is_restarted_and_its_stream_resumes_and_nothing_is_left() {
             },
         );
     }
+    // The inspection commands see the running pipeline.
+    let dexpipe = |args: &[&str]| {
+        let out = Command::new(binary("dexpipe"))
+            .args(args)
+            .args(["--prefix", &prefix])
+            .output()
+            .expect("run dexpipe");
+        assert!(out.status.success(), "dexpipe {args:?} failed: {out:?}");
+        String::from_utf8_lossy(&out.stdout).to_string()
+    };
+    let topics = dexpipe(&["topics"]);
+    for service in ["plant/state", "test/sequence", "health/test-sink", "health/test-source"] {
+        assert!(topics.contains(service), "{service} missing from topics:\n{topics}");
+    }
+    let status = dexpipe(&["status"]);
+    assert!(status.contains(&format!("test-sink pid {new_pid} running")), "{status}");
+    let echo = dexpipe(&["echo", "plant/state", "-n", "3"]);
+    assert_eq!(echo.lines().filter(|l| l.starts_with("seq ")).count(), 3, "{echo}");
     sup.signal(libc::SIGINT);
     assert_eq!(sup.wait_exit(RUN_TIMEOUT), 0, "{}", sup.output());
     for pid in [sink_pid, new_pid, source_pid] {
@@ -317,6 +335,28 @@ fn sigint_stops_every_child_within_the_grace_period_and_flushes_the_recording() 
         "left: {:?}",
         leftovers(&prefix)
     );
+}
+
+#[test]
+fn the_embedded_default_pipeline_checks() {
+    let _serial = serial();
+    let out = Command::new(binary("dexpipe"))
+        .args(["run", "--check"])
+        .output()
+        .expect("run dexpipe");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{out:?}");
+    for process in [
+        "rerun-tap",
+        "camera-ingest",
+        "contour-extraction",
+        "grasp-planner",
+        "force-allocator",
+        "contact-controller",
+        "plant-simulator",
+    ] {
+        assert!(text.contains(process), "{process} missing: {text}");
+    }
 }
 
 fn run_bad(cfg_text: &str, expect: &[&str]) {

@@ -18,4 +18,4 @@ pub mod inspect;
 pub mod supervisor;
 
 pub use config::{ConfigError, PipelineConfig, DEFAULT_PIPELINE, DEFAULT_PIPELINE_NAME};
-pub use supervisor::{run, summary, RunError, RunOptions, RunReport};
+pub use supervisor::{check, run, summary, RunError, RunOptions, RunReport};

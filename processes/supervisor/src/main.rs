@@ -115,6 +115,10 @@ fn main() -> ExitCode {
                 log_dir,
             };
             if check {
+                if let Err(err) = dexpipe_supervisor::check(&config, &options) {
+                    eprintln!("dexpipe: {err}");
+                    return ExitCode::from(2);
+                }
                 println!(
                     "{}: {} processes in start order: {}",
                     config.source_name,

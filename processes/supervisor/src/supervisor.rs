@@ -174,6 +174,46 @@ impl Slot {
     }
 }
 
+/// Writes every process's settings file and runs `<binary> --check` on it; the first
+/// rejection is the error. Returns the settings files in start order.
+fn check_settings(
+    config: &PipelineConfig,
+    ctx: &LaunchContext,
+) -> Result<Vec<Option<PathBuf>>, RunError> {
+    let mut settings_files = Vec::with_capacity(config.processes.len());
+    for spec in &config.processes {
+        let settings = child::write_settings(spec, &ctx.log_dir).map_err(|source| RunError::Io {
+            path: ctx.log_dir.display().to_string(),
+            source,
+        })?;
+        child::check(spec, ctx, settings.as_deref()).map_err(|message| RunError::Settings {
+            file: config.source_name.clone(),
+            process: spec.name.clone(),
+            message,
+        })?;
+        settings_files.push(settings);
+    }
+    Ok(settings_files)
+}
+
+/// Checks a pipeline without starting it: the configuration was checked when it was loaded;
+/// this runs every process's own `--check` on its settings.
+pub fn check(config: &PipelineConfig, options: &RunOptions) -> Result<(), RunError> {
+    let scratch = std::env::temp_dir().join(format!("dexpipe-check-{}", std::process::id()));
+    std::fs::create_dir_all(&scratch).map_err(|source| RunError::Io {
+        path: scratch.display().to_string(),
+        source,
+    })?;
+    let ctx = LaunchContext {
+        prefix: options.prefix.clone().unwrap_or_else(|| config.pipeline.prefix.clone()),
+        log_dir: scratch.clone(),
+        record: options.record.clone().or_else(|| config.pipeline.record.clone()),
+    };
+    let result = check_settings(config, &ctx).map(|_| ());
+    let _ = std::fs::remove_dir_all(&scratch);
+    result
+}
+
 /// Runs a checked pipeline until its duration passes, a signal arrives, every source
 /// finishes, or a required process fails for good.
 pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, RunError> {
@@ -211,19 +251,7 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
     };
 
     // Check every process's settings before anything starts.
-    let mut settings_files = Vec::with_capacity(config.processes.len());
-    for spec in &config.processes {
-        let settings = child::write_settings(spec, &log_dir).map_err(|source| RunError::Io {
-            path: log_dir.display().to_string(),
-            source,
-        })?;
-        child::check(spec, &ctx, settings.as_deref()).map_err(|message| RunError::Settings {
-            file: config.source_name.clone(),
-            process: spec.name.clone(),
-            message,
-        })?;
-        settings_files.push(settings);
-    }
+    let settings_files = check_settings(config, &ctx)?;
 
     let cleaned = ipc_types::admin::remove_stale_resources(&prefix)?;
     if cleaned.dead_nodes > 0 || !cleaned.files.is_empty() {
