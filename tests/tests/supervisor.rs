@@ -259,13 +259,28 @@ fn sigkilled_child_is_restarted_and_its_stream_resumes_and_nothing_is_left() {
         String::from_utf8_lossy(&out.stdout).to_string()
     };
     let topics = dexpipe(&["topics"]);
-    for service in ["plant/state", "test/sequence", "health/test-sink", "health/test-source"] {
-        assert!(topics.contains(service), "{service} missing from topics:\n{topics}");
+    for service in [
+        "plant/state",
+        "test/sequence",
+        "health/test-sink",
+        "health/test-source",
+    ] {
+        assert!(
+            topics.contains(service),
+            "{service} missing from topics:\n{topics}"
+        );
     }
     let status = dexpipe(&["status"]);
-    assert!(status.contains(&format!("test-sink pid {new_pid} running")), "{status}");
+    assert!(
+        status.contains(&format!("test-sink pid {new_pid} running")),
+        "{status}"
+    );
     let echo = dexpipe(&["echo", "plant/state", "-n", "3"]);
-    assert_eq!(echo.lines().filter(|l| l.starts_with("seq ")).count(), 3, "{echo}");
+    assert_eq!(
+        echo.lines().filter(|l| l.starts_with("seq ")).count(),
+        3,
+        "{echo}"
+    );
     sup.signal(libc::SIGINT);
     assert_eq!(sup.wait_exit(RUN_TIMEOUT), 0, "{}", sup.output());
     for pid in [sink_pid, new_pid, source_pid] {

@@ -182,10 +182,11 @@ fn check_settings(
 ) -> Result<Vec<Option<PathBuf>>, RunError> {
     let mut settings_files = Vec::with_capacity(config.processes.len());
     for spec in &config.processes {
-        let settings = child::write_settings(spec, &ctx.log_dir).map_err(|source| RunError::Io {
-            path: ctx.log_dir.display().to_string(),
-            source,
-        })?;
+        let settings =
+            child::write_settings(spec, &ctx.log_dir).map_err(|source| RunError::Io {
+                path: ctx.log_dir.display().to_string(),
+                source,
+            })?;
         child::check(spec, ctx, settings.as_deref()).map_err(|message| RunError::Settings {
             file: config.source_name.clone(),
             process: spec.name.clone(),
@@ -205,9 +206,15 @@ pub fn check(config: &PipelineConfig, options: &RunOptions) -> Result<(), RunErr
         source,
     })?;
     let ctx = LaunchContext {
-        prefix: options.prefix.clone().unwrap_or_else(|| config.pipeline.prefix.clone()),
+        prefix: options
+            .prefix
+            .clone()
+            .unwrap_or_else(|| config.pipeline.prefix.clone()),
         log_dir: scratch.clone(),
-        record: options.record.clone().or_else(|| config.pipeline.record.clone()),
+        record: options
+            .record
+            .clone()
+            .or_else(|| config.pipeline.record.clone()),
     };
     let result = check_settings(config, &ctx).map(|_| ());
     let _ = std::fs::remove_dir_all(&scratch);
