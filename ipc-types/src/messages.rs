@@ -9,7 +9,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 /// Version of the message layouts in this file. Bump it whenever a layout changes; a consumer
 /// drops messages whose header carries another version.
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;
 
 /// Most points in one contour (`vision/contour`).
 pub const MAX_CONTOUR_POINTS: usize = 4096;
@@ -19,6 +19,10 @@ pub const MAX_CONTACTS: usize = 4;
 pub const MAX_FINGERS: usize = 4;
 /// Most moves of a regrasp sequence carried in `grasp/plan`.
 pub const MAX_REGRASP_STEPS: usize = 64;
+/// Most boundary points carried in `grasp/plan` (the planner resamples to at most 200).
+pub const MAX_BOUNDARY_POINTS: usize = 256;
+/// Bytes of the force-closure grid bitmap of `grasp/plan` (one bit per (i, j) pair).
+pub const GRID_BYTES: usize = MAX_BOUNDARY_POINTS * MAX_BOUNDARY_POINTS / 8;
 /// Bytes of a process name in a heartbeat.
 pub const PROCESS_NAME_LEN: usize = 32;
 /// Bytes of the free-text status line of a heartbeat.
@@ -402,9 +406,38 @@ pub struct GraspPlan {
     pub quality: f64,
     /// The regrasp sequence.
     pub steps: [RegraspStep; MAX_REGRASP_STEPS],
+    /// Boundary indices of the start grasp (before the first step).
+    pub start: [u32; 3],
+    /// The fixed contact k of `grid_bits`.
+    pub grid_contact: u32,
+    /// Number of valid entries in `boundary_m` (0: no boundary carried).
+    pub num_boundary: u32,
+    /// Zero.
+    pub reserved: u32,
+    /// The discretised boundary in the object frame, m; contact indices refer to it.
+    pub boundary_m: [[f32; 2]; MAX_BOUNDARY_POINTS],
+    /// The force-closure grid I_k for k = `grid_contact` (thesis Fig. 1.4b): bit
+    /// `i * num_boundary + j` (LSB first) is set when contacts (i, j, k) are force closure.
+    pub grid_bits: [u8; GRID_BYTES],
 }
 
 impl GraspPlan {
+    /// Whether (i, j, `grid_contact`) is force closure according to `grid_bits`.
+    pub fn grid_bit(&self, i: usize, j: usize) -> bool {
+        let nb = self.num_boundary as usize;
+        let bit = i * nb + j;
+        i < nb && j < nb && bit / 8 < GRID_BYTES && self.grid_bits[bit / 8] & (1 << (bit % 8)) != 0
+    }
+
+    /// Sets the bit of (i, j) in `grid_bits` (`num_boundary` must be set first).
+    pub fn set_grid_bit(&mut self, i: usize, j: usize) {
+        let nb = self.num_boundary as usize;
+        let bit = i * nb + j;
+        if i < nb && j < nb && bit / 8 < GRID_BYTES {
+            self.grid_bits[bit / 8] |= 1 << (bit % 8);
+        }
+    }
+
     /// Checks every field.
     pub fn validate(&self) -> Result<(), InvalidMessage> {
         self.header.validate()?;
@@ -423,6 +456,26 @@ impl GraspPlan {
             known("steps.kind", MoveKind::from_wire(s.kind))?;
         }
         finite("quality", &[self.quality, self.mu])?;
+        let nb = within("num_boundary", self.num_boundary, MAX_BOUNDARY_POINTS)?;
+        if nb > 0 {
+            self.boundary_m[..nb]
+                .iter()
+                .try_for_each(|p| finite_f32("boundary_m", p))?;
+            if self.grid_contact as usize >= nb {
+                return Err(invalid("grid_contact", "not a boundary index"));
+            }
+            let known_index = |i: u32| (i as usize) < nb;
+            if !self.contacts[..n]
+                .iter()
+                .all(|c| known_index(c.boundary_index))
+                || !self.start.iter().all(|&i| known_index(i))
+                || !self.steps[..steps]
+                    .iter()
+                    .all(|s| s.contacts.iter().all(|&i| known_index(i)))
+            {
+                return Err(invalid("contacts", "boundary index past num_boundary"));
+            }
+        }
         Ok(())
     }
 }
@@ -859,7 +912,7 @@ assert_layout! {
     Contour => (32_960, 8),
     PlanContact => (56, 8),
     RegraspStep => (20, 4),
-    GraspPlan => (1_584, 8),
+    GraspPlan => (11_848, 8),
     TrackedGrasp => (200, 8),
     FingerCommand => (32, 8),
     ControlCommand => (184, 8),

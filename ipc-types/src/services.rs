@@ -95,6 +95,15 @@ pub unsafe trait Message: ZeroCopySend + Copy + Debug + 'static {
     fn header_mut(&mut self) -> &mut MsgHeader;
     /// Checks finite numbers, lengths within capacity and known enum values.
     fn validate(&self) -> Result<(), InvalidMessage>;
+
+    /// The all-zero message (the start of every message a publisher writes).
+    fn zeroed() -> Self
+    where
+        Self: Sized,
+    {
+        // SAFETY: the trait's contract: all-zero bytes are a valid value.
+        unsafe { core::mem::zeroed() }
+    }
 }
 
 macro_rules! message {

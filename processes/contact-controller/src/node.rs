@@ -694,6 +694,7 @@ mod node_tests {
             mu: 0.0,
             quality: 0.0,
             steps: [ipc_types::RegraspStep::default(); ipc_types::MAX_REGRASP_STEPS],
+            ..<GraspPlan as ipc_types::Message>::zeroed()
         }
     }
 

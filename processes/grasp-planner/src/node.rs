@@ -412,6 +412,25 @@ impl PlannerNode {
                 let steps = moves.len().min(MAX_REGRASP_STEPS);
                 plan.num_steps = steps as u32;
                 plan.current_step = completed.min(steps) as u32;
+                // The boundary and the grid I_k of the start grasp's first contact, for the
+                // pictures of the recording.
+                let points = boundary.points_m();
+                let nb = points.len().min(ipc_types::MAX_BOUNDARY_POINTS);
+                plan.num_boundary = nb as u32;
+                for (slot, [x, y]) in plan.boundary_m.iter_mut().zip(&points[..nb]) {
+                    *slot = [*x as f32, *y as f32];
+                }
+                plan.start = p.start.map(|i| i as u32);
+                let k = p.start[0];
+                plan.grid_contact = k as u32;
+                if let Some(grid) = p.planner.grids().grid(k) {
+                    let n = boundary.points_m().len();
+                    for (cell, &fc) in grid.iter().enumerate() {
+                        if fc {
+                            plan.set_grid_bit(cell / n, cell % n);
+                        }
+                    }
+                }
             }
         }
         Some(plan)
@@ -480,6 +499,12 @@ fn empty_plan(mu: f64) -> GraspPlan {
         mu,
         quality: 0.0,
         steps: [RegraspStep::default(); MAX_REGRASP_STEPS],
+        start: [0; 3],
+        grid_contact: 0,
+        num_boundary: 0,
+        reserved: 0,
+        boundary_m: [[0.0; 2]; ipc_types::MAX_BOUNDARY_POINTS],
+        grid_bits: [0; ipc_types::GRID_BYTES],
     }
 }
 

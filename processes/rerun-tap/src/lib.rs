@@ -12,6 +12,8 @@
 //! | `vision/contour` | `vision/area_px2`, `vision/principal_axis_rad` | Scalars |
 //! | `grasp/tracked` | `camera/image/grasp` | Points2D over the image, px |
 //! | `grasp/plan` | `object/contacts` | Points2D, object plane, m |
+//! | `grasp/plan` | `object/boundary`, `object/regrasp_path` (one strip per finger) | LineStrips2D, object plane, m |
+//! | `grasp/plan` | `grasp/grid` | Image: the force-closure grid I_k of the start grasp's first contact |
 //! | `grasp/plan` | `grasp/plan/step`, `grasp/plan/quality` | Scalars |
 //! | `force/setpoint` | `force/contacts_n` (normal, t1, t2 per contact), `force/norm_n`, `force/iterations`, `force/solve_us` | Scalars |
 //! | `control/command` | `control/actuator_force_n` (one per finger), `control/phase` | Scalars |
@@ -176,6 +178,37 @@ impl Tapped for GraspPlan {
             .map(|c| [c.position_m[0] as f32, c.position_m[1] as f32]);
         tap.rec
             .log("object/contacts", &rerun::Points2D::new(points))?;
+        let nb = (self.num_boundary as usize).min(MAX_BOUNDARY_POINTS);
+        if nb > 0 {
+            // The object, and each finger's path over the regrasp sequence (thesis Fig. 1.5).
+            let boundary = &self.boundary_m[..nb];
+            let outline: Vec<[f32; 2]> = boundary.iter().chain(boundary.first()).copied().collect();
+            tap.rec
+                .log("object/boundary", &rerun::LineStrips2D::new([outline]))?;
+            let steps = &self.steps[..(self.num_steps as usize).min(MAX_REGRASP_STEPS)];
+            let at = |i: u32| boundary.get(i as usize).copied().unwrap_or([0.0, 0.0]);
+            let paths: Vec<Vec<[f32; 2]>> = (0..3)
+                .map(|f| {
+                    std::iter::once(self.start[f])
+                        .chain(steps.iter().map(|s| s.contacts[f]))
+                        .map(at)
+                        .collect()
+                })
+                .collect();
+            tap.rec
+                .log("object/regrasp_path", &rerun::LineStrips2D::new(paths))?;
+            // The grid I_k of the fixed contact (thesis Fig. 1.4b): white where force closure.
+            let mut grid = Vec::with_capacity(nb * nb);
+            for i in 0..nb {
+                for j in 0..nb {
+                    grid.push(if self.grid_bit(i, j) { 255u8 } else { 0 });
+                }
+            }
+            tap.rec.log(
+                "grasp/grid",
+                &rerun::Image::from_l8(grid, [nb as u32, nb as u32]),
+            )?;
+        }
         tap.scalars("grasp/plan/step", [self.current_step as f64])?;
         tap.scalars("grasp/plan/quality", [self.quality])?;
         let status = PlanStatus::from_wire(self.status).map_or("?", |s| s.name());

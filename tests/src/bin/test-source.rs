@@ -185,13 +185,22 @@ impl SideStreams {
             p.status = PlanStatus::Planned.to_wire();
             p.num_contacts = 3;
             for (i, c) in p.contacts.iter_mut().take(3).enumerate() {
-                c.boundary_index = i as u32 * 10;
+                c.boundary_index = i as u32;
                 c.finger = i as u32;
                 c.position_m = [0.01 * i as f64, 0.0, 0.0];
                 c.normal = [1.0, 0.0, 0.0];
             }
             p.force_closure = 1;
             p.mu = 0.3;
+            p.num_boundary = 4;
+            p.boundary_m[..4].copy_from_slice(&[
+                [0.0, 0.0],
+                [0.01, 0.0],
+                [0.01, 0.01],
+                [0.0, 0.01],
+            ]);
+            p.start = [0, 1, 2];
+            p.set_grid_bit(1, 2);
         })?;
         self.tracked.publish(None, |t| {
             t.method = TrackMethod::Relative.to_wire();

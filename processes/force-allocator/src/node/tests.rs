@@ -42,6 +42,7 @@ fn plan(seq: u64, contacts: &[PlanContact], mu: f64) -> GraspPlan {
         mu,
         quality: 0.1,
         steps: [RegraspStep::default(); MAX_REGRASP_STEPS],
+        ..<GraspPlan as ipc_types::Message>::zeroed()
     };
     for (i, (slot, c)) in plan.contacts.iter_mut().zip(contacts).enumerate() {
         *slot = *c;

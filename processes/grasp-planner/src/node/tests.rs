@@ -145,6 +145,26 @@ fn ellipse_through_a_homography_gives_contacts_on_the_ellipse_in_metres() {
     let grasp = reference.synthesize_grasp().expect("a grasp");
     assert_eq!(idx, grasp.contacts);
     assert!((plan.quality - grasp.quality).abs() < 1e-12);
+    // The boundary and the grid I_k of the first contact travel for the recording's pictures.
+    let n = reference.boundary().points_m().len();
+    assert_eq!(plan.num_boundary as usize, n);
+    assert_eq!(plan.start, idx.map(|i| i as u32));
+    assert_eq!(plan.grid_contact as usize, idx[0]);
+    for (got, want) in plan.boundary_m[..n]
+        .iter()
+        .zip(reference.boundary().points_m())
+    {
+        assert!((got[0] as f64 - want[0]).abs() < 1e-6 && (got[1] as f64 - want[1]).abs() < 1e-6);
+    }
+    let mut fc_cells = 0;
+    for i in 0..n {
+        for j in 0..n {
+            let want = reference.grids().is_force_closure(i, j, idx[0]);
+            assert_eq!(plan.grid_bit(i, j), want, "grid cell ({i}, {j})");
+            fc_cells += usize::from(want);
+        }
+    }
+    assert!(fc_cells > 0);
     assert_eq!(node.health().0, ProcessState::Running);
     // Planned once: later contours change nothing, the same plan is re-published.
     assert!(node.has_plan());
