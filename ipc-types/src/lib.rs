@@ -7,6 +7,8 @@
 //!   [`MsgHeader`] (seq, stamp, origin stamp, schema version), fixed capacities, compile-time
 //!   layout assertions and one validation function per type;
 //! - [`services`]: one [`ServiceDef`] per service (name and QoS), used by every opener;
+//! - [`child`]: the child-process contract (arguments, settings file, exit codes) as one
+//!   `main` every process binary calls;
 //! - [`transport`]: the node under a run's prefix, typed publishers (loan, write in place,
 //!   send, notify), typed subscribers woken through a [`Waiter`], the camera frame slice
 //!   service and the 10 Hz [`Heartbeat`].
@@ -38,6 +40,7 @@
 //! ```
 
 pub mod admin;
+pub mod child;
 pub mod messages;
 pub mod services;
 pub mod transport;

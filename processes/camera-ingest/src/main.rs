@@ -1,68 +1,15 @@
 //! `camera-ingest`: publishes `camera/frame`, rendered by the synthetic camera straight into
 //! shared memory or read from a directory of image files (see `camera_ingest::node`).
 
-use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::Context as _;
 use camera_ingest::node::{self, CameraSettings, PROCESS_NAME};
-use clap::Parser;
-use ipc_types::Transport;
-
-/// Publish camera frames: synthetic (eye-in-hand or scripted) or from files (thesis ch. 3).
-#[derive(Parser)]
-#[command(name = "camera-ingest", version, about, long_about = None)]
-struct Args {
-    /// Settings file (TOML), as written by the supervisor.
-    #[arg(long, value_name = "FILE")]
-    settings: Option<PathBuf>,
-    /// iceoryx2 prefix of the run (default: $DEXPIPE_PREFIX, else dexpipe_).
-    #[arg(long, value_name = "P")]
-    prefix: Option<String>,
-    /// Check the settings and exit (0, or 2 with the reason).
-    #[arg(long)]
-    check: bool,
-}
-
-fn load_settings(path: Option<&Path>) -> anyhow::Result<CameraSettings> {
-    let settings = match path {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read {}", path.display()))?;
-            toml::from_str::<CameraSettings>(&text)
-                .with_context(|| format!("{}: invalid camera-ingest settings", path.display()))?
-        }
-        None => CameraSettings::default(),
-    };
-    settings
-        .validate()
-        .context("invalid camera-ingest settings")?;
-    Ok(settings)
-}
-
-fn run(args: Args) -> anyhow::Result<()> {
-    let settings = load_settings(args.settings.as_deref())?;
-    if args.check {
-        return Ok(());
-    }
-    let prefix = args.prefix.unwrap_or_else(ipc_types::prefix_from_env);
-    let transport = Transport::open(PROCESS_NAME, &prefix)
-        .with_context(|| format!("cannot open the transport under the prefix {prefix:?}"))?;
-    log::info!("publishing frames under the prefix {prefix:?} with {settings:?}");
-    node::run(&settings, &transport)?;
-    log::info!("stopped");
-    Ok(())
-}
 
 fn main() -> ExitCode {
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
-    let args = Args::parse();
-    let check = args.check;
-    match run(args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(err) => {
-            eprintln!("camera-ingest: {err:#}");
-            ExitCode::from(if check { 2 } else { 1 })
-        }
-    }
+    ipc_types::child::main(
+        PROCESS_NAME,
+        "Render the planar object seen from the eye-in-hand camera (or read image files) straight into shared-memory frames on camera/frame (thesis ch. 3).",
+        CameraSettings::validate,
+        |settings: CameraSettings, transport| node::run(&settings, transport),
+    )
 }

@@ -1,69 +1,15 @@
 //! `contact-controller`: the hybrid force/position controller of every finger and the task
 //! sequencer on `plant/state` -> `control/command` (see `contact_controller::node`).
 
-use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::Context as _;
-use clap::Parser;
 use contact_controller::node::{self, ControllerSettings, PROCESS_NAME};
-use ipc_types::Transport;
-
-/// Detect contact and regulate the force of each finger; sequence the grasp (thesis ch. 4).
-#[derive(Parser)]
-#[command(name = "contact-controller", version, about, long_about = None)]
-struct Args {
-    /// Settings file (TOML), as written by the supervisor.
-    #[arg(long, value_name = "FILE")]
-    settings: Option<PathBuf>,
-    /// iceoryx2 prefix of the run (default: $DEXPIPE_PREFIX, else dexpipe_).
-    #[arg(long, value_name = "P")]
-    prefix: Option<String>,
-    /// Check the settings and exit (0, or 2 with the reason).
-    #[arg(long)]
-    check: bool,
-}
-
-fn load_settings(path: Option<&Path>) -> anyhow::Result<ControllerSettings> {
-    let settings = match path {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read {}", path.display()))?;
-            toml::from_str::<ControllerSettings>(&text).with_context(|| {
-                format!("{}: invalid contact-controller settings", path.display())
-            })?
-        }
-        None => ControllerSettings::default(),
-    };
-    settings
-        .validate()
-        .context("invalid contact-controller settings")?;
-    Ok(settings)
-}
-
-fn run(args: Args) -> anyhow::Result<()> {
-    let settings = load_settings(args.settings.as_deref())?;
-    if args.check {
-        return Ok(());
-    }
-    let prefix = args.prefix.unwrap_or_else(ipc_types::prefix_from_env);
-    let transport = Transport::open(PROCESS_NAME, &prefix)
-        .with_context(|| format!("cannot open the transport under the prefix {prefix:?}"))?;
-    log::info!("controlling under the prefix {prefix:?} with {settings:?}");
-    node::run(settings, &transport)?;
-    log::info!("stopped");
-    Ok(())
-}
 
 fn main() -> ExitCode {
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
-    let args = Args::parse();
-    let check = args.check;
-    match run(args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(err) => {
-            eprintln!("contact-controller: {err:#}");
-            ExitCode::from(if check { 2 } else { 1 })
-        }
-    }
+    ipc_types::child::main(
+        PROCESS_NAME,
+        "Hybrid position/force control with force-hysteresis contact detection and the task phases, on control/command (thesis ch. 4).",
+        ControllerSettings::validate,
+        |settings: ControllerSettings, transport| node::run(settings, transport),
+    )
 }

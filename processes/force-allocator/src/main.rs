@@ -2,68 +2,15 @@
 //! plus a configured wrench, published on `force/setpoint` at the control rate and whenever the
 //! grasp changes (see `force_allocator::node`).
 
-use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::Context as _;
-use clap::Parser;
 use force_allocator::node::{self, AllocatorSettings, PROCESS_NAME};
-use ipc_types::Transport;
-
-/// Allocate grasp contact forces inside the friction cones (thesis ch. 2).
-#[derive(Parser)]
-#[command(name = "force-allocator", version, about, long_about = None)]
-struct Args {
-    /// Settings file (TOML), as written by the supervisor.
-    #[arg(long, value_name = "FILE")]
-    settings: Option<PathBuf>,
-    /// iceoryx2 prefix of the run (default: $DEXPIPE_PREFIX, else dexpipe_).
-    #[arg(long, value_name = "P")]
-    prefix: Option<String>,
-    /// Check the settings and exit (0, or 2 with the reason).
-    #[arg(long)]
-    check: bool,
-}
-
-fn load_settings(path: Option<&Path>) -> anyhow::Result<AllocatorSettings> {
-    let settings = match path {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read {}", path.display()))?;
-            toml::from_str::<AllocatorSettings>(&text)
-                .with_context(|| format!("{}: invalid force-allocator settings", path.display()))?
-        }
-        None => AllocatorSettings::default(),
-    };
-    settings
-        .validate()
-        .context("invalid force-allocator settings")?;
-    Ok(settings)
-}
-
-fn run(args: Args) -> anyhow::Result<()> {
-    let settings = load_settings(args.settings.as_deref())?;
-    if args.check {
-        return Ok(());
-    }
-    let prefix = args.prefix.unwrap_or_else(ipc_types::prefix_from_env);
-    let transport = Transport::open(PROCESS_NAME, &prefix)
-        .with_context(|| format!("cannot open the transport under the prefix {prefix:?}"))?;
-    log::info!("allocating under the prefix {prefix:?} with {settings:?}");
-    node::run(settings, &transport)?;
-    log::info!("stopped");
-    Ok(())
-}
 
 fn main() -> ExitCode {
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
-    let args = Args::parse();
-    let check = args.check;
-    match run(args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(err) => {
-            eprintln!("force-allocator: {err:#}");
-            ExitCode::from(if check { 2 } else { 1 })
-        }
-    }
+    ipc_types::child::main(
+        PROCESS_NAME,
+        "Minimum-norm contact forces that balance the object's wrench inside the friction cones, on force/setpoint (thesis ch. 2).",
+        AllocatorSettings::validate,
+        |settings: AllocatorSettings, transport| node::run(settings, transport),
+    )
 }

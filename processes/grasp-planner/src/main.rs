@@ -1,68 +1,15 @@
 //! `grasp-planner`: plans the initial three-finger grasp and the regrasp sequence on the first
 //! contour of the object and publishes it on `grasp/plan` (see `grasp_planner::node`).
 
-use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::Context as _;
-use clap::Parser;
 use grasp_planner::node::{self, PlannerSettings, PROCESS_NAME};
-use ipc_types::Transport;
-
-/// Plan grasps and regrasp sequences on the object's contour (thesis ch. 1).
-#[derive(Parser)]
-#[command(name = "grasp-planner", version, about, long_about = None)]
-struct Args {
-    /// Settings file (TOML), as written by the supervisor.
-    #[arg(long, value_name = "FILE")]
-    settings: Option<PathBuf>,
-    /// iceoryx2 prefix of the run (default: $DEXPIPE_PREFIX, else dexpipe_).
-    #[arg(long, value_name = "P")]
-    prefix: Option<String>,
-    /// Check the settings and exit (0, or 2 with the reason).
-    #[arg(long)]
-    check: bool,
-}
-
-fn load_settings(path: Option<&Path>) -> anyhow::Result<PlannerSettings> {
-    let settings = match path {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read {}", path.display()))?;
-            toml::from_str::<PlannerSettings>(&text)
-                .with_context(|| format!("{}: invalid grasp-planner settings", path.display()))?
-        }
-        None => PlannerSettings::default(),
-    };
-    settings
-        .validate()
-        .context("invalid grasp-planner settings")?;
-    Ok(settings)
-}
-
-fn run(args: Args) -> anyhow::Result<()> {
-    let settings = load_settings(args.settings.as_deref())?;
-    if args.check {
-        return Ok(());
-    }
-    let prefix = args.prefix.unwrap_or_else(ipc_types::prefix_from_env);
-    let transport = Transport::open(PROCESS_NAME, &prefix)
-        .with_context(|| format!("cannot open the transport under the prefix {prefix:?}"))?;
-    log::info!("planning under the prefix {prefix:?} with {settings:?}");
-    node::run(settings, &transport)?;
-    log::info!("stopped");
-    Ok(())
-}
 
 fn main() -> ExitCode {
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
-    let args = Args::parse();
-    let check = args.check;
-    match run(args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(err) => {
-            eprintln!("grasp-planner: {err:#}");
-            ExitCode::from(if check { 2 } else { 1 })
-        }
-    }
+    ipc_types::child::main(
+        PROCESS_NAME,
+        "Plan the initial three-finger grasp and the regrasp sequence on the object's contour onto grasp/plan (thesis ch. 1).",
+        PlannerSettings::validate,
+        |settings: PlannerSettings, transport| node::run(settings, transport),
+    )
 }

@@ -1,68 +1,15 @@
 //! `plant-simulator`: the simulated hand and arm on `control/command` and `plant/state` (see
 //! `plant_simulator::node`).
 
-use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use anyhow::Context as _;
-use clap::Parser;
-use ipc_types::Transport;
 use plant_simulator::node::{self, PlantSettings, PROCESS_NAME};
 
-/// Simulate the fingers' contact dynamics, the camera approach and the object (thesis ch. 4).
-#[derive(Parser)]
-#[command(name = "plant-simulator", version, about, long_about = None)]
-struct Args {
-    /// Settings file (TOML), as written by the supervisor.
-    #[arg(long, value_name = "FILE")]
-    settings: Option<PathBuf>,
-    /// iceoryx2 prefix of the run (default: $DEXPIPE_PREFIX, else dexpipe_).
-    #[arg(long, value_name = "P")]
-    prefix: Option<String>,
-    /// Check the settings and exit (0, or 2 with the reason).
-    #[arg(long)]
-    check: bool,
-}
-
-fn load_settings(path: Option<&Path>) -> anyhow::Result<PlantSettings> {
-    let settings = match path {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read {}", path.display()))?;
-            toml::from_str::<PlantSettings>(&text)
-                .with_context(|| format!("{}: invalid plant-simulator settings", path.display()))?
-        }
-        None => PlantSettings::default(),
-    };
-    settings
-        .validate()
-        .context("invalid plant-simulator settings")?;
-    Ok(settings)
-}
-
-fn run(args: Args) -> anyhow::Result<()> {
-    let settings = load_settings(args.settings.as_deref())?;
-    if args.check {
-        return Ok(());
-    }
-    let prefix = args.prefix.unwrap_or_else(ipc_types::prefix_from_env);
-    let transport = Transport::open(PROCESS_NAME, &prefix)
-        .with_context(|| format!("cannot open the transport under the prefix {prefix:?}"))?;
-    log::info!("simulating under the prefix {prefix:?} with {settings:?}");
-    node::run(settings, &transport)?;
-    log::info!("stopped");
-    Ok(())
-}
-
 fn main() -> ExitCode {
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
-    let args = Args::parse();
-    let check = args.check;
-    match run(args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(err) => {
-            eprintln!("plant-simulator: {err:#}");
-            ExitCode::from(if check { 2 } else { 1 })
-        }
-    }
+    ipc_types::child::main(
+        PROCESS_NAME,
+        "Simulate the hand: finger dynamics with Kelvin-Voigt contact, noisy sensing, the camera approach and the object, on plant/state (thesis ch. 4).",
+        PlantSettings::validate,
+        |settings: PlantSettings, transport| node::run(settings, transport),
+    )
 }
