@@ -84,14 +84,69 @@ pub fn bin_dir() -> PathBuf {
 }
 
 /// The path of a workspace binary; panics with the command that builds it when missing.
+///
+/// Cargo builds a package's binaries only for that package's own integration tests, so every
+/// package with a binary has a `tests/cli.rs` (see [`assert_child_contract`]): that is what
+/// makes `cargo test --workspace` on a clean clone build every binary these tests start.
 pub fn binary(name: &str) -> PathBuf {
     let path = bin_dir().join(name);
     assert!(
         path.exists(),
-        "{} is missing: run the tests with `cargo test --workspace`, which builds every binary",
+        "{} is missing: run the tests with `cargo test --workspace`, which builds every binary \
+         of a package with a tests/cli.rs",
         path.display()
     );
     path
+}
+
+/// Runs `exe` with `args` to its end: (exit code, stdout, stderr).
+pub fn run_to_end(exe: &Path, args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(exe)
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap_or_else(|err| panic!("cannot run {}: {err}", exe.display()));
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+/// Checks the child-process contract of `ipc_types::child` on the process binary `exe`
+/// (`env!("CARGO_BIN_EXE_<name>")`): `--help` exits 0 and documents the standard arguments,
+/// `--check` passes on the defaults, and a settings file with an unknown key, or one that
+/// does not exist, exits 2 with a message naming the process and the key or the file.
+/// `extra` are arguments of the process's own that every call needs.
+pub fn assert_child_contract(exe: &str, process: &str, extra: &[&str]) {
+    let exe = Path::new(exe);
+    fn with<'a>(args: &[&'a str], extra: &[&'a str]) -> Vec<&'a str> {
+        args.iter().chain(extra).copied().collect()
+    }
+    let (code, help, _) = run_to_end(exe, &["--help"]);
+    assert_eq!(code, 0, "{process} --help");
+    for arg in ["--settings", "--prefix", "--check"] {
+        assert!(help.contains(arg), "{process} --help lacks {arg}:\n{help}");
+    }
+
+    let (code, _, err) = run_to_end(exe, &with(&["--check"], extra));
+    assert_eq!(code, 0, "{process} --check on the defaults: {err}");
+
+    let scratch = Scratch::new(&format!("contract_{process}"));
+    let bad = scratch.write("bad.toml", "no_such_key_anywhere = 1\n");
+    let bad = bad.to_string_lossy();
+    let (code, _, err) = run_to_end(exe, &with(&["--check", "--settings", &bad], extra));
+    assert_eq!(code, 2, "{process} with an unknown key: {err}");
+    assert!(
+        err.contains(process) && err.contains("no_such_key_anywhere") && err.contains(&*bad),
+        "{process}: the error names neither the process, the key nor the file:\n{err}"
+    );
+
+    let missing = scratch.path.join("missing.toml");
+    let missing = missing.to_string_lossy();
+    let (code, _, err) = run_to_end(exe, &with(&["--check", "--settings", &missing], extra));
+    assert_eq!(code, 2, "{process} with a missing settings file: {err}");
+    assert!(err.contains(&*missing), "{process}: {err}");
 }
 
 /// The files of `prefix` left in /dev/shm and the iceoryx2 root directory.

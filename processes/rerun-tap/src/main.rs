@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
-use anyhow::{bail, Context as _};
+use anyhow::bail;
 use clap::Parser;
 use ipc_types::{ProcessState, Transport, Waiter, Woken, HEARTBEAT_PERIOD};
 use rerun_tap::{Sink, Tap, TapSettings};
@@ -25,7 +25,7 @@ struct Args {
     /// iceoryx2 prefix of the run (default: $DEXPIPE_PREFIX, else dexpipe_).
     #[arg(long, value_name = "P")]
     prefix: Option<String>,
-    /// Check the settings and exit.
+    /// Check the settings and the sink and exit (0, or 2 with the reason).
     #[arg(long)]
     check: bool,
 }
@@ -37,30 +37,37 @@ const DISCOVERY_PERIOD: Duration = Duration::from_secs(1);
 /// Longest the final flush may take (well inside the supervisor's grace period).
 const FLUSH_TIMEOUT: Duration = Duration::from_secs(2);
 
-fn load_settings(path: Option<&PathBuf>) -> anyhow::Result<TapSettings> {
-    let settings = match path {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read {}", path.display()))?;
-            toml::from_str::<TapSettings>(&text)
-                .with_context(|| format!("{}: invalid rerun-tap settings", path.display()))?
-        }
-        None => TapSettings::default(),
+fn main() -> ExitCode {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
+    let args = Args::parse();
+    let (err, code) = match setup(&args) {
+        Ok(_) if args.check => return ExitCode::SUCCESS,
+        Ok((settings, sink)) => match run(args, settings, sink) {
+            Ok(()) => return ExitCode::SUCCESS,
+            Err(err) => (err, 1),
+        },
+        Err(err) => (err, 2),
     };
-    settings.validate()?;
-    Ok(settings)
+    eprintln!("rerun-tap: {err:#}");
+    ExitCode::from(code)
 }
 
-fn run(args: Args) -> anyhow::Result<()> {
-    let settings = load_settings(args.settings.as_ref())?;
+/// The settings (the child contract of `ipc_types::child`) and the sink.
+fn setup(args: &Args) -> anyhow::Result<(TapSettings, Sink)> {
+    let settings = ipc_types::child::load_settings(
+        "rerun-tap",
+        args.settings.as_deref(),
+        TapSettings::validate,
+    )?;
     let sink = match (&args.record, &args.connect) {
         (Some(file), _) => Sink::File(file.clone()),
         (None, Some(url)) => Sink::Viewer(url.clone()),
         (None, None) => bail!("give --record FILE or --connect [URL]"),
     };
-    if args.check {
-        return Ok(());
-    }
+    Ok((settings, sink))
+}
+
+fn run(args: Args, settings: TapSettings, sink: Sink) -> anyhow::Result<()> {
     let prefix = args.prefix.unwrap_or_else(ipc_types::prefix_from_env);
     let transport = Transport::open("rerun-tap", &prefix)?;
     let mut heartbeat = transport.heartbeat()?;
@@ -99,17 +106,4 @@ fn run(args: Args) -> anyhow::Result<()> {
         counts.frames_skipped
     );
     Ok(())
-}
-
-fn main() -> ExitCode {
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
-    let args = Args::parse();
-    let check = args.check;
-    match run(args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(err) => {
-            eprintln!("rerun-tap: {err:#}");
-            ExitCode::from(if check { 2 } else { 1 })
-        }
-    }
 }
