@@ -833,6 +833,21 @@ impl Heartbeat {
     pub fn state(&self) -> ProcessState {
         self.state
     }
+    /// Sets the state and the status line, then beats: a node loop's heartbeat tick.
+    pub fn report(
+        &mut self,
+        (state, status_text): (ProcessState, String),
+    ) -> Result<(), TransportError> {
+        self.set_state(state, &status_text);
+        self.beat()
+    }
+
+    /// The last beat of a process that stops cleanly, saying `why`; a failure to send it is
+    /// ignored, the process is leaving.
+    pub fn last_beat(&mut self, why: &str) {
+        self.set_state(ProcessState::Stopping, why);
+        let _ = self.beat();
+    }
 
     /// Publishes one heartbeat with the current counters.
     pub fn beat(&mut self) -> Result<(), TransportError> {

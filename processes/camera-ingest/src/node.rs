@@ -769,13 +769,11 @@ pub fn run(settings: &CameraSettings, transport: &Transport) -> Result<(), NodeE
             heartbeat.beat()?;
         }
         if finished {
-            heartbeat.set_state(ProcessState::Stopping, "the source has finished");
-            let _ = heartbeat.beat();
+            heartbeat.last_beat("the source has finished");
             return Ok(());
         }
     }
-    heartbeat.set_state(ProcessState::Stopping, "stopping on a signal");
-    let _ = heartbeat.beat();
+    heartbeat.last_beat("stopping on a signal");
     Ok(())
 }
 

@@ -508,9 +508,7 @@ pub fn run_until(
     let beat = waiter.every(HEARTBEAT_PERIOD)?;
     let mut woken = Woken::default();
     let mut stepped_this_period = false;
-    let (state, text) = node.health();
-    heartbeat.set_state(state, &text);
-    heartbeat.beat()?;
+    heartbeat.report(node.health())?;
     while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
         if deadline.is_some_and(|d| Instant::now() >= d) {
             break;
@@ -519,9 +517,7 @@ pub fn run_until(
         let state_event = woken.fired(&on_state);
         if !(ticked || state_event) {
             if woken.fired(&beat) {
-                let (state, text) = node.health();
-                heartbeat.set_state(state, &text);
-                heartbeat.beat()?;
+                heartbeat.report(node.health())?;
             }
             continue;
         }
@@ -557,13 +553,10 @@ pub fn run_until(
             stepped_this_period = false;
         }
         if woken.fired(&beat) {
-            let (state, text) = node.health();
-            heartbeat.set_state(state, &text);
-            heartbeat.beat()?;
+            heartbeat.report(node.health())?;
         }
     }
-    heartbeat.set_state(ProcessState::Stopping, "stopping on a signal");
-    let _ = heartbeat.beat();
+    heartbeat.last_beat("stopping on a signal");
     Ok(())
 }
 

@@ -287,9 +287,7 @@ pub fn run(settings: &ExtractorSettings, transport: &Transport) -> Result<(), No
     let on_frame = waiter.attach(&frames)?;
     let beat = waiter.every(HEARTBEAT_PERIOD)?;
     let mut woken = Woken::default();
-    let (state, text) = node.health();
-    heartbeat.set_state(state, &text);
-    heartbeat.beat()?;
+    heartbeat.report(node.health())?;
     // `Err(Stop::Signal)` (SIGINT or SIGTERM) ends the loop.
     while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
         if woken.fired(&on_frame) {
@@ -298,13 +296,10 @@ pub fn run(settings: &ExtractorSettings, transport: &Transport) -> Result<(), No
             }
         }
         if woken.fired(&beat) {
-            let (state, text) = node.health();
-            heartbeat.set_state(state, &text);
-            heartbeat.beat()?;
+            heartbeat.report(node.health())?;
         }
     }
-    heartbeat.set_state(ProcessState::Stopping, "stopping on a signal");
-    let _ = heartbeat.beat();
+    heartbeat.last_beat("stopping on a signal");
     Ok(())
 }
 

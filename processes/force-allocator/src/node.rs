@@ -549,9 +549,7 @@ pub fn run(settings: AllocatorSettings, transport: &Transport) -> Result<(), Nod
     let control = waiter.every(period)?;
     let beat = waiter.every(HEARTBEAT_PERIOD)?;
     let mut woken = Woken::default();
-    let (state, text) = node.health();
-    heartbeat.set_state(state, &text);
-    heartbeat.beat()?;
+    heartbeat.report(node.health())?;
     // `Err(Stop::Signal)` (SIGINT or SIGTERM) ends the loop.
     while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
         let tick = woken.fired(&control);
@@ -582,13 +580,10 @@ pub fn run(settings: AllocatorSettings, transport: &Transport) -> Result<(), Nod
             setpoints.publish(node.origin_stamp_ns(), |m| *m = setpoint)?;
         }
         if woken.fired(&beat) {
-            let (state, text) = node.health();
-            heartbeat.set_state(state, &text);
-            heartbeat.beat()?;
+            heartbeat.report(node.health())?;
         }
     }
-    heartbeat.set_state(ProcessState::Stopping, "stopping on a signal");
-    let _ = heartbeat.beat();
+    heartbeat.last_beat("stopping on a signal");
     Ok(())
 }
 

@@ -537,9 +537,7 @@ pub fn run(settings: PlannerSettings, transport: &Transport) -> Result<(), NodeE
         let origin = plan.header.origin_stamp_ns;
         plans.publish(Some(origin), |m| *m = plan)
     };
-    let (state, text) = node.health();
-    heartbeat.set_state(state, &text);
-    heartbeat.beat()?;
+    heartbeat.report(node.health())?;
     // `Err(Stop::Signal)` (SIGINT or SIGTERM) ends the loop.
     while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
         // A contour that reached the subscriber through the service's history raises no
@@ -572,13 +570,10 @@ pub fn run(settings: PlannerSettings, transport: &Transport) -> Result<(), NodeE
             }
         }
         if woken.fired(&beat) {
-            let (state, text) = node.health();
-            heartbeat.set_state(state, &text);
-            heartbeat.beat()?;
+            heartbeat.report(node.health())?;
         }
     }
-    heartbeat.set_state(ProcessState::Stopping, "stopping on a signal");
-    let _ = heartbeat.beat();
+    heartbeat.last_beat("stopping on a signal");
     Ok(())
 }
 

@@ -645,8 +645,7 @@ pub fn run(settings: PlantSettings, transport: &Transport) -> Result<(), NodeErr
             heartbeat.beat()?;
         }
     }
-    heartbeat.set_state(ProcessState::Stopping, "stopping on a signal");
-    let _ = heartbeat.beat();
+    heartbeat.last_beat("stopping on a signal");
     Ok(())
 }
 

@@ -95,8 +95,7 @@ fn run(args: Args, settings: TapSettings, sink: Sink) -> anyhow::Result<()> {
             heartbeat.beat()?;
         }
     }
-    heartbeat.set_state(ProcessState::Stopping, "flushing the recording");
-    let _ = heartbeat.beat();
+    heartbeat.last_beat("flushing the recording");
     tap.drain()?;
     tap.flush(FLUSH_TIMEOUT)?;
     let counts = tap.counts();
