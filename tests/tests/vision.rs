@@ -1,5 +1,6 @@
-//! Camera frames to contours through the supervisor: camera-ingest (synthetic, scripted pose, or
-//! a frame directory) -> contour-extraction, observed by a probe on the run's prefix.
+//! Camera frames to contours to tracked grasps through the supervisor: camera-ingest
+//! (synthetic, scripted pose, or a frame directory) -> contour-extraction (-> grasp-tracker),
+//! observed by a probe on the run's prefix.
 //!
 //! The supervisor starts contour-extraction before camera-ingest (`depends_on`), so the
 //! extractor subscribes before the first frame. The probe can only join once the run has
@@ -14,17 +15,25 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use dexpipe_tests::*;
-use ipc_types::{Contour, ContourStatus, Transport, Waiter, Woken};
+use ipc_types::{
+    Contour, ContourStatus, TrackMethod, TrackStatus, TrackedGrasp, Transport, Waiter, Woken,
+};
 
 const RUN_TIMEOUT: Duration = Duration::from_secs(20);
 
 fn config(camera_settings: &str) -> String {
+    config_with(camera_settings, "", "")
+}
+
+/// The vision pipeline with `extra` processes, which the camera also waits for (`after`,
+/// e.g. `, "grasp-tracker"`).
+fn config_with(camera_settings: &str, extra: &str, after: &str) -> String {
     format!(
         r#"
 [pipeline]
 name = "vision"
 grace_period_s = 3.0
-
+{extra}
 [processes.contour-extraction]
 binary = "contour-extraction"
 restart = "never"
@@ -36,7 +45,7 @@ selection = "largest"
 binary = "camera-ingest"
 source = true
 restart = "never"
-depends_on = ["contour-extraction"]
+depends_on = ["contour-extraction"{after}]
 [processes.camera-ingest.settings]
 {camera_settings}
 "#
@@ -58,17 +67,19 @@ struct SeenFrame {
 struct Seen {
     frames: Vec<SeenFrame>,
     contours: Vec<Contour>,
+    tracked: Vec<TrackedGrasp>,
 }
 
 /// Runs the pipeline of `cfg` under `prefix` and collects what the probe sees until
-/// `expected` frames and contours arrived and the supervisor exited. Returns the exit code and
-/// the console.
+/// `expected` frames and contours (and, with `tracking`, tracked grasps) arrived and the
+/// supervisor exited. Returns the exit code and the console.
 fn run_and_probe(
     scratch: &Scratch,
     prefix: &str,
     cfg: &str,
     expected: usize,
     keep_pixels: bool,
+    tracking: bool,
 ) -> (Seen, i32, String) {
     let cfg = scratch.write("run.toml", cfg);
     let logs = scratch.path.join("logs");
@@ -90,9 +101,12 @@ fn run_and_probe(
         let probe = Transport::open("test-probe", prefix).unwrap();
         let frames = probe.frame_subscriber().unwrap();
         let contours = probe.subscriber::<Contour>().unwrap();
+        let tracked = probe.subscriber::<TrackedGrasp>().unwrap();
         let waiter = Waiter::new().unwrap();
         let on_frame = waiter.attach(&frames).unwrap();
         let on_contour = waiter.attach(&contours).unwrap();
+        let on_tracked = waiter.attach(&tracked).unwrap();
+        let expected_tracked = if tracking { expected } else { 0 };
         let mut woken = Woken::default();
         let deadline = Instant::now() + RUN_TIMEOUT;
         let mut exited = None;
@@ -115,17 +129,26 @@ fn run_and_probe(
                     seen.contours.push(*contour);
                 }
             }
+            if woken.fired(&on_tracked) || woken.is_empty() {
+                while let Some(grasp) = tracked.receive() {
+                    seen.tracked.push(*grasp);
+                }
+            }
             if exited.is_none() {
                 exited = sup.child.try_wait().unwrap();
             }
-            if exited.is_some() && seen.frames.len() >= expected && seen.contours.len() >= expected
-            {
-                break;
-            }
-            if exited.is_some() && seen.contours.len() < expected {
-                // Give late samples a last look, then stop waiting.
-                while let Some(contour) = contours.receive() {
-                    seen.contours.push(*contour);
+            let complete = seen.frames.len() >= expected
+                && seen.contours.len() >= expected
+                && seen.tracked.len() >= expected_tracked;
+            if exited.is_some() {
+                if !complete {
+                    // Give late samples a last look, then stop waiting.
+                    while let Some(contour) = contours.receive() {
+                        seen.contours.push(*contour);
+                    }
+                    while let Some(grasp) = tracked.receive() {
+                        seen.tracked.push(*grasp);
+                    }
                 }
                 break;
             }
@@ -194,7 +217,8 @@ fn synthetic_run(name: &str, width: u32, height: u32, rate_hz: f64, frames: u64)
     let cfg = config(&format!(
         "source = \"synthetic\"\ncamera_pose = \"scripted\"\nwidth_px = {width}\nheight_px = {height}\nrate_hz = {rate_hz}\nframe_count = {frames}\nnoise_sigma_grey = 2.0"
     ));
-    let (seen, code, output) = run_and_probe(&scratch, &prefix, &cfg, frames as usize, false);
+    let (seen, code, output) =
+        run_and_probe(&scratch, &prefix, &cfg, frames as usize, false, false);
     assert_eq!(code, 0, "the run failed:\n{output}");
     assert!(output.contains("every source finished"), "{output}");
     assert_every_frame_has_its_contour(&seen, frames, width, height);
@@ -241,6 +265,85 @@ fn every_frame_at_1920x1080_gets_its_contour() {
     synthetic_run("vision_1080p", 1920, 1080, 4.0, 16);
 }
 
+/// The L bracket on the scripted oblique approach (tilt, roll, descent: 6 DoF), tracked by the
+/// homography: one `grasp/tracked` per contour, in order, synthesised on the first and
+/// translated on every later one, on the object's contour.
+#[test]
+fn every_contour_gets_its_tracked_grasp() {
+    let _serial = serial();
+    let scratch = Scratch::new("vision_tracked");
+    let prefix = unique_prefix("vision_tracked");
+    let frames = 60;
+    let tracker = r#"
+[processes.grasp-tracker]
+binary = "grasp-tracker"
+restart = "never"
+[processes.grasp-tracker.settings]
+method = "homography"
+fingers = 2
+"#;
+    let cfg = config_with(
+        &format!(
+            "source = \"synthetic\"\ncamera_pose = \"scripted\"\nobject = \"concave\"\nrate_hz = 20.0\nframe_count = {frames}\nnoise_sigma_grey = 2.0"
+        ),
+        tracker,
+        r#", "grasp-tracker""#,
+    );
+    let (seen, code, output) = run_and_probe(&scratch, &prefix, &cfg, frames as usize, false, true);
+    assert_eq!(code, 0, "the run failed:\n{output}");
+    assert_every_frame_has_its_contour(&seen, frames, 640, 480);
+    // The tracker subscribed before the first frame, so its n-th grasp is for contour n.
+    let seqs: Vec<u64> = seen.tracked.iter().map(|t| t.contour_seq).collect();
+    let t0 = *seqs.first().expect("no grasp/tracked seen");
+    assert_eq!(
+        seqs,
+        (t0..=frames).collect::<Vec<_>>(),
+        "one grasp per contour, in order"
+    );
+    let by_seq = |s: u64| seen.contours.iter().find(|c| c.header.seq == s);
+    for t in &seen.tracked {
+        t.validate().unwrap();
+        assert_eq!(t.header.seq, t.contour_seq);
+        assert_eq!(t.method, TrackMethod::Homography.to_wire());
+        let expected = if t.contour_seq == 1 {
+            TrackStatus::Synthesised
+        } else {
+            TrackStatus::Translated
+        };
+        assert_eq!(
+            t.status,
+            expected.to_wire(),
+            "contour {}: {t:?}",
+            t.contour_seq
+        );
+        assert_eq!(t.num_points, 2);
+        assert_eq!(t.has_plane_points, 1);
+        assert!(t.compute_ns > 0);
+        // The points lie on the contour they were tracked on.
+        if let Some(c) = by_seq(t.contour_seq) {
+            for p in &t.image_points_px[..2] {
+                let d = c
+                    .points()
+                    .iter()
+                    .map(|q| (f64::from(q[0]) - p[0]).hypot(f64::from(q[1]) - p[1]))
+                    .fold(f64::MAX, f64::min);
+                assert!(
+                    d < 1.5,
+                    "contour {}: point {p:?} is {d} px off",
+                    t.contour_seq
+                );
+            }
+        }
+    }
+    let log = log_of(&scratch.path.join("logs"), "grasp-tracker");
+    assert!(!log.contains("ERROR"), "{log}");
+    assert!(
+        leftovers(&prefix).is_empty(),
+        "left: {:?}",
+        leftovers(&prefix)
+    );
+}
+
 /// A grey test frame: a bright rectangle at a position that depends on `k`.
 fn test_frame(k: u32) -> image::GrayImage {
     image::GrayImage::from_fn(320, 240, |x, y| {
@@ -272,7 +375,7 @@ fn the_file_source_skips_a_corrupt_file_logs_it_and_finishes() {
         "source = \"files\"\ndirectory = \"{}\"\nrate_hz = 10.0\nlooping = false",
         dir.display()
     ));
-    let (seen, code, output) = run_and_probe(&scratch, &prefix, &cfg, 4, true);
+    let (seen, code, output) = run_and_probe(&scratch, &prefix, &cfg, 4, true, false);
     assert_eq!(code, 0, "the run failed:\n{output}");
     assert!(output.contains("every source finished"), "{output}");
     // At 10 Hz the probe joins before the first frame.

@@ -32,6 +32,8 @@ enum Command {
     DesignController(commands::design_controller::Args),
     /// One finger's closed loop, hybrid contact controller on the simulated plant (thesis ch. 4).
     SimulateContact(commands::simulate_contact::Args),
+    /// Track a grasp along an image sequence: synthesis, translation, analysis, e_av and e_max (thesis ch. 3).
+    Track(commands::track::Args),
 }
 
 impl Command {
@@ -45,6 +47,7 @@ impl Command {
             Command::Contours(args) => contours::run(args),
             Command::DesignController(args) => design_controller::run(args),
             Command::SimulateContact(args) => simulate_contact::run(args),
+            Command::Track(args) => track::run(args),
         }
     }
 }

@@ -33,3 +33,19 @@ fn a_missing_or_unparsable_config_exits_2_naming_the_file() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains(&*broken), "{err}");
 }
+
+#[test]
+fn every_shipped_config_checks() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(&dir).expect("config/") {
+        let path = entry.expect("entry").path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let (code, out, err) =
+                run_to_end(dexpipe(), &["run", &path.to_string_lossy(), "--check"]);
+            assert_eq!(code, 0, "{}:\n{out}{err}", path.display());
+            checked += 1;
+        }
+    }
+    assert!(checked >= 3, "only {checked} configs in {}", dir.display());
+}

@@ -6,3 +6,4 @@ pub mod design_controller;
 pub mod force_closure;
 pub mod regrasp;
 pub mod simulate_contact;
+pub mod track;

@@ -1,0 +1,1852 @@
+//! Homography between two views of a planar object, estimated from the
+//! object's outer contours (thesis section 3.4.3, Algorithms 4 and 5).
+//!
+//! Pipeline, per pair of contours (`contour1` from image 1, `contour2` from
+//! image 2):
+//!
+//! 1. **Resampling.** Each closed contour is resampled uniformly by arc length
+//!    into a fixed number of samples ([`HomographySettings::samples`],
+//!    default 256), independent of its pixel length. Sample `t` of a contour of
+//!    length `L` lies at arc length `t * L / samples` from the contour's first
+//!    point. Because both contours carry the same number of samples, the
+//!    thesis' length ratio `kappa = l2 / l1` (eq. 3.3-3.5) is absorbed by the
+//!    normalisation: index `i` on contour 1 and index `kappa * i` on contour 2
+//!    (in arc-length units) are the same normalised sample index `i`.
+//! 2. **Curvature.** At each sample the signed turning angle (radians) between
+//!    the chord from sample `i - k` to `i` and the chord from `i` to `i + k` is
+//!    computed, with `k = round(window_fraction * samples)` (at least 1), so
+//!    the window is a fixed fraction of the contour length and scale
+//!    invariant. The sign is normalised with the contour's orientation (sign
+//!    of its shoelace area), so convex corners are positive and concave
+//!    corners negative whichever way the border is traversed.
+//! 3. **Peaks.** The [`HomographySettings::num_peaks`] samples of contour 1
+//!    with the highest *absolute* curvature are chosen among the cyclic local
+//!    maxima of `|curvature|` that reach
+//!    [`HomographySettings::min_peak_turn_rad`], greedily, with non-maximum
+//!    suppression: a chosen peak suppresses all samples closer than `k`
+//!    samples (one curvature window). Absolute value means concave corners
+//!    count as features too.
+//! 4. **Cyclic offset (extension of eq. 3.3).** The thesis assumes that both
+//!    contours start at corresponding points. Border following starts at the
+//!    raster-first pixel, which jumps when the object rotates, so the module
+//!    first finds the circular shift `s` minimising
+//!    `sum_i |v1(i) - v2(i + s)|` and centres the search of eq. 3.3 at
+//!    `i_c = kappa * i + s` instead of `kappa * i`. All `samples` shifts are
+//!    evaluated (no local search, so any start-point jump is found), first
+//!    on every `D`-th sample of v1 (`D = max(1, k / 2)`, half the curvature
+//!    span, so every curvature peak still contributes `>= 4` terms), then with
+//!    all samples for the `2D - 1` shifts around the best one. Cost
+//!    O(samples² / D); first minimum wins.
+//! 5. **Matching (eq. 3.3-3.5).** For each peak `i`, `j` is searched in
+//!    `[i_c - xi, i_c + xi]` (`xi = match_radius_fraction * samples`)
+//!    minimising `d(j) = sum_{k=-n..n} |v1(i + k) - v2(j + k)|`
+//!    (`n = neighbourhood_fraction * samples`, indices cyclic).
+//! 6. **Sub-sample refinement** ([`SubsampleRefinement`]) and conversion of
+//!    the matched normalised positions into pixel positions interpolated on
+//!    the original contour polylines.
+//! 7. **Homography.** Exactly four correspondences: direct linear solve with
+//!    `h33 = 1` (8x8 system, eq. 3.2) in Hartley-normalised coordinates; more
+//!    than four: normalised DLT (SVD of the `2n x 9` system). Degenerate
+//!    configurations are rejected with an error.
+//!
+//! Limitation: for objects with a rotational symmetry the cyclic offset is
+//! ambiguous (e.g. a rectangle matches itself after half a turn), and the
+//! estimate may be the symmetric solution.
+//!
+//! All work after the first call reuses buffers held in
+//! [`HomographyEstimator`]; nothing allocates as long as contours are not
+//! longer than any seen before (or than the capacity given to
+//! [`HomographyEstimator::with_capacity`]). All computations are
+//! deterministic.
+
+use nalgebra::{Matrix3, SMatrix, SVector};
+
+pub use crate::geometry::Point;
+
+/// Smallest accepted [`HomographySettings::num_peaks`] (a homography needs 4
+/// correspondences).
+pub const MIN_PEAKS: usize = 4;
+/// Largest accepted [`HomographySettings::num_peaks`] and largest number of
+/// correspondences accepted by [`homography_from_correspondences`].
+pub const MAX_PEAKS: usize = 8;
+/// Smallest accepted number of points of an input contour.
+pub const MIN_CONTOUR_POINTS: usize = 8;
+/// Smallest accepted [`HomographySettings::samples`].
+pub const MIN_SAMPLES: usize = 32;
+/// Largest accepted [`HomographySettings::samples`].
+pub const MAX_SAMPLES: usize = 4096;
+/// Collinearity tolerance for correspondences: a triangle of three of four
+/// points (or, for more than four points, the whole point set) whose height is
+/// below this fraction of its longest side (spread) counts as collinear.
+pub const COLLINEARITY_TOLERANCE: f64 = 1e-2;
+
+/// Contours enclosing less than this fraction of their squared length are
+/// treated as degenerate (no area, no orientation).
+const MIN_AREA_RATIO: f64 = 1e-6;
+/// Iteration cap of the SVD, so non-convergence is an error, not a hang.
+const SVD_MAX_ITERATIONS: usize = 1000;
+/// Relative threshold below which a singular value counts as zero.
+const RANK_TOLERANCE: f64 = 1e-10;
+
+/// Errors of homography estimation.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum HomographyError {
+    /// A setting is outside its documented range.
+    #[error("invalid setting `{name}`: {reason}")]
+    InvalidSettings {
+        /// Name of the offending field of [`HomographySettings`].
+        name: &'static str,
+        /// What is wrong with it.
+        reason: &'static str,
+    },
+    /// A contour has too few points.
+    #[error("contour {contour} has {len} points, at least {min} are required")]
+    ContourTooShort {
+        /// Which contour (1 or 2).
+        contour: u8,
+        /// Number of points given.
+        len: usize,
+        /// Minimum number of points.
+        min: usize,
+    },
+    /// A contour or correspondence point has a NaN or infinite coordinate.
+    #[error("point {index} of input {input} is not finite")]
+    NonFinitePoint {
+        /// Which input (1 or 2: contour or correspondence list).
+        input: u8,
+        /// Index of the first non-finite point.
+        index: usize,
+    },
+    /// A contour encloses no area (all points collinear or coincident), so it
+    /// has no orientation and no corners.
+    #[error("contour {contour} encloses no area")]
+    DegenerateContour {
+        /// Which contour (1 or 2).
+        contour: u8,
+    },
+    /// The contours are traversed in opposite directions, which no physical
+    /// camera motion can produce.
+    #[error("contours have opposite traversal orientation")]
+    OrientationMismatch,
+    /// Contour 1 has fewer usable curvature peaks than a homography needs.
+    #[error("found {found} curvature peaks, at least {MIN_PEAKS} are required")]
+    NotEnoughPeaks {
+        /// Number of peaks found.
+        found: usize,
+    },
+    /// The matched points on contour 2 are not in the cyclic order of the
+    /// peaks on contour 1 (or two peaks matched the same point).
+    #[error("matched points on contour 2 violate the cyclic order of contour 1")]
+    InconsistentMatches,
+    /// The two correspondence lists differ in length.
+    #[error("correspondence lists differ in length ({len1} vs {len2})")]
+    LengthMismatch {
+        /// Length of the first list.
+        len1: usize,
+        /// Length of the second list.
+        len2: usize,
+    },
+    /// Unsupported number of correspondences.
+    #[error("{count} correspondences given, {MIN_PEAKS} to {MAX_PEAKS} are supported")]
+    CorrespondenceCount {
+        /// Number given.
+        count: usize,
+    },
+    /// The correspondences do not determine a homography (coincident or
+    /// collinear points, singular system or result).
+    #[error("degenerate configuration: {0}")]
+    DegenerateConfiguration(&'static str),
+    /// A numerical step failed (overflow, non-convergence).
+    #[error("numerical failure: {0}")]
+    Numerical(&'static str),
+}
+
+/// How matched positions are refined below one sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SubsampleRefinement {
+    /// Integer samples only (quantisation up to half a sample, about
+    /// `length / (2 * samples)` pixels).
+    None,
+    /// Contour 1 stays at the integer peak sample; the match on contour 2 is
+    /// refined by an equiangular (V-shaped) fit of the matching error `d` at
+    /// `j - 1, j, j + 1` (exact for the V-shaped minimum of a sum of absolute
+    /// differences).
+    MatchCost,
+    /// Both points are moved to their curvature peaks: on contour 1 by a
+    /// tent fit of `|v1|` at the peak, on contour 2 to the strongest local
+    /// maximum of same-signed curvature within half a window of the match,
+    /// also tent-fitted. Corners are projective invariants, so this is the
+    /// most accurate choice for objects with corners; when contour 2 has no
+    /// such maximum near the match it falls back to [`Self::MatchCost`].
+    CurvaturePeak,
+}
+
+/// Settings of [`HomographyEstimator`]; check with [`Self::validate`].
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HomographySettings {
+    /// Number of arc-length samples per contour, in
+    /// [`MIN_SAMPLES`]..=[`MAX_SAMPLES`] (default 256). Cost is
+    /// O(samples²) for the cyclic offset search.
+    pub samples: usize,
+    /// Number of curvature peaks (correspondences) to use, in
+    /// [`MIN_PEAKS`]..=[`MAX_PEAKS`] (default 4: exact 4-point solve; more:
+    /// least-squares DLT).
+    pub num_peaks: usize,
+    /// Curvature chord span `k` on each side of a sample, as a fraction of
+    /// the contour length, in (0, 0.125] (default 0.03). Also the
+    /// non-maximum-suppression distance between peaks.
+    pub window_fraction: f64,
+    /// Half-width `xi` of the correspondence search interval around the
+    /// offset-corrected centre, as a fraction of the contour length, in
+    /// [0, 0.25] (default 0.05).
+    pub match_radius_fraction: f64,
+    /// Half-width `n` of the curvature neighbourhood compared by the matching
+    /// error `d` (eq. 3.4), as a fraction of the contour length, in
+    /// (0, 0.25] (default 0.08).
+    pub neighbourhood_fraction: f64,
+    /// Minimum absolute turning angle of a peak, radians, in [0, pi)
+    /// (default 0.3, about 17 degrees). Weaker maxima are noise, not corners.
+    pub min_peak_turn_rad: f64,
+    /// Sub-sample refinement of matched positions (default
+    /// [`SubsampleRefinement::CurvaturePeak`]).
+    pub refinement: SubsampleRefinement,
+}
+
+impl Default for HomographySettings {
+    fn default() -> Self {
+        Self {
+            samples: 256,
+            num_peaks: 4,
+            window_fraction: 0.03,
+            match_radius_fraction: 0.05,
+            neighbourhood_fraction: 0.08,
+            min_peak_turn_rad: 0.3,
+            refinement: SubsampleRefinement::CurvaturePeak,
+        }
+    }
+}
+
+impl HomographySettings {
+    /// Checks every field against its documented range.
+    pub fn validate(&self) -> Result<(), HomographyError> {
+        let invalid = |name, reason| Err(HomographyError::InvalidSettings { name, reason });
+        if !(MIN_SAMPLES..=MAX_SAMPLES).contains(&self.samples) {
+            return invalid("samples", "must be in MIN_SAMPLES..=MAX_SAMPLES");
+        }
+        if !(MIN_PEAKS..=MAX_PEAKS).contains(&self.num_peaks) {
+            return invalid("num_peaks", "must be in MIN_PEAKS..=MAX_PEAKS");
+        }
+        if !(self.window_fraction > 0.0 && self.window_fraction <= 0.125) {
+            return invalid("window_fraction", "must be finite and in (0, 0.125]");
+        }
+        if !(0.0..=0.25).contains(&self.match_radius_fraction) {
+            return invalid("match_radius_fraction", "must be finite and in [0, 0.25]");
+        }
+        if !(self.neighbourhood_fraction > 0.0 && self.neighbourhood_fraction <= 0.25) {
+            return invalid("neighbourhood_fraction", "must be finite and in (0, 0.25]");
+        }
+        if !(0.0..std::f64::consts::PI).contains(&self.min_peak_turn_rad) {
+            return invalid("min_peak_turn_rad", "must be finite and in [0, pi)");
+        }
+        Ok(())
+    }
+
+    /// Curvature chord span `k` in samples (at least 1).
+    fn window_samples(&self) -> usize {
+        fraction_to_samples(self.window_fraction, self.samples).max(1)
+    }
+
+    /// Search half-width `xi` in samples.
+    fn radius_samples(&self) -> usize {
+        fraction_to_samples(self.match_radius_fraction, self.samples)
+    }
+
+    /// Matching neighbourhood half-width `n` in samples (at least 1).
+    fn neighbourhood_samples(&self) -> usize {
+        fraction_to_samples(self.neighbourhood_fraction, self.samples).max(1)
+    }
+}
+
+/// Rounds `fraction * samples` to a sample count (inputs validated, so the
+/// product is finite and small).
+fn fraction_to_samples(fraction: f64, samples: usize) -> usize {
+    let value = (fraction * samples as f64).round();
+    if value.is_finite() && value > 0.0 {
+        value as usize
+    } else {
+        0
+    }
+}
+
+/// Result of [`HomographyEstimator::estimate`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// Homography mapping image-1 pixels to image-2 pixels, scaled so that
+    /// `h33 = 1` (or to unit Frobenius norm when `h33` is about 0).
+    pub image2_from_image1: Matrix3<f64>,
+    /// Number of correspondences used (the first `correspondences` entries of
+    /// `points1_px` / `points2_px` are valid).
+    pub correspondences: usize,
+    /// Correspondence points on contour 1, pixels, in contour order.
+    pub points1_px: [Point; MAX_PEAKS],
+    /// Matching points on contour 2, pixels.
+    pub points2_px: [Point; MAX_PEAKS],
+    /// Cyclic offset of contour 2's curvature vector relative to contour 1's,
+    /// as a fraction of contour 2's length in [0, 1): arc fraction `f` on
+    /// contour 1 corresponds roughly to `f + cyclic_offset_fraction` on
+    /// contour 2.
+    pub cyclic_offset_fraction: f64,
+    /// Mean over correspondences of the matching error `d` divided by the
+    /// neighbourhood size, radians per sample (0 for identical shapes).
+    pub mean_match_cost_rad: f64,
+    /// Root-mean-square transfer residual of the correspondences, pixels
+    /// (about 0 with four correspondences, which are fitted exactly).
+    pub rms_residual_px: f64,
+}
+
+impl Estimate {
+    /// The valid correspondence points on contour 1, pixels.
+    pub fn points1(&self) -> &[Point] {
+        self.points1_px.get(..self.correspondences).unwrap_or(&[])
+    }
+
+    /// The valid correspondence points on contour 2, pixels.
+    pub fn points2(&self) -> &[Point] {
+        self.points2_px.get(..self.correspondences).unwrap_or(&[])
+    }
+}
+
+/// Reusable work buffers (no allocation after they have grown once).
+#[derive(Debug, Clone, Default)]
+struct Buffers {
+    /// Cumulative arc length of contour 1 (`len + 1` entries), pixels.
+    cum1_px: Vec<f64>,
+    /// Cumulative arc length of contour 2 (`len + 1` entries), pixels.
+    cum2_px: Vec<f64>,
+    /// Resampled points of the contour being processed.
+    resampled: Vec<Point>,
+    /// Curvature of contour 1, radians, stored twice (`2 * samples`).
+    curvature1: Vec<f64>,
+    /// Curvature of contour 2, radians, stored twice (`2 * samples` entries)
+    /// so that every cyclic shift is a contiguous slice.
+    curvature2: Vec<f64>,
+    /// Peak candidate flags of contour 1.
+    candidate: Vec<bool>,
+    /// Every `D`-th sample of contour 1's curvature, single precision
+    /// (coarse offset search).
+    decimated1: Vec<f32>,
+    /// The `D` phases of contour 2's doubled curvature, each
+    /// `ceil(2 * samples / D)` long, concatenated, single precision (coarse
+    /// offset search).
+    phases2: Vec<f32>,
+}
+
+impl Buffers {
+    fn reserve(&mut self, samples: usize, contour_points: usize) {
+        // `reserve` guarantees capacity >= len + additional; buffers are
+        // cleared before use, so reserve relative to the current length.
+        let reserve = |v: &mut Vec<f64>, n: usize| v.reserve(n.saturating_sub(v.len()));
+        reserve(&mut self.cum1_px, contour_points + 1);
+        reserve(&mut self.cum2_px, contour_points + 1);
+        reserve(&mut self.curvature1, 2 * samples);
+        reserve(&mut self.curvature2, 2 * samples);
+        self.resampled
+            .reserve(samples.saturating_sub(self.resampled.len()));
+        self.candidate
+            .reserve(samples.saturating_sub(self.candidate.len()));
+        self.decimated1
+            .reserve(samples.saturating_sub(self.decimated1.len()));
+        // D phases of ceil(2 samples / D) entries: at most 2 samples + D.
+        self.phases2
+            .reserve((3 * samples).saturating_sub(self.phases2.len()));
+    }
+}
+
+/// Contour-to-contour homography estimator (thesis Algorithms 4 and 5) with
+/// validated settings and reusable buffers.
+#[derive(Debug, Clone)]
+pub struct HomographyEstimator {
+    settings: HomographySettings,
+    buffers: Buffers,
+}
+
+/// Per-contour quantities from validation.
+#[derive(Debug, Clone, Copy)]
+struct ContourInfo {
+    length_px: f64,
+    /// +1 or -1: sign of the shoelace area.
+    orientation: f64,
+}
+
+impl HomographyEstimator {
+    /// Creates an estimator after validating `settings`.
+    pub fn new(settings: HomographySettings) -> Result<Self, HomographyError> {
+        Self::with_capacity(settings, 0)
+    }
+
+    /// Creates an estimator whose buffers already hold contours of up to
+    /// `max_contour_points` points, so that even the first call does not
+    /// allocate for such contours.
+    pub fn with_capacity(
+        settings: HomographySettings,
+        max_contour_points: usize,
+    ) -> Result<Self, HomographyError> {
+        settings.validate()?;
+        let mut buffers = Buffers::default();
+        buffers.reserve(settings.samples, max_contour_points);
+        Ok(Self { settings, buffers })
+    }
+
+    /// The settings this estimator was built with.
+    pub fn settings(&self) -> &HomographySettings {
+        &self.settings
+    }
+
+    /// Curvature vectors (radians, convex positive) of the last processed
+    /// contours 1 and 2, `samples` entries each; empty before the first call
+    /// and possibly stale after a failed one. For diagnostics.
+    pub fn last_curvatures(&self) -> (&[f64], &[f64]) {
+        let n1 = self.buffers.curvature1.len() / 2;
+        let n2 = self.buffers.curvature2.len() / 2;
+        (
+            self.buffers.curvature1.get(..n1).unwrap_or(&[]),
+            self.buffers.curvature2.get(..n2).unwrap_or(&[]),
+        )
+    }
+
+    /// Estimates the homography mapping image 1 to image 2 from the outer
+    /// contours of the same planar object in both images.
+    ///
+    /// Both contours are closed polylines (last point connects to the first)
+    /// traversed in the same direction; start points and lengths may differ.
+    pub fn estimate(
+        &mut self,
+        contour1: &[Point],
+        contour2: &[Point],
+    ) -> Result<Estimate, HomographyError> {
+        let s = self.settings;
+        let n = s.samples;
+        let k = s.window_samples();
+        let b = &mut self.buffers;
+
+        // Both arc-length buffers grow to the longer contour, so swapping the
+        // roles of two contours never reallocates.
+        b.reserve(n, contour1.len().max(contour2.len()));
+        let info1 = prepare_contour(contour1, 1, &mut b.cum1_px)?;
+        let info2 = prepare_contour(contour2, 2, &mut b.cum2_px)?;
+        if info1.orientation != info2.orientation {
+            return Err(HomographyError::OrientationMismatch);
+        }
+
+        resample(contour1, &b.cum1_px, info1.length_px, n, &mut b.resampled)?;
+        curvature(&b.resampled, k, info1.orientation, &mut b.curvature1);
+        b.curvature1.extend_from_within(..);
+        resample(contour2, &b.cum2_px, info2.length_px, n, &mut b.resampled)?;
+        curvature(&b.resampled, k, info2.orientation, &mut b.curvature2);
+        b.curvature2.extend_from_within(..);
+
+        let v1_doubled = b.curvature1.as_slice();
+        let v1 = v1_doubled.get(..n).unwrap_or(&[]);
+        let v2_doubled = b.curvature2.as_slice();
+        let v2 = v2_doubled.get(..n).unwrap_or(&[]);
+
+        let mut peaks = [0usize; MAX_PEAKS];
+        let found = find_peaks(
+            v1,
+            k,
+            s.min_peak_turn_rad,
+            s.num_peaks,
+            &mut b.candidate,
+            &mut peaks,
+        );
+        if found < MIN_PEAKS {
+            return Err(HomographyError::NotEnoughPeaks { found });
+        }
+        let peaks = peaks.get_mut(..found).unwrap_or(&mut []);
+        peaks.sort_unstable();
+
+        let stride = (k / 2).min(n / 16).max(1);
+        let offset = best_cyclic_offset(v1, v2_doubled, stride, &mut b.decimated1, &mut b.phases2);
+        let radius = s.radius_samples() as isize;
+        let half = s.neighbourhood_samples() as isize;
+        let n_f = n as f64;
+
+        let mut points1 = [[0.0; 2]; MAX_PEAKS];
+        let mut points2 = [[0.0; 2]; MAX_PEAKS];
+        let mut positions2 = [0.0f64; MAX_PEAKS];
+        let mut total_cost = 0.0;
+        for (m, &peak) in peaks.iter().enumerate() {
+            let i = peak as isize;
+            let centre = i + offset as isize;
+            let cost = |j: isize| match_cost(v1_doubled, v2_doubled, n, i, j, half);
+            let mut best_j = centre;
+            let mut best_cost = f64::INFINITY;
+            for delta in -radius..=radius {
+                let c = cost(centre + delta);
+                let better =
+                    c < best_cost || (c == best_cost && delta.abs() < (best_j - centre).abs());
+                if better {
+                    best_cost = c;
+                    best_j = centre + delta;
+                }
+            }
+            total_cost += best_cost / (2 * half + 1) as f64;
+
+            let (pos1, pos2) = match s.refinement {
+                SubsampleRefinement::None => (i as f64, best_j as f64),
+                SubsampleRefinement::MatchCost => {
+                    let d = v_fit_min(cost(best_j - 1), best_cost, cost(best_j + 1));
+                    (i as f64, best_j as f64 + d)
+                }
+                SubsampleRefinement::CurvaturePeak => {
+                    let sign = if cyclic(v1, i) >= 0.0 { 1.0 } else { -1.0 };
+                    let d1 = tent_fit_max(
+                        sign * cyclic(v1, i - 1),
+                        sign * cyclic(v1, i),
+                        sign * cyclic(v1, i + 1),
+                    );
+                    match strongest_local_max(v2, best_j, (k as isize / 2).max(1), sign) {
+                        Some(j2) => {
+                            let d2 = tent_fit_max(
+                                sign * cyclic(v2, j2 - 1),
+                                sign * cyclic(v2, j2),
+                                sign * cyclic(v2, j2 + 1),
+                            );
+                            (i as f64 + d1, j2 as f64 + d2)
+                        }
+                        None => {
+                            let d = v_fit_min(cost(best_j - 1), best_cost, cost(best_j + 1));
+                            (i as f64, best_j as f64 + d)
+                        }
+                    }
+                }
+            };
+            let pos2 = pos2.rem_euclid(n_f);
+            let p1 = sample_to_point(contour1, &b.cum1_px, info1.length_px, pos1, n_f)?;
+            let p2 = sample_to_point(contour2, &b.cum2_px, info2.length_px, pos2, n_f)?;
+            if let (Some(a), Some(c), Some(q)) = (
+                points1.get_mut(m),
+                points2.get_mut(m),
+                positions2.get_mut(m),
+            ) {
+                *a = p1;
+                *c = p2;
+                *q = pos2;
+            }
+        }
+
+        // Orientation-preserving maps keep the cyclic order of the peaks.
+        let positions2 = positions2.get(..found).unwrap_or(&[]);
+        if let Some(&first) = positions2.first() {
+            let mut previous = 0.0;
+            for &p in positions2.iter().skip(1) {
+                let d = (p - first).rem_euclid(n_f);
+                if d <= previous {
+                    return Err(HomographyError::InconsistentMatches);
+                }
+                previous = d;
+            }
+        }
+
+        let p1 = points1.get(..found).unwrap_or(&[]);
+        let p2 = points2.get(..found).unwrap_or(&[]);
+        let h = homography_from_correspondences(p1, p2)?;
+        let mut sum_sq = 0.0;
+        for (a, c) in p1.iter().zip(p2) {
+            let m = apply(&h, *a).ok_or(HomographyError::DegenerateConfiguration(
+                "correspondence maps to infinity",
+            ))?;
+            sum_sq += (m[0] - c[0]).powi(2) + (m[1] - c[1]).powi(2);
+        }
+        Ok(Estimate {
+            image2_from_image1: h,
+            correspondences: found,
+            points1_px: points1,
+            points2_px: points2,
+            cyclic_offset_fraction: offset as f64 / n_f,
+            mean_match_cost_rad: total_cost / found as f64,
+            rms_residual_px: (sum_sq / found as f64).sqrt(),
+        })
+    }
+}
+
+/// Validates a contour and fills its cumulative arc lengths.
+fn prepare_contour(
+    contour: &[Point],
+    which: u8,
+    cum_px: &mut Vec<f64>,
+) -> Result<ContourInfo, HomographyError> {
+    if contour.len() < MIN_CONTOUR_POINTS {
+        return Err(HomographyError::ContourTooShort {
+            contour: which,
+            len: contour.len(),
+            min: MIN_CONTOUR_POINTS,
+        });
+    }
+    if let Some(index) = contour
+        .iter()
+        .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+    {
+        return Err(HomographyError::NonFinitePoint {
+            input: which,
+            index,
+        });
+    }
+    cum_px.clear();
+    cum_px.push(0.0);
+    let mut length_px = 0.0;
+    let mut twice_area = 0.0;
+    let origin = contour.first().copied().unwrap_or([0.0; 2]);
+    for (a, b) in contour
+        .iter()
+        .zip(contour.iter().skip(1).chain(contour.first()))
+    {
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        // Overflow to infinity is caught below, so plain sqrt suffices.
+        length_px += (dx * dx + dy * dy).sqrt();
+        cum_px.push(length_px);
+        let (ax, ay) = (a[0] - origin[0], a[1] - origin[1]);
+        let (bx, by) = (b[0] - origin[0], b[1] - origin[1]);
+        twice_area += ax * by - bx * ay;
+    }
+    if !(length_px.is_finite() && twice_area.is_finite()) {
+        return Err(HomographyError::Numerical(
+            "contour length or area overflowed",
+        ));
+    }
+    if length_px <= 0.0 || 0.5 * twice_area.abs() <= MIN_AREA_RATIO * length_px * length_px {
+        return Err(HomographyError::DegenerateContour { contour: which });
+    }
+    Ok(ContourInfo {
+        length_px,
+        orientation: twice_area.signum(),
+    })
+}
+
+/// Point at arc length `s_px` in `[0, length)` on a closed polyline with
+/// cumulative lengths `cum_px` (`contour.len() + 1` entries).
+fn arc_point(contour: &[Point], cum_px: &[f64], s_px: f64) -> Option<Point> {
+    let last = contour.len().checked_sub(1)?;
+    let m = cum_px
+        .partition_point(|&c| c <= s_px)
+        .saturating_sub(1)
+        .min(last);
+    segment_point(contour, cum_px, m, s_px)
+}
+
+/// Point at arc length `s_px` on segment `m` (from point `m` to `m + 1`,
+/// cyclic), clamped to the segment.
+fn segment_point(contour: &[Point], cum_px: &[f64], m: usize, s_px: f64) -> Option<Point> {
+    let a = *contour.get(m)?;
+    let b = *contour.get(m + 1).or_else(|| contour.first())?;
+    let s0 = *cum_px.get(m)?;
+    let s1 = *cum_px.get(m + 1)?;
+    let len = s1 - s0;
+    let t = if len > 0.0 {
+        ((s_px - s0) / len).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    Some([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])])
+}
+
+/// Pixel position of fractional sample `pos` (of `samples`) on a contour.
+fn sample_to_point(
+    contour: &[Point],
+    cum_px: &[f64],
+    length_px: f64,
+    pos: f64,
+    samples: f64,
+) -> Result<Point, HomographyError> {
+    let s_px = (pos * length_px / samples).rem_euclid(length_px);
+    arc_point(contour, cum_px, s_px).ok_or(HomographyError::Numerical("arc-length lookup failed"))
+}
+
+/// Uniform arc-length resampling into `out` (`samples` points).
+fn resample(
+    contour: &[Point],
+    cum_px: &[f64],
+    length_px: f64,
+    samples: usize,
+    out: &mut Vec<Point>,
+) -> Result<(), HomographyError> {
+    out.clear();
+    let step_px = length_px / samples as f64;
+    let failed = HomographyError::Numerical("arc-length lookup failed");
+    let last = contour.len().checked_sub(1).ok_or(failed.clone())?;
+    // Walk the segments once: sample arc lengths increase monotonically.
+    let mut m = 0usize;
+    for t in 0..samples {
+        let s_px = t as f64 * step_px;
+        while m < last && cum_px.get(m + 1).is_some_and(|&c| c <= s_px) {
+            m += 1;
+        }
+        let p = segment_point(contour, cum_px, m, s_px).ok_or(failed.clone())?;
+        out.push(p);
+    }
+    Ok(())
+}
+
+/// Signed turning angle (radians, convex positive) between the chords
+/// `p[i-k] -> p[i]` and `p[i] -> p[i+k]`, cyclic, into `out`.
+fn curvature(points: &[Point], k: usize, orientation: f64, out: &mut Vec<f64>) {
+    out.clear();
+    let n = points.len();
+    if n == 0 {
+        return;
+    }
+    let k = k % n;
+    // Rotated views as chained slices (cheaper than `cycle().skip()`).
+    let (Some((head_b, tail_b)), Some((head_a, tail_a))) =
+        (points.split_at_checked(n - k), points.split_at_checked(k))
+    else {
+        return;
+    };
+    let back = tail_b.iter().chain(head_b);
+    let ahead = tail_a.iter().chain(head_a);
+    for ((p, q), r) in points.iter().zip(back).zip(ahead) {
+        let a = [p[0] - q[0], p[1] - q[1]];
+        let b = [r[0] - p[0], r[1] - p[1]];
+        let cross = a[0] * b[1] - a[1] * b[0];
+        let dot = a[0] * b[0] + a[1] * b[1];
+        out.push(orientation * fast_atan2(cross, dot));
+    }
+}
+
+/// `atan2(y, x)` in radians with a minimax polynomial, absolute error below
+/// 1.2e-5 rad (far below the angular noise of pixel contours), about four
+/// times faster than `f64::atan2`. Returns 0 for `(0, 0)`; deterministic.
+fn fast_atan2(y: f64, x: f64) -> f64 {
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let (ax, ay) = (x.abs(), y.abs());
+    let (lo, hi) = (ax.min(ay), ax.max(ay));
+    if hi.is_nan() || hi <= 0.0 {
+        return 0.0;
+    }
+    let a = lo / hi;
+    let s = a * a;
+    let mut r = a
+        * (0.999_866_0
+            + s * (-0.330_299_5 + s * (0.180_141_0 + s * (-0.085_133_0 + s * 0.020_835_1))));
+    if ay > ax {
+        r = FRAC_PI_2 - r;
+    }
+    if x < 0.0 {
+        r = PI - r;
+    }
+    if y < 0.0 {
+        -r
+    } else {
+        r
+    }
+}
+
+/// Cyclic read of `v` at `index` (0 for an empty vector).
+fn cyclic(v: &[f64], index: isize) -> f64 {
+    let n = v.len() as isize;
+    if n == 0 {
+        return 0.0;
+    }
+    v.get(index.rem_euclid(n) as usize).copied().unwrap_or(0.0)
+}
+
+/// Greedy non-maximum-suppressed peak picking on `|v|`; returns the number of
+/// peaks written to `peaks` (at most `max_peaks`).
+fn find_peaks(
+    v: &[f64],
+    separation: usize,
+    min_abs: f64,
+    max_peaks: usize,
+    candidate: &mut Vec<bool>,
+    peaks: &mut [usize; MAX_PEAKS],
+) -> usize {
+    let n = v.len();
+    candidate.clear();
+    if n < 3 {
+        return 0;
+    }
+    let prev = v.iter().cycle().skip(n - 1);
+    let next = v.iter().cycle().skip(1);
+    for ((x, p), q) in v.iter().zip(prev).zip(next) {
+        let (x, p, q) = (x.abs(), p.abs(), q.abs());
+        candidate.push(x >= min_abs && x > p && x >= q);
+    }
+    let mut found = 0;
+    for slot in peaks.iter_mut().take(max_peaks) {
+        let mut best: Option<(usize, f64)> = None;
+        for (i, (x, &c)) in v.iter().zip(candidate.iter()).enumerate() {
+            if c && best.is_none_or(|(_, b)| x.abs() > b) {
+                best = Some((i, x.abs()));
+            }
+        }
+        let Some((index, _)) = best else { break };
+        *slot = index;
+        found += 1;
+        // Suppress everything closer than `separation` samples (cyclic).
+        let reach = separation.saturating_sub(1).min(n / 2);
+        for d in 0..=2 * reach {
+            let j = (index + n + d - reach) % n;
+            if let Some(c) = candidate.get_mut(j) {
+                *c = false;
+            }
+        }
+        if let Some(c) = candidate.get_mut(index) {
+            *c = false;
+        }
+    }
+    found
+}
+
+/// Sum of absolute differences of two equally long slices, with four
+/// independent accumulators so the loop vectorises.
+fn sum_abs_diff(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let ca = a.chunks_exact(4);
+    let cb = b.chunks_exact(4);
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| (x - y).abs())
+        .sum();
+    for (x4, y4) in ca.zip(cb) {
+        for ((s, x), y) in acc.iter_mut().zip(x4).zip(y4) {
+            *s += (x - y).abs();
+        }
+    }
+    acc.iter().sum::<f64>() + tail
+}
+
+/// Single-precision [`sum_abs_diff`] with eight accumulators (coarse offset
+/// pass only: curvatures are at most pi, 1e-7 relative error is irrelevant
+/// for ranking shifts that the double-precision pass then refines).
+fn sum_abs_diff_f32(a: &[f32], b: &[f32]) -> f32 {
+    let mut acc = [0.0f32; 8];
+    let ca = a.chunks_exact(8);
+    let cb = b.chunks_exact(8);
+    let tail: f32 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| (x - y).abs())
+        .sum();
+    for (x8, y8) in ca.zip(cb) {
+        for ((s, x), y) in acc.iter_mut().zip(x8).zip(y8) {
+            *s += (x - y).abs();
+        }
+    }
+    acc.iter().sum::<f32>() + tail
+}
+
+/// Shift `s` minimising `sum_i |v1(i) - v2(i + s)|`; `v2_doubled` holds v2
+/// twice. First minimum wins.
+///
+/// Coarse pass: every shift, every `stride`-th sample of v1 (contiguous
+/// thanks to the phase split of v2). Fine pass: all samples, shifts within
+/// `stride - 1` of the coarse optimum.
+fn best_cyclic_offset(
+    v1: &[f64],
+    v2_doubled: &[f64],
+    stride: usize,
+    decimated1: &mut Vec<f32>,
+    phases2: &mut Vec<f32>,
+) -> usize {
+    let n = v1.len();
+    let stride = stride.max(1);
+    decimated1.clear();
+    decimated1.extend(v1.iter().step_by(stride).map(|&x| x as f32));
+    let phase_len = (2 * n).div_ceil(stride);
+    phases2.clear();
+    for r in 0..stride {
+        let start = phases2.len();
+        phases2.extend(v2_doubled.iter().skip(r).step_by(stride).map(|&x| x as f32));
+        phases2.resize(start + phase_len, 0.0);
+    }
+    let m = decimated1.len();
+
+    let mut coarse = (f32::INFINITY, 0usize);
+    for s in 0..n {
+        // v2(stride * i + s) = phase[s % stride][i + s / stride].
+        let start = (s % stride) * phase_len + s / stride;
+        let Some(window) = phases2.get(start..start + m) else {
+            break;
+        };
+        let cost = sum_abs_diff_f32(decimated1, window);
+        if cost < coarse.0 {
+            coarse = (cost, s);
+        }
+    }
+
+    let mut best = (f64::INFINITY, coarse.1);
+    let reach = stride - 1;
+    for d in 0..=2 * reach {
+        let s = (coarse.1 + n + d - reach) % n.max(1);
+        let Some(window) = v2_doubled.get(s..s + n) else {
+            continue;
+        };
+        let cost = sum_abs_diff(v1, window);
+        if cost < best.0 {
+            best = (cost, s);
+        }
+    }
+    best.1
+}
+
+/// Matching error `d` of eq. 3.4 between neighbourhoods of `i` on v1 and `j`
+/// on v2 (half-width `half`, cyclic).
+///
+/// `v1_doubled` and `v2_doubled` hold their `n`-sample vectors twice, so both
+/// neighbourhoods are contiguous slices (`2 * half + 1 <= n`, validated).
+fn match_cost(
+    v1_doubled: &[f64],
+    v2_doubled: &[f64],
+    n: usize,
+    i: isize,
+    j: isize,
+    half: isize,
+) -> f64 {
+    let n_i = n as isize;
+    if n_i == 0 {
+        return f64::INFINITY;
+    }
+    let width = (2 * half + 1) as usize;
+    let a = (i - half).rem_euclid(n_i) as usize;
+    let b = (j - half).rem_euclid(n_i) as usize;
+    match (v1_doubled.get(a..a + width), v2_doubled.get(b..b + width)) {
+        (Some(x), Some(y)) => sum_abs_diff(x, y),
+        _ => f64::INFINITY,
+    }
+}
+
+/// Sub-sample offset of the minimum of a V-shaped function sampled at -1, 0,
+/// +1 (`d0` the smallest), in [-0.5, 0.5].
+fn v_fit_min(dm: f64, d0: f64, dp: f64) -> f64 {
+    let denom = 2.0 * (dm.max(dp) - d0);
+    if denom > 0.0 && denom.is_finite() {
+        ((dm - dp) / denom).clamp(-0.5, 0.5)
+    } else {
+        0.0
+    }
+}
+
+/// Sub-sample offset of the maximum of a tent-shaped function sampled at -1,
+/// 0, +1 (`f0` the largest), in [-0.5, 0.5].
+fn tent_fit_max(fm: f64, f0: f64, fp: f64) -> f64 {
+    let denom = 2.0 * (f0 - fm.min(fp));
+    if denom > 0.0 && denom.is_finite() {
+        ((fp - fm) / denom).clamp(-0.5, 0.5)
+    } else {
+        0.0
+    }
+}
+
+/// Strongest local maximum of `sign * v` within `reach` samples of `centre`
+/// (cyclic index, not reduced).
+fn strongest_local_max(v: &[f64], centre: isize, reach: isize, sign: f64) -> Option<isize> {
+    let mut best: Option<(isize, f64)> = None;
+    for j in centre - reach..=centre + reach {
+        let x = sign * cyclic(v, j);
+        if x > sign * cyclic(v, j - 1)
+            && x >= sign * cyclic(v, j + 1)
+            && best.is_none_or(|(_, b)| x > b)
+        {
+            best = Some((j, x));
+        }
+    }
+    best.map(|(j, _)| j)
+}
+
+/// Maps `p` with homography `h`; `None` when the homogeneous coordinate is
+/// about 0 (point on the vanishing line) or the result is not finite.
+pub fn apply(h: &Matrix3<f64>, p: Point) -> Option<Point> {
+    let [x, y] = p;
+    let w = h.m31 * x + h.m32 * y + h.m33;
+    let magnitude = (h.m31 * x).abs() + (h.m32 * y).abs() + h.m33.abs();
+    if !(w.is_finite() && w.abs() > 1e-12 * magnitude && w != 0.0) {
+        return None;
+    }
+    let u = (h.m11 * x + h.m12 * y + h.m13) / w;
+    let v = (h.m21 * x + h.m22 * y + h.m23) / w;
+    (u.is_finite() && v.is_finite()).then_some([u, v])
+}
+
+/// Similarity `T` moving a point set's centroid to the origin and its mean
+/// distance from it to sqrt 2 (Hartley normalisation).
+#[derive(Debug, Clone, Copy)]
+struct Normaliser {
+    cx: f64,
+    cy: f64,
+    scale: f64,
+}
+
+impl Normaliser {
+    fn new(points: &[Point]) -> Result<Self, HomographyError> {
+        let n = points.len() as f64;
+        let (sx, sy) = points
+            .iter()
+            .fold((0.0, 0.0), |(sx, sy), p| (sx + p[0], sy + p[1]));
+        let (cx, cy) = (sx / n, sy / n);
+        let mean_px = points
+            .iter()
+            .map(|p| (p[0] - cx).hypot(p[1] - cy))
+            .sum::<f64>()
+            / n;
+        let magnitude = cx.abs().max(cy.abs()).max(1.0);
+        if !(mean_px.is_finite() && mean_px > 1e-9 * magnitude) {
+            return Err(HomographyError::DegenerateConfiguration("points coincide"));
+        }
+        Ok(Self {
+            cx,
+            cy,
+            scale: std::f64::consts::SQRT_2 / mean_px,
+        })
+    }
+
+    fn apply(&self, p: Point) -> Point {
+        [(p[0] - self.cx) * self.scale, (p[1] - self.cy) * self.scale]
+    }
+
+    fn matrix(&self) -> Matrix3<f64> {
+        let s = self.scale;
+        Matrix3::new(s, 0.0, -s * self.cx, 0.0, s, -s * self.cy, 0.0, 0.0, 1.0)
+    }
+
+    fn inverse_matrix(&self) -> Matrix3<f64> {
+        let r = 1.0 / self.scale;
+        Matrix3::new(r, 0.0, self.cx, 0.0, r, self.cy, 0.0, 0.0, 1.0)
+    }
+}
+
+/// Whether any three of `points` are (nearly) collinear or coincident.
+fn has_collinear_triple(points: &[Point]) -> bool {
+    let n = points.len();
+    for a in 0..n {
+        for b in a + 1..n {
+            for c in b + 1..n {
+                let (Some(p), Some(q), Some(r)) = (points.get(a), points.get(b), points.get(c))
+                else {
+                    return true;
+                };
+                let u = [q[0] - p[0], q[1] - p[1]];
+                let v = [r[0] - p[0], r[1] - p[1]];
+                let w = [r[0] - q[0], r[1] - q[1]];
+                let longest_sq = (u[0] * u[0] + u[1] * u[1])
+                    .max(v[0] * v[0] + v[1] * v[1])
+                    .max(w[0] * w[0] + w[1] * w[1]);
+                let twice_area = (u[0] * v[1] - u[1] * v[0]).abs();
+                // twice_area / longest = height; compare height / longest.
+                let limit = COLLINEARITY_TOLERANCE * longest_sq;
+                if twice_area.is_nan() || limit.is_nan() || twice_area <= limit {
+                    return true;
+                }
+            }
+        }
+    }
+    false
+}
+
+/// Whether the whole (normalised) point set lies near a single line: the
+/// smaller principal spread is below the tolerance times the larger.
+fn is_nearly_collinear_set(points: &[Point]) -> bool {
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for p in points {
+        sxx += p[0] * p[0];
+        sxy += p[0] * p[1];
+        syy += p[1] * p[1];
+    }
+    let trace = sxx + syy;
+    let det = sxx * syy - sxy * sxy;
+    let disc = (0.25 * (sxx - syy).powi(2) + sxy * sxy).sqrt();
+    let largest = 0.5 * trace + disc;
+    let smallest = (det / largest.max(f64::MIN_POSITIVE)).max(0.0);
+    let (minor, limit) = (smallest.sqrt(), COLLINEARITY_TOLERANCE * largest.sqrt());
+    minor.is_nan() || limit.is_nan() || minor <= limit
+}
+
+/// Homography `H` with `points2 ~ H * points1` from 4 to [`MAX_PEAKS`]
+/// correspondences (pixels).
+///
+/// Four points: exact solve of the 8x8 system with `h33 = 1` (eq. 3.2) in
+/// Hartley-normalised coordinates; rejected when three of the four points of
+/// either set are collinear within [`COLLINEARITY_TOLERANCE`]. More points:
+/// normalised DLT, the right singular vector of the smallest singular value of
+/// the `2n x 9` system; rejected when either set is nearly collinear or the
+/// null space is not one-dimensional. The result is scaled so that `h33 = 1`
+/// (unit Frobenius norm if `h33` is about 0) and rejected when singular, not
+/// finite, or when the correspondences lie on both sides of its vanishing
+/// line.
+pub fn homography_from_correspondences(
+    points1: &[Point],
+    points2: &[Point],
+) -> Result<Matrix3<f64>, HomographyError> {
+    if points1.len() != points2.len() {
+        return Err(HomographyError::LengthMismatch {
+            len1: points1.len(),
+            len2: points2.len(),
+        });
+    }
+    let count = points1.len();
+    if !(MIN_PEAKS..=MAX_PEAKS).contains(&count) {
+        return Err(HomographyError::CorrespondenceCount { count });
+    }
+    for (input, set) in [(1u8, points1), (2u8, points2)] {
+        if let Some(index) = set
+            .iter()
+            .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+        {
+            return Err(HomographyError::NonFinitePoint { input, index });
+        }
+    }
+    let t1 = Normaliser::new(points1)?;
+    let t2 = Normaliser::new(points2)?;
+    let mut n1 = [[0.0; 2]; MAX_PEAKS];
+    let mut n2 = [[0.0; 2]; MAX_PEAKS];
+    for ((d1, d2), (p1, p2)) in n1
+        .iter_mut()
+        .zip(n2.iter_mut())
+        .zip(points1.iter().zip(points2))
+    {
+        *d1 = t1.apply(*p1);
+        *d2 = t2.apply(*p2);
+    }
+    let n1 = n1.get(..count).unwrap_or(&[]);
+    let n2 = n2.get(..count).unwrap_or(&[]);
+
+    let normalised = if count == 4 {
+        if has_collinear_triple(n1) || has_collinear_triple(n2) {
+            return Err(HomographyError::DegenerateConfiguration(
+                "three of four points are collinear",
+            ));
+        }
+        solve_four(n1, n2)?
+    } else {
+        if is_nearly_collinear_set(n1) || is_nearly_collinear_set(n2) {
+            return Err(HomographyError::DegenerateConfiguration(
+                "points are nearly collinear",
+            ));
+        }
+        solve_dlt(n1, n2)?
+    };
+
+    let h = t2.inverse_matrix() * normalised * t1.matrix();
+    let norm = h.norm();
+    if !(norm.is_finite() && norm > 0.0) {
+        return Err(HomographyError::Numerical("homography not finite"));
+    }
+    let h = if h.m33.abs() > 1e-12 * norm {
+        h / h.m33
+    } else {
+        h / norm
+    };
+    let h_norm = h.norm();
+    let det = h.determinant();
+    if !(det.is_finite() && h_norm.is_finite() && det.abs() > 1e-12 * h_norm.powi(3)) {
+        return Err(HomographyError::DegenerateConfiguration(
+            "singular homography",
+        ));
+    }
+    let mut sign = 0.0;
+    for p in points1 {
+        let w = h.m31 * p[0] + h.m32 * p[1] + h.m33;
+        if apply(&h, *p).is_none() || (sign != 0.0 && w.signum() != sign) {
+            return Err(HomographyError::DegenerateConfiguration(
+                "points on both sides of the vanishing line",
+            ));
+        }
+        sign = w.signum();
+    }
+    Ok(h)
+}
+
+/// The two DLT rows of one normalised correspondence `(x, y) -> (u, v)`.
+fn dlt_rows(p: Point, q: Point) -> [[f64; 9]; 2] {
+    let ([x, y], [u, v]) = (p, q);
+    [
+        [x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y, -u],
+        [0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y, -v],
+    ]
+}
+
+/// Exact 4-point solve with `h33 = 1` (8x8 linear system).
+fn solve_four(n1: &[Point], n2: &[Point]) -> Result<Matrix3<f64>, HomographyError> {
+    let mut rows = [[0.0f64; 9]; 8];
+    for (pair, (p, q)) in rows.chunks_exact_mut(2).zip(n1.iter().zip(n2)) {
+        for (dst, src) in pair.iter_mut().zip(dlt_rows(*p, *q)) {
+            *dst = src;
+        }
+    }
+    let at = |r: usize, c: usize| rows.get(r).and_then(|row| row.get(c)).copied();
+    let a = SMatrix::<f64, 8, 8>::from_fn(|r, c| at(r, c).unwrap_or(0.0));
+    // Move the h33 column to the right-hand side: A h = -a9.
+    let rhs = SVector::<f64, 8>::from_fn(|r, _| -at(r, 8).unwrap_or(0.0));
+    let h = a
+        .lu()
+        .solve(&rhs)
+        .ok_or(HomographyError::DegenerateConfiguration(
+            "singular 8x8 system",
+        ))?;
+    if h.iter().any(|x| !x.is_finite()) {
+        return Err(HomographyError::DegenerateConfiguration(
+            "singular 8x8 system",
+        ));
+    }
+    let h = |i: usize| h.get(i).copied().unwrap_or(0.0);
+    Ok(Matrix3::new(
+        h(0),
+        h(1),
+        h(2),
+        h(3),
+        h(4),
+        h(5),
+        h(6),
+        h(7),
+        1.0,
+    ))
+}
+
+/// Normalised DLT for 5..=MAX_PEAKS points via the SVD of the zero-padded
+/// `16 x 9` system (padding rows do not change the right singular vectors).
+fn solve_dlt(n1: &[Point], n2: &[Point]) -> Result<Matrix3<f64>, HomographyError> {
+    let mut rows = [[0.0f64; 9]; 2 * MAX_PEAKS];
+    for (pair, (p, q)) in rows.chunks_exact_mut(2).zip(n1.iter().zip(n2)) {
+        for (dst, src) in pair.iter_mut().zip(dlt_rows(*p, *q)) {
+            *dst = src;
+        }
+    }
+    let a = SMatrix::<f64, { 2 * MAX_PEAKS }, 9>::from_fn(|r, c| {
+        rows.get(r)
+            .and_then(|row| row.get(c))
+            .copied()
+            .unwrap_or(0.0)
+    });
+    let svd = a
+        .try_svd_unordered(false, true, f64::EPSILON, SVD_MAX_ITERATIONS)
+        .ok_or(HomographyError::Numerical("SVD did not converge"))?;
+    let v_t = svd
+        .v_t
+        .ok_or(HomographyError::Numerical("SVD returned no V"))?;
+    let sv = &svd.singular_values;
+    let mut smallest = (f64::INFINITY, 0usize);
+    let mut largest = 0.0f64;
+    for (i, &s) in sv.iter().enumerate() {
+        if !s.is_finite() {
+            return Err(HomographyError::Numerical("SVD not finite"));
+        }
+        largest = largest.max(s);
+        if s < smallest.0 {
+            smallest = (s, i);
+        }
+    }
+    let second = sv
+        .iter()
+        .enumerate()
+        .filter(|&(i, _)| i != smallest.1)
+        .map(|(_, &s)| s)
+        .fold(f64::INFINITY, f64::min);
+    if second.is_nan() || second <= RANK_TOLERANCE * largest {
+        return Err(HomographyError::DegenerateConfiguration(
+            "DLT null space is not one-dimensional",
+        ));
+    }
+    let row = v_t.row(smallest.1);
+    let h = |c: usize| row.get(c).copied().unwrap_or(0.0);
+    Ok(Matrix3::new(
+        h(0),
+        h(1),
+        h(2),
+        h(3),
+        h(4),
+        h(5),
+        h(6),
+        h(7),
+        h(8),
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(
+        clippy::unwrap_used,
+        clippy::expect_used,
+        clippy::panic,
+        clippy::indexing_slicing
+    )]
+    use super::*;
+    use crate::test_shapes::rasterise;
+
+    fn l_polygon(unit_px: f64, ox: f64, oy: f64) -> Vec<Point> {
+        crate::test_shapes::l_shape(unit_px, 0.0, [ox, oy])
+    }
+
+    fn map_all(h: &Matrix3<f64>, pts: &[Point]) -> Vec<Point> {
+        pts.iter().map(|p| apply(h, *p).unwrap()).collect()
+    }
+
+    /// Dense (1 px) unrounded samples of the polygon border.
+    fn dense_border(vertices: &[Point]) -> Vec<Point> {
+        let mut out = Vec::new();
+        for (m, a) in vertices.iter().enumerate() {
+            let b = vertices[(m + 1) % vertices.len()];
+            let steps = (b[0] - a[0]).hypot(b[1] - a[1]).ceil() as usize;
+            for s in 0..steps {
+                let t = s as f64 / steps as f64;
+                out.push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]);
+            }
+        }
+        out
+    }
+
+    /// Mean and max transfer error (px) of `h_est` against `h_true` on the
+    /// dense border of `polygon1`.
+    fn transfer_error(
+        h_est: &Matrix3<f64>,
+        h_true: &Matrix3<f64>,
+        polygon1: &[Point],
+    ) -> (f64, f64) {
+        let pts = dense_border(polygon1);
+        let mut sum = 0.0;
+        let mut max: f64 = 0.0;
+        for p in &pts {
+            let a = apply(h_est, *p).unwrap();
+            let b = apply(h_true, *p).unwrap();
+            let e = (a[0] - b[0]).hypot(a[1] - b[1]);
+            sum += e;
+            max = max.max(e);
+        }
+        (sum / pts.len() as f64, max)
+    }
+
+    /// Similarity about `(cx, cy)`: rotate by `deg`, scale `s`, translate.
+    fn similarity(deg: f64, s: f64, cx: f64, cy: f64, tx: f64, ty: f64) -> Matrix3<f64> {
+        let (sn, cs) = deg.to_radians().sin_cos();
+        let to = Matrix3::new(1., 0., -cx, 0., 1., -cy, 0., 0., 1.);
+        let rs = Matrix3::new(s * cs, -s * sn, 0., s * sn, s * cs, 0., 0., 0., 1.);
+        let back = Matrix3::new(1., 0., cx + tx, 0., 1., cy + ty, 0., 0., 1.);
+        back * rs * to
+    }
+
+    fn rot_x(a: f64) -> Matrix3<f64> {
+        let (s, c) = a.to_radians().sin_cos();
+        Matrix3::new(1., 0., 0., 0., c, -s, 0., s, c)
+    }
+    fn rot_y(a: f64) -> Matrix3<f64> {
+        let (s, c) = a.to_radians().sin_cos();
+        Matrix3::new(c, 0., s, 0., 1., 0., -s, 0., c)
+    }
+    fn rot_z(a: f64) -> Matrix3<f64> {
+        let (s, c) = a.to_radians().sin_cos();
+        Matrix3::new(c, -s, 0., s, c, 0., 0., 0., 1.)
+    }
+
+    /// Plane-to-image homography `K [r1 r2 t]`.
+    fn plane_homography(r: &Matrix3<f64>, t: [f64; 3]) -> Matrix3<f64> {
+        let k = Matrix3::new(600., 0., 320., 0., 600., 240., 0., 0., 1.);
+        let m = Matrix3::new(r.m11, r.m12, t[0], r.m21, r.m22, t[1], r.m31, r.m32, t[2]);
+        k * m
+    }
+
+    /// Runs the estimator on polygon1 -> h_true(polygon1), both rasterised.
+    fn run_case(
+        settings: HomographySettings,
+        polygon1: &[Point],
+        h_true: &Matrix3<f64>,
+    ) -> (f64, f64) {
+        let polygon2 = map_all(h_true, polygon1);
+        let c1 = rasterise(polygon1);
+        let c2 = rasterise(&polygon2);
+        let mut est = HomographyEstimator::new(settings).unwrap();
+        let e = est.estimate(&c1, &c2).unwrap();
+        transfer_error(&e.image2_from_image1, h_true, polygon1)
+    }
+
+    fn similarity_cases() -> Vec<Matrix3<f64>> {
+        let mut v = Vec::new();
+        for &(deg, s, tx, ty) in &[
+            (0.0, 1.0, 7.0, -3.0),
+            (10.0, 1.2, -20.0, 15.0),
+            (-25.0, 0.7, 30.0, 10.0),
+            (40.0, 1.4, 0.0, 0.0),
+            (-40.0, 0.85, -15.0, -25.0),
+            (33.0, 1.0, 12.0, 5.0),
+        ] {
+            v.push(similarity(deg, s, 320.0, 240.0, tx, ty));
+        }
+        v
+    }
+
+    /// Object plane: L in metres (0.025 m per unit) centred at (4, 3) units.
+    fn plane_polygon() -> Vec<Point> {
+        l_polygon(0.025, -0.1, -0.075)
+    }
+
+    fn perspective_cases() -> Vec<(Matrix3<f64>, Vec<Point>)> {
+        let h1 = plane_homography(&Matrix3::identity(), [0.0, 0.0, 0.7]);
+        let polygon1 = map_all(&h1, &plane_polygon());
+        let mut v = Vec::new();
+        for &(tilt_x, tilt_y, yaw, t) in &[
+            (20.0, 0.0, 0.0, [0.0, 0.0, 0.7]),
+            (25.0, 10.0, 30.0, [0.02, -0.01, 0.75]),
+            (-30.0, 5.0, -20.0, [-0.02, 0.02, 0.65]),
+            (10.0, -25.0, 15.0, [0.01, 0.0, 0.8]),
+            (28.0, -12.0, -38.0, [0.0, 0.03, 0.7]),
+        ] {
+            let r = rot_z(yaw) * rot_x(tilt_x) * rot_y(tilt_y);
+            let h2 = plane_homography(&r, t);
+            let h_true = h2 * h1.try_inverse().unwrap();
+            v.push((h_true, polygon1.clone()));
+        }
+        v
+    }
+
+    fn settings_with(refinement: SubsampleRefinement, num_peaks: usize) -> HomographySettings {
+        HomographySettings {
+            refinement,
+            num_peaks,
+            ..HomographySettings::default()
+        }
+    }
+
+    fn report(label: &str, settings: HomographySettings) -> (f64, f64) {
+        let polygon1 = l_polygon(20.0, 240.0, 180.0);
+        let mut worst_mean: f64 = 0.0;
+        let mut worst_max: f64 = 0.0;
+        for h in similarity_cases() {
+            let (mean, max) = run_case(settings, &polygon1, &h);
+            println!("{label} similarity: mean {mean:.3} px, max {max:.3} px");
+            worst_mean = worst_mean.max(mean);
+            worst_max = worst_max.max(max);
+        }
+        for (h, polygon1) in perspective_cases() {
+            let (mean, max) = run_case(settings, &polygon1, &h);
+            println!("{label} perspective: mean {mean:.3} px, max {max:.3} px");
+            worst_mean = worst_mean.max(mean);
+            worst_max = worst_max.max(max);
+        }
+        println!("{label}: worst mean {worst_mean:.3} px, worst max {worst_max:.3} px");
+        (worst_mean, worst_max)
+    }
+
+    #[test]
+    fn fast_atan2_matches_std() {
+        let mut worst: f64 = 0.0;
+        for i in 0..2000 {
+            for &r in &[1e-3, 1.0, 250.0] {
+                let a = -std::f64::consts::PI + i as f64 * std::f64::consts::TAU / 2000.0;
+                let (y, x) = (r * a.sin(), r * a.cos());
+                let d = (fast_atan2(y, x) - y.atan2(x)).abs();
+                // +-pi are the same angle.
+                worst = worst.max(d.min((d - std::f64::consts::TAU).abs()));
+            }
+        }
+        assert!(worst < 1.2e-5, "worst {worst}");
+        assert_eq!(fast_atan2(0.0, 0.0), 0.0);
+    }
+
+    /// Reference: exhaustive full-resolution cyclic SAD.
+    fn exhaustive_offset(v1: &[f64], v2: &[f64]) -> usize {
+        let n = v1.len();
+        (0..n)
+            .map(|s| {
+                let c: f64 = (0..n).map(|i| (v1[i] - v2[(i + s) % n]).abs()).sum();
+                (c, s)
+            })
+            .fold((f64::INFINITY, 0), |b, x| if x.0 < b.0 { x } else { b })
+            .1
+    }
+
+    #[test]
+    fn coarse_to_fine_offset_equals_exhaustive() {
+        let polygon1 = l_polygon(20.0, 240.0, 180.0);
+        let mut cases: Vec<(Matrix3<f64>, Vec<Point>)> = similarity_cases()
+            .into_iter()
+            .map(|h| (h, polygon1.clone()))
+            .collect();
+        cases.extend(perspective_cases());
+        let mut est = HomographyEstimator::new(HomographySettings::default()).unwrap();
+        for (h, p1) in cases {
+            let c1 = rasterise(&p1);
+            let c2 = rasterise(&map_all(&h, &p1));
+            let e = est.estimate(&c1, &c2).unwrap();
+            let (v1, v2) = est.last_curvatures();
+            let reference = exhaustive_offset(v1, v2);
+            assert_eq!(
+                (e.cyclic_offset_fraction * v1.len() as f64).round() as usize,
+                reference
+            );
+        }
+    }
+
+    #[test]
+    fn default_settings_are_valid() {
+        HomographySettings::default().validate().unwrap();
+    }
+
+    #[test]
+    fn similarity_and_perspective_within_tolerance_four_points() {
+        let (mean, _) = report("4pt", HomographySettings::default());
+        assert!(mean < 1.5, "worst mean transfer error {mean} px");
+    }
+
+    #[test]
+    fn similarity_and_perspective_within_tolerance_six_points_dlt() {
+        let (mean, _) = report("6pt", settings_with(SubsampleRefinement::CurvaturePeak, 6));
+        assert!(mean < 1.5, "worst mean transfer error {mean} px");
+    }
+
+    #[test]
+    fn refinement_variants_report() {
+        for r in [
+            SubsampleRefinement::None,
+            SubsampleRefinement::MatchCost,
+            SubsampleRefinement::CurvaturePeak,
+        ] {
+            for p in [4, 6] {
+                let (mean, _) = report(&format!("{r:?}/{p}"), settings_with(r, p));
+                assert!(mean < 3.0, "{r:?} {p}: {mean}");
+            }
+        }
+    }
+
+    #[test]
+    fn composed_projective_matrix() {
+        let polygon1 = l_polygon(20.0, 240.0, 180.0);
+        let p = Matrix3::new(1., 0., 0., 0., 1., 0., 4e-4, -3e-4, 1.);
+        let cases = [
+            similarity(15.0, 1.1, 320.0, 240.0, 10.0, -5.0) * p,
+            p * similarity(-30.0, 0.9, 320.0, 240.0, 0.0, 8.0),
+        ];
+        for h in cases {
+            let h = h / h.m33;
+            let (mean, max) = run_case(HomographySettings::default(), &polygon1, &h);
+            println!("composed: mean {mean:.3} px, max {max:.3} px");
+            assert!(mean < 1.5, "mean {mean}");
+        }
+    }
+
+    #[test]
+    fn identical_contour_with_shifted_start_gives_identity() {
+        let c1 = rasterise(&l_polygon(20.0, 240.0, 180.0));
+        let mut c2 = c1.clone();
+        c2.rotate_left(137);
+        let mut est = HomographyEstimator::new(HomographySettings::default()).unwrap();
+        let e = est.estimate(&c1, &c2).unwrap();
+        let h = e.image2_from_image1;
+        let (mean, _) = transfer_error(&h, &Matrix3::identity(), &l_polygon(20.0, 240.0, 180.0));
+        assert!(mean < 0.2, "mean {mean}");
+        assert_eq!(e.correspondences, 4);
+        assert!(e.mean_match_cost_rad < 0.05);
+    }
+
+    #[test]
+    fn four_point_solve_is_exact() {
+        let h = Matrix3::new(1.1, 0.05, 12.0, -0.03, 0.95, -7.0, 2e-4, -1e-4, 1.0);
+        let p1 = [[10.0, 20.0], [300.0, 25.0], [280.0, 200.0], [30.0, 220.0]];
+        let p2: Vec<Point> = p1.iter().map(|p| apply(&h, *p).unwrap()).collect();
+        let e = homography_from_correspondences(&p1, &p2).unwrap();
+        assert!((e - h).norm() < 1e-9, "{e}");
+        // DLT with 6 points.
+        let p1 = [
+            [10.0, 20.0],
+            [300.0, 25.0],
+            [280.0, 200.0],
+            [30.0, 220.0],
+            [150.0, 90.0],
+            [60.0, 170.0],
+        ];
+        let p2: Vec<Point> = p1.iter().map(|p| apply(&h, *p).unwrap()).collect();
+        let e = homography_from_correspondences(&p1, &p2).unwrap();
+        assert!((e - h).norm() < 1e-9, "{e}");
+    }
+
+    #[test]
+    fn degenerate_correspondences_are_rejected() {
+        let good = [[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]];
+        let collinear3 = [[0.0, 0.0], [5.0, 0.0], [10.0, 0.0], [0.0, 10.0]];
+        let all_line = [[0.0, 0.0], [1.0, 1.0], [2.0, 2.0], [3.0, 3.0], [4.0, 4.0]];
+        let same = [[1.0, 1.0]; 4];
+        assert!(matches!(
+            homography_from_correspondences(&collinear3, &good),
+            Err(HomographyError::DegenerateConfiguration(_))
+        ));
+        assert!(matches!(
+            homography_from_correspondences(&good, &collinear3),
+            Err(HomographyError::DegenerateConfiguration(_))
+        ));
+        assert!(homography_from_correspondences(&all_line, &all_line).is_err());
+        assert!(homography_from_correspondences(&same, &good).is_err());
+        assert!(matches!(
+            homography_from_correspondences(&good[..3], &good[..3]),
+            Err(HomographyError::CorrespondenceCount { count: 3 })
+        ));
+        assert!(matches!(
+            homography_from_correspondences(&good, &good[..3]),
+            Err(HomographyError::LengthMismatch { .. })
+        ));
+        let mut nan = good;
+        nan[2][1] = f64::NAN;
+        assert!(matches!(
+            homography_from_correspondences(&good, &nan),
+            Err(HomographyError::NonFinitePoint { input: 2, index: 2 })
+        ));
+        // A "crossing" quadrilateral is a reflection-free but impossible map
+        // with points on both sides of the vanishing line, or fine: must not panic.
+        let bow = [[0.0, 0.0], [10.0, 10.0], [10.0, 0.0], [0.0, 10.0]];
+        let _ = homography_from_correspondences(&good, &bow);
+    }
+
+    #[test]
+    fn degenerate_contours_are_rejected() {
+        let mut est = HomographyEstimator::new(HomographySettings::default()).unwrap();
+        let good = rasterise(&l_polygon(20.0, 240.0, 180.0));
+        assert!(matches!(
+            est.estimate(&[], &good),
+            Err(HomographyError::ContourTooShort { contour: 1, .. })
+        ));
+        assert!(matches!(
+            est.estimate(&good, &[[0.0, 0.0]; 3]),
+            Err(HomographyError::ContourTooShort { contour: 2, .. })
+        ));
+        let line: Vec<Point> = (0..100)
+            .map(|i| [i as f64, 2.0 * i as f64])
+            .chain((0..100).rev().map(|i| [i as f64, 2.0 * i as f64]))
+            .collect();
+        assert!(matches!(
+            est.estimate(&line, &good),
+            Err(HomographyError::DegenerateContour { contour: 1 })
+        ));
+        let same = vec![[5.0, 5.0]; 50];
+        assert!(matches!(
+            est.estimate(&good, &same),
+            Err(HomographyError::DegenerateContour { contour: 2 })
+        ));
+        let mut nan = good.clone();
+        nan[17][0] = f64::NAN;
+        assert!(matches!(
+            est.estimate(&good, &nan),
+            Err(HomographyError::NonFinitePoint {
+                input: 2,
+                index: 17
+            })
+        ));
+        let mut inf = good.clone();
+        inf[3][1] = f64::INFINITY;
+        assert!(est.estimate(&inf, &good).is_err());
+        let reversed: Vec<Point> = good.iter().rev().copied().collect();
+        assert_eq!(
+            est.estimate(&good, &reversed),
+            Err(HomographyError::OrientationMismatch)
+        );
+        // A circle has no corners.
+        let circle: Vec<Point> = (0..400)
+            .map(|i| {
+                let a = i as f64 * std::f64::consts::TAU / 400.0;
+                [300.0 + 80.0 * a.cos(), 200.0 + 80.0 * a.sin()]
+            })
+            .collect();
+        assert!(matches!(
+            est.estimate(&circle, &circle),
+            Err(HomographyError::NotEnoughPeaks { .. })
+        ));
+        // Fewer than four corners / distinct points.
+        let triangle = rasterise(&[[100.0, 100.0], [300.0, 120.0], [180.0, 290.0]]);
+        assert!(matches!(
+            est.estimate(&triangle, &triangle),
+            Err(HomographyError::NotEnoughPeaks { found: 3 })
+        ));
+        let three: Vec<Point> = [[10.0, 10.0], [90.0, 15.0], [40.0, 70.0]]
+            .iter()
+            .flat_map(|p| [*p; 4])
+            .collect();
+        assert!(matches!(
+            est.estimate(&three, &three),
+            Err(HomographyError::NotEnoughPeaks { .. })
+        ));
+        // Still works afterwards.
+        est.estimate(&good, &good).unwrap();
+    }
+
+    #[test]
+    fn invalid_settings_are_rejected() {
+        let d = HomographySettings::default();
+        let bad = [
+            HomographySettings { samples: 8, ..d },
+            HomographySettings { num_peaks: 3, ..d },
+            HomographySettings { num_peaks: 9, ..d },
+            HomographySettings {
+                window_fraction: 0.0,
+                ..d
+            },
+            HomographySettings {
+                window_fraction: f64::NAN,
+                ..d
+            },
+            HomographySettings {
+                match_radius_fraction: -0.1,
+                ..d
+            },
+            HomographySettings {
+                neighbourhood_fraction: f64::INFINITY,
+                ..d
+            },
+            HomographySettings {
+                min_peak_turn_rad: 4.0,
+                ..d
+            },
+        ];
+        for s in bad {
+            assert!(s.validate().is_err(), "{s:?}");
+            assert!(HomographyEstimator::new(s).is_err());
+        }
+    }
+
+    #[test]
+    fn apply_rejects_points_at_infinity() {
+        let h = Matrix3::new(1., 0., 0., 0., 1., 0., 1e-2, 0., 1.);
+        assert_eq!(apply(&h, [-100.0, 5.0]), None);
+        assert_eq!(apply(&h, [f64::NAN, 5.0]), None);
+        assert_eq!(apply(&Matrix3::identity(), [3.0, 4.0]), Some([3.0, 4.0]));
+    }
+
+    #[test]
+    fn buffers_do_not_grow_after_first_call() {
+        let polygon1 = l_polygon(20.0, 240.0, 180.0);
+        let h = similarity(20.0, 0.9, 320.0, 240.0, 5.0, 5.0);
+        let c1 = rasterise(&polygon1);
+        let c2 = rasterise(&map_all(&h, &polygon1));
+        let mut est = HomographyEstimator::new(HomographySettings::default()).unwrap();
+        est.estimate(&c1, &c2).unwrap();
+        let caps = |b: &Buffers| {
+            [
+                b.cum1_px.capacity(),
+                b.cum2_px.capacity(),
+                b.resampled.capacity(),
+                b.curvature1.capacity(),
+                b.curvature2.capacity(),
+                b.candidate.capacity(),
+                b.decimated1.capacity(),
+                b.phases2.capacity(),
+            ]
+        };
+        let before = caps(&est.buffers);
+        for _ in 0..5 {
+            est.estimate(&c2, &c1).unwrap();
+            est.estimate(&c1, &c2).unwrap();
+        }
+        assert_eq!(before, caps(&est.buffers));
+    }
+
+    #[test]
+    fn deterministic() {
+        let polygon1 = l_polygon(20.0, 240.0, 180.0);
+        let h = similarity(-17.0, 1.1, 320.0, 240.0, 5.0, 5.0);
+        let c1 = rasterise(&polygon1);
+        let c2 = rasterise(&map_all(&h, &polygon1));
+        let mut a = HomographyEstimator::new(HomographySettings::default()).unwrap();
+        let mut b = HomographyEstimator::new(HomographySettings::default()).unwrap();
+        let first = a.estimate(&c1, &c2).unwrap();
+        let _ = b.estimate(&c2, &c1);
+        assert_eq!(first, b.estimate(&c1, &c2).unwrap());
+        assert_eq!(first, a.estimate(&c1, &c2).unwrap());
+    }
+
+    /// Tiny deterministic generator for garbage inputs.
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    #[test]
+    fn garbage_input_never_panics() {
+        let mut rng = Lcg(42);
+        let mut est = HomographyEstimator::new(HomographySettings {
+            num_peaks: 8,
+            ..HomographySettings::default()
+        })
+        .unwrap();
+        let specials = [
+            f64::NAN,
+            f64::INFINITY,
+            -f64::INFINITY,
+            1e308,
+            -1e308,
+            0.0,
+            1e-300,
+        ];
+        for round in 0..400 {
+            let len1 = (rng.next() * 60.0) as usize;
+            let len2 = (rng.next() * 60.0) as usize;
+            let mut gen = |len: usize| -> Vec<Point> {
+                (0..len)
+                    .map(|_| {
+                        if round % 7 == 0 && rng.next() < 0.05 {
+                            [specials[(rng.next() * 7.0) as usize % 7], rng.next()]
+                        } else {
+                            [(rng.next() * 20.0).round(), (rng.next() * 20.0).round()]
+                        }
+                    })
+                    .collect()
+            };
+            let c1 = gen(len1);
+            let c2 = gen(len2);
+            let _ = est.estimate(&c1, &c2);
+            let n = 4 + round % 5;
+            let _ = homography_from_correspondences(
+                c1.get(..n).unwrap_or(&[]),
+                c2.get(..n).unwrap_or(&[]),
+            );
+        }
+        // Huge coordinates.
+        let big: Vec<Point> = rasterise(&l_polygon(20.0, 240.0, 180.0))
+            .iter()
+            .map(|p| [p[0] * 1e300, p[1] * 1e300])
+            .collect();
+        let _ = est.estimate(&big, &big);
+    }
+
+    /// Timing: `cargo test --release -- --ignored --nocapture timing`.
+    #[test]
+    #[ignore]
+    fn timing() {
+        // Perimeter 28 units * 11 px = about 308 px.
+        let polygon1 = l_polygon(11.0, 270.0, 200.0);
+        let h = similarity(25.0, 1.0, 320.0, 240.0, 5.0, 5.0);
+        let c1 = rasterise(&polygon1);
+        let c2 = rasterise(&map_all(&h, &polygon1));
+        println!("contour points: {} and {}", c1.len(), c2.len());
+        for peaks in [4, 6] {
+            let mut est = HomographyEstimator::new(HomographySettings {
+                num_peaks: peaks,
+                ..HomographySettings::default()
+            })
+            .unwrap();
+            // Minimum and median over batches, robust to other processes.
+            let (batches, iterations) = (40, 500);
+            let mut per_us = Vec::new();
+            let mut acc = 0.0;
+            for _ in 0..batches {
+                let start = std::time::Instant::now();
+                for _ in 0..iterations {
+                    let e = est
+                        .estimate(std::hint::black_box(&c1), std::hint::black_box(&c2))
+                        .unwrap();
+                    acc += e.image2_from_image1.m13;
+                }
+                per_us.push(start.elapsed().as_secs_f64() / iterations as f64 * 1e6);
+            }
+            per_us.sort_by(|a, b| a.partial_cmp(b).unwrap());
+            println!(
+                "{peaks} peaks: min {:.2} us, median {:.2} us per estimate ({acc:.1})",
+                per_us[0],
+                per_us[batches / 2]
+            );
+        }
+    }
+}

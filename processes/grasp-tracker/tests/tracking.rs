@@ -1,0 +1,296 @@
+//! Grasp tracking on synthetic sequences: frames rendered by camera-ingest's renderer with
+//! known camera poses, contours from contour-extraction, so the true image position of every
+//! grasp point is known (the plane point of the first view, through each view's
+//! `image_from_plane`). The object is the concave L-shaped bracket.
+
+#![allow(clippy::unwrap_used)]
+
+use camera_ingest::{look_at, Intrinsics, ObjectShape, RenderOptions, Renderer, Scene};
+use contour_extraction::{ContourExtractor, ExtractorConfig, ObjectStatus};
+use grasp_tracker::{BackAndForth, GraspTracker, Method, Point, Status, TrackerSettings};
+use nalgebra::{Isometry3, Matrix3, Vector3};
+
+const W: u32 = 640;
+const H: u32 = 480;
+
+/// One rendered view: the object's contour and the plane-to-image homography.
+struct View {
+    contour: Vec<Point>,
+    image_from_plane: Matrix3<f64>,
+}
+
+/// Renders `poses`, the object replaced by `swap` from view `swap_at` on, and a dark bar over
+/// the left `occlude` fraction of the object's image from view `occlude_at` on.
+fn render(
+    poses: &[Isometry3<f64>],
+    swap: Option<(usize, ObjectShape)>,
+    occlude: Option<(usize, f64)>,
+) -> Vec<View> {
+    let k = Intrinsics::from_horizontal_fov(W, H, 60f64.to_radians()).unwrap();
+    let mut renderer = Renderer::new(k, RenderOptions::default()).unwrap();
+    let mut extractor = ContourExtractor::new(ExtractorConfig::default()).unwrap();
+    let mut frame = vec![0u8; (W * H) as usize];
+    let mut scene = Scene {
+        shape: ObjectShape::concave_example(),
+        ..Scene::default()
+    };
+    poses
+        .iter()
+        .enumerate()
+        .map(|(i, pose)| {
+            if let Some((at, shape)) = &swap {
+                if i == *at {
+                    scene.shape = shape.clone();
+                }
+            }
+            let geometry = renderer
+                .render_into(&scene, pose, i as u64, &mut frame, renderer.packed_layout())
+                .unwrap();
+            if let Some((at, fraction)) = occlude {
+                if i >= at {
+                    let visible = extractor_points(&mut extractor, &frame);
+                    occlude_left(&mut frame, &visible, fraction);
+                }
+            }
+            View {
+                contour: extractor_points(&mut extractor, &frame),
+                image_from_plane: geometry.image_from_plane,
+            }
+        })
+        .collect()
+}
+
+fn extractor_points(extractor: &mut ContourExtractor, frame: &[u8]) -> Vec<Point> {
+    let res = extractor
+        .extract(frame, W as usize, H as usize, W as usize)
+        .unwrap();
+    match res.object() {
+        ObjectStatus::Object(obj) => obj
+            .points
+            .iter()
+            .map(|p| [f64::from(p.x), f64::from(p.y)])
+            .collect(),
+        ObjectStatus::NoObject => Vec::new(),
+    }
+}
+
+/// Paints the background over the columns of the left `fraction` of the object's extent: an
+/// occluder between the camera and the object.
+fn occlude_left(frame: &mut [u8], contour: &[Point], fraction: f64) {
+    let (lo, hi) = contour.iter().fold((f64::MAX, f64::MIN), |(lo, hi), p| {
+        (lo.min(p[0]), hi.max(p[0]))
+    });
+    let x_end = (lo + fraction * (hi - lo)) as usize;
+    for row in frame.chunks_mut(W as usize) {
+        for px in &mut row[..x_end.min(W as usize)] {
+            *px = 40;
+        }
+    }
+}
+
+fn apply(h: &Matrix3<f64>, p: Point) -> Point {
+    let v = h * Vector3::new(p[0], p[1], 1.0);
+    [v.x / v.z, v.y / v.z]
+}
+
+/// The true positions of the first view's grasp points in view `k`.
+fn truth(views: &[View], points: &[Point], k: usize) -> Vec<Point> {
+    let plane_from_image = views[0].image_from_plane.try_inverse().unwrap();
+    points
+        .iter()
+        .map(|&p| apply(&views[k].image_from_plane, apply(&plane_from_image, p)))
+        .collect()
+}
+
+/// Image-plane translation, rotation about the optical axis and scale: the camera looks
+/// straight down and moves, rolls and descends.
+fn four_dof(n: usize) -> Vec<Isometry3<f64>> {
+    (0..n)
+        .map(|i| {
+            let s = i as f64 / (n - 1) as f64;
+            let (x, y, z) = (0.03 * s, -0.02 * s, 0.40 - 0.10 * s);
+            look_at([x, y, z], [x, y, 0.0], 40f64.to_radians() * s).unwrap()
+        })
+        .collect()
+}
+
+/// Tilts up to 30 degrees about a changing direction, with a little roll and descent.
+fn six_dof(n: usize) -> Vec<Isometry3<f64>> {
+    (0..n)
+        .map(|i| {
+            let s = i as f64 / (n - 1) as f64;
+            let tilt = 30f64.to_radians() * s;
+            let azimuth = 20f64.to_radians() + 60f64.to_radians() * s;
+            let d = 0.40 - 0.05 * s;
+            let eye = [
+                d * tilt.sin() * azimuth.cos(),
+                d * tilt.sin() * azimuth.sin(),
+                d * tilt.cos(),
+            ];
+            look_at(eye, [0.0, 0.0, 0.0], 15f64.to_radians() * s).unwrap()
+        })
+        .collect()
+}
+
+/// Mean and max of the per-point errors against the truth over views 1.., and the statuses.
+struct Run {
+    mean_px: f64,
+    max_px: f64,
+    statuses: Vec<Status>,
+}
+
+fn run(method: Method, fingers: usize, views: &[View]) -> Run {
+    let mut tracker = GraspTracker::new(TrackerSettings::new(method, fingers)).unwrap();
+    let first = tracker.track(&views[0].contour);
+    assert_eq!(first.status, Status::Synthesised, "{:?}", first.note);
+    let grasp = first.grasp.unwrap();
+    let (mut sum, mut count, mut max) = (0.0, 0usize, 0.0f64);
+    let mut statuses = vec![first.status];
+    for (k, view) in views.iter().enumerate().skip(1) {
+        let out = tracker.track(&view.contour);
+        statuses.push(out.status);
+        if out.status != Status::Translated {
+            continue;
+        }
+        let points = out.grasp.unwrap();
+        for (p, t) in points
+            .points_px()
+            .iter()
+            .zip(truth(views, grasp.points_px(), k))
+        {
+            let e = (p[0] - t[0]).hypot(p[1] - t[1]);
+            sum += e;
+            count += 1;
+            max = max.max(e);
+        }
+    }
+    Run {
+        mean_px: sum / count.max(1) as f64,
+        max_px: max,
+        statuses,
+    }
+}
+
+fn resynthesised(statuses: &[Status]) -> Vec<usize> {
+    statuses
+        .iter()
+        .enumerate()
+        .skip(1)
+        .filter(|(_, s)| **s != Status::Translated)
+        .map(|(i, _)| i)
+        .collect()
+}
+
+#[test]
+fn four_dof_motions_relative_and_rrp_within_1_5_px_of_the_truth() {
+    let views = render(&four_dof(16), None, None);
+    for fingers in [2, 3] {
+        for method in [Method::Relative, Method::Rrp, Method::Homography] {
+            let r = run(method, fingers, &views);
+            println!(
+                "4 DoF, {fingers} fingers, {:>10}: mean {:.2} px, max {:.2} px",
+                method.name(),
+                r.mean_px,
+                r.max_px
+            );
+            assert!(
+                resynthesised(&r.statuses).is_empty(),
+                "{method:?}: {:?}",
+                r.statuses
+            );
+            let bound = if method == Method::Homography {
+                2.0
+            } else {
+                1.5
+            };
+            assert!(
+                r.mean_px < bound,
+                "{method:?} {fingers}: mean {} px",
+                r.mean_px
+            );
+        }
+    }
+}
+
+#[test]
+fn six_dof_tilts_homography_within_2_px_of_the_truth() {
+    let views = render(&six_dof(16), None, None);
+    for fingers in [2, 3] {
+        let r = run(Method::Homography, fingers, &views);
+        println!(
+            "6 DoF, {fingers} fingers, homography: mean {:.2} px, max {:.2} px",
+            r.mean_px, r.max_px
+        );
+        assert!(resynthesised(&r.statuses).is_empty(), "{:?}", r.statuses);
+        assert!(r.mean_px < 2.0, "mean {} px", r.mean_px);
+    }
+}
+
+#[test]
+fn back_and_forth_errors_of_every_method_like_table_3_7() {
+    let four = render(&four_dof(6), None, None);
+    let six = render(&six_dof(6), None, None);
+    println!("Back-and-forth errors e_av / e_max, px (thesis Table 3.7), first view to view k");
+    println!(
+        "{:<18} {:>16} {:>16} {:>16}",
+        "pair", "rrp", "relative", "homography"
+    );
+    for (name, views) in [("4 DoF", &four), ("6 DoF", &six)] {
+        for k in [2, 5] {
+            let mut row = format!("{:<18}", format!("{name}, 0 -> {k}"));
+            for method in [Method::Rrp, Method::Relative, Method::Homography] {
+                let settings = TrackerSettings::new(method, 2);
+                let mut t = GraspTracker::new(settings.clone()).unwrap();
+                let grasp = t.track(&views[0].contour).grasp.unwrap();
+                let e = BackAndForth::of(&settings, &views[0].contour, &grasp, &views[k].contour)
+                    .unwrap();
+                assert!(e.e_av_px <= e.e_max_px && e.e_max_px.is_finite());
+                if name == "4 DoF" || method == Method::Homography {
+                    assert!(e.e_av_px < 3.0, "{name} {method:?}: {e:?}");
+                }
+                row += &format!(" {:>7.2} / {:>6.2}", e.e_av_px, e.e_max_px);
+            }
+            println!("{row}");
+        }
+    }
+}
+
+#[test]
+fn a_swapped_or_occluded_object_triggers_resynthesis_and_a_clean_sequence_never_does() {
+    let poses = four_dof(16);
+    let clean = render(&poses, None, None);
+    let swapped = render(
+        &poses,
+        Some((8, ObjectShape::thesis_ellipse(0.02, 256).unwrap())),
+        None,
+    );
+    let occluded = render(&poses, None, Some((8, 0.45)));
+    for method in [Method::Relative, Method::Rrp, Method::Homography] {
+        let r = run(method, 2, &clean);
+        assert!(
+            resynthesised(&r.statuses).is_empty(),
+            "clean, {method:?}: {:?}",
+            r.statuses
+        );
+        for (name, views) in [("swapped", &swapped), ("occluded", &occluded)] {
+            let statuses = run(method, 2, views).statuses;
+            // Discarded on the third consecutive view with two failed criteria, and a new
+            // grasp synthesised on the view that discards it.
+            let again = statuses
+                .iter()
+                .skip(1)
+                .position(|s| *s == Status::Synthesised);
+            assert!(
+                again.is_some_and(|i| (8..=11).contains(&(i + 1))),
+                "{name}, {method:?}: {statuses:?}"
+            );
+            assert!(
+                statuses[..8]
+                    .iter()
+                    .skip(1)
+                    .all(|s| *s == Status::Translated),
+                "{name}, {method:?}: {statuses:?}"
+            );
+        }
+    }
+}
