@@ -5,8 +5,8 @@
 use grasp_planner::{force_closure_3, Contact, Friction};
 
 use crate::geometry::{
-    angle_between_rad, distance_px, inward_normal_rad, nearest_on_contour, perimeter_px,
-    ContourMoments, Point,
+    angle_between_rad, distance_px, inward_normal_rad, perimeter_px, ContourMoments,
+    ContourPosition, Point,
 };
 use crate::TrackError;
 
@@ -184,13 +184,13 @@ impl Analyser {
         self.count(Criterion::ALL.iter().map(|c| c.bit()).sum())
     }
 
-    /// Evaluates the translated grasp `points` (already refined onto `contour`), refinement
-    /// having moved them at most `displacement_px`.
+    /// Evaluates the translated grasp at `positions` on `contour` (refined onto it),
+    /// refinement having moved the points at most `displacement_px`.
     pub(crate) fn evaluate(
         &mut self,
         contour: &[Point],
         moments: &ContourMoments,
-        points: &[Point],
+        positions: &[ContourPosition],
         displacement_px: f64,
         reference: &ReferenceShape,
     ) -> Verdict {
@@ -202,10 +202,14 @@ impl Analyser {
         if displacement_px.is_nan() || displacement_px > tolerance {
             failed |= Criterion::Contact.bit();
         }
-        if !self.closure(contour, moments, points) {
+        if !self.closure(contour, moments, positions) {
             failed |= Criterion::Closure.bit();
         }
-        let now = ReferenceShape::of(moments, points);
+        let mut points = [[0.0; 2]; crate::grasp::MAX_FINGERS];
+        for (p, pos) in points.iter_mut().zip(positions) {
+            *p = pos.point;
+        }
+        let now = ReferenceShape::of(moments, &points[..positions.len()]);
         let width_change =
             (now.width_over_scale - reference.width_over_scale).abs() / reference.width_over_scale;
         if !((now.elongation - reference.elongation).abs() <= self.settings.elongation_tolerance
@@ -229,21 +233,24 @@ impl Analyser {
         }
     }
 
-    fn closure(&self, contour: &[Point], moments: &ContourMoments, points: &[Point]) -> bool {
+    fn closure(
+        &self,
+        contour: &[Point],
+        moments: &ContourMoments,
+        positions: &[ContourPosition],
+    ) -> bool {
         let half_window_px = self.normal_window_fraction * perimeter_px(contour);
         let mut contacts = [Contact {
             position_m: [0.0; 2],
             normal_rad: 0.0,
         }; crate::grasp::MAX_FINGERS];
-        for (slot, &p) in contacts.iter_mut().zip(points) {
-            let Some((pos, _)) = nearest_on_contour(contour, p) else {
-                return false;
-            };
+        for (slot, pos) in contacts.iter_mut().zip(positions) {
             *slot = Contact {
-                position_m: p,
-                normal_rad: inward_normal_rad(contour, pos, half_window_px, moments.orientation),
+                position_m: pos.point,
+                normal_rad: inward_normal_rad(contour, *pos, half_window_px, moments.orientation),
             };
         }
+        let points = positions;
         match points.len() {
             2 => squeezing_inside_cones(&contacts[0], &contacts[1], self.friction.half_angle_rad()),
             3 => force_closure_3(&[contacts[0], contacts[1], contacts[2]], &self.friction),
@@ -272,6 +279,14 @@ mod tests {
     #![allow(clippy::unwrap_used)]
 
     use super::*;
+    use crate::geometry::nearest_on_contour;
+
+    fn at(contour: &[Point], points: &[Point]) -> Vec<ContourPosition> {
+        points
+            .iter()
+            .map(|&p| nearest_on_contour(contour, p).unwrap().0)
+            .collect()
+    }
 
     fn rect() -> Vec<Point> {
         let mut v = Vec::new();
@@ -297,12 +312,12 @@ mod tests {
         let grasp = [[50.0, 0.0], [50.0, 40.0]];
         let reference = ReferenceShape::of(&m, &grasp);
         let mut a = Analyser::new(AnalysisSettings::default(), 0.3, 0.01).unwrap();
-        let v = a.evaluate(&c, &m, &grasp, 0.5, &reference);
+        let v = a.evaluate(&c, &m, &at(&c, &grasp), 0.5, &reference);
         assert_eq!(v.failed, 0, "{:?}", v.failed_names());
         // Off the contour and not antipodal: two criteria fail.
         let bad = [[50.0, 0.0], [95.0, 40.0]];
         for k in 1..=3 {
-            let v = a.evaluate(&c, &m, &bad, 10.0, &reference);
+            let v = a.evaluate(&c, &m, &at(&c, &bad), 10.0, &reference);
             assert!(v.failed & Criterion::Contact.bit() != 0);
             assert!(
                 v.failed & Criterion::Closure.bit() != 0,
@@ -314,7 +329,7 @@ mod tests {
         }
         // One failure alone never counts towards discarding.
         a.reset();
-        let v = a.evaluate(&c, &m, &grasp, 10.0, &reference);
+        let v = a.evaluate(&c, &m, &at(&c, &grasp), 10.0, &reference);
         assert_eq!(v.failed, Criterion::Contact.bit());
         assert_eq!(v.failing_views, 0);
         assert!(!a.untranslatable().discard);
@@ -329,7 +344,13 @@ mod tests {
             width_over_scale: 2.0 * 40.0 / m.scale_px(),
         };
         let mut a = Analyser::new(AnalysisSettings::default(), 0.3, 0.01).unwrap();
-        let v = a.evaluate(&c, &m, &[[50.0, 0.0], [50.0, 40.0]], 0.0, &reference);
+        let v = a.evaluate(
+            &c,
+            &m,
+            &at(&c, &[[50.0, 0.0], [50.0, 40.0]]),
+            0.0,
+            &reference,
+        );
         assert_eq!(v.failed, Criterion::Consistency.bit());
     }
 }

@@ -26,7 +26,9 @@ pub(crate) fn cross(a: Point, b: Point) -> f64 {
 }
 
 pub(crate) fn norm(a: Point) -> f64 {
-    a[0].hypot(a[1])
+    // Not `hypot`: its overflow care costs several times a square root, and pixel
+    // coordinates are far from overflowing.
+    dot(a, a).sqrt()
 }
 
 /// Distance between two points, px.

@@ -6,10 +6,11 @@
 //! and keeps the heartbeat, whose status line carries the per-frame timing.
 //!
 //! Three-finger grasps: when `seed_from_plan` is on and a `grasp/plan` with three contacts has
-//! arrived, a grasp that would be synthesised is instead the plan's start grasp, mapped from
-//! the object plane into the view through the contour's `image_from_plane` and moved onto the
-//! contour; so the tracked grasp is the one the controller executes. Without a plan (or
-//! without the homography) the tracker synthesises its own grasp.
+//! arrived, the tracked grasp is the plan's current grasp, mapped from the object plane into
+//! the view through the contour's `image_from_plane` and moved onto the contour; so the
+//! tracked grasp is the one the controller executes. It is taken again whenever the plan's
+//! contacts change (a regrasp step) and instead of any synthesis. Without a plan (or without
+//! the homography) the tracker synthesises its own grasp.
 
 use std::time::Instant;
 
@@ -105,6 +106,8 @@ pub struct TrackerNode {
     settings: TrackerNodeSettings,
     tracker: GraspTracker,
     plan: Option<GraspPlan>,
+    /// The plan contacts the tracked grasp was seeded from.
+    seeded_from: Option<[[f64; 3]; MAX_CONTACTS]>,
     points: Vec<Point>,
     counts: TrackCounts,
     compute_ns: (u64, u64),
@@ -118,6 +121,7 @@ impl TrackerNode {
             tracker: GraspTracker::new(settings.tracker())?,
             settings,
             plan: None,
+            seeded_from: None,
             points: Vec::new(),
             counts: TrackCounts::default(),
             compute_ns: (0, 0),
@@ -154,13 +158,27 @@ impl TrackerNode {
                     .iter()
                     .map(|p| [f64::from(p[0]), f64::from(p[1])]),
             );
-            let mut result = self.tracker.track(&self.points);
-            if result.status == Status::Synthesised {
-                if let Some(seeded) = self.seed(contour) {
-                    result.grasp = Some(seeded);
-                }
+            // A plan whose contacts the tracker has not taken yet (the first, or one moved by a
+            // regrasp step) replaces the tracked grasp; so does any synthesis while there is
+            // a plan.
+            let contacts = self.plan_contacts();
+            let new_plan = contacts.is_some() && contacts != self.seeded_from;
+            let tracked = (!new_plan).then(|| self.tracker.track(&self.points));
+            let wants_seed = tracked
+                .as_ref()
+                .is_none_or(|r| r.status == Status::Synthesised);
+            match (wants_seed, contacts) {
+                (true, Some(contacts)) => match self.seed(contour, &contacts) {
+                    Some(grasp) => TrackOutput {
+                        status: Status::Synthesised,
+                        grasp: Some(grasp),
+                        verdict: crate::Verdict::default(),
+                        note: Some("tracking the planner's grasp".into()),
+                    },
+                    None => tracked.unwrap_or_else(|| self.tracker.track(&self.points)),
+                },
+                _ => tracked.unwrap_or_else(|| self.tracker.track(&self.points)),
             }
-            result
         } else {
             TrackOutput {
                 status: Status::Lost,
@@ -208,18 +226,30 @@ impl TrackerNode {
         out
     }
 
-    /// The plan's start grasp on this view, made the tracker's reference; `None` when there is
-    /// no plan to seed from.
-    fn seed(&mut self, contour: &Contour) -> Option<Grasp> {
-        if !self.settings.seed_from_plan || contour.has_image_from_plane != 1 {
+    /// The object-plane positions of the plan's contacts, when tracking seeds from it.
+    fn plan_contacts(&self) -> Option<[[f64; 3]; MAX_CONTACTS]> {
+        if !self.settings.seed_from_plan {
             return None;
         }
         let plan = self.plan.as_ref()?;
+        let mut out = [[0.0; 3]; MAX_CONTACTS];
+        let n = (plan.num_contacts as usize).min(MAX_CONTACTS);
+        for (slot, c) in out.iter_mut().zip(&plan.contacts[..n]) {
+            *slot = c.position_m;
+        }
+        Some(out)
+    }
+
+    /// The plan's grasp (its contacts' positions) on this view, made the tracker's reference;
+    /// `None` when the view has no `image_from_plane` or the grasp does not fit the contour.
+    fn seed(&mut self, contour: &Contour, contacts: &[[f64; 3]; MAX_CONTACTS]) -> Option<Grasp> {
+        if contour.has_image_from_plane != 1 {
+            return None;
+        }
         let h = contour.image_from_plane;
         let mut points = [[0.0; 2]; MAX_CONTACTS];
-        let n = (plan.num_contacts as usize).min(MAX_CONTACTS);
-        for (slot, c) in points.iter_mut().zip(&plan.contacts[..n]) {
-            let [x, y, _] = c.position_m;
+        let n = self.settings.fingers.min(MAX_CONTACTS);
+        for (slot, [x, y, _]) in points.iter_mut().zip(&contacts[..n]) {
             let v: [f64; 3] = std::array::from_fn(|r| h[r][0] * x + h[r][1] * y + h[r][2]);
             if v[2].is_nan() || v[2].abs() <= 1e-12 {
                 return None;
@@ -228,7 +258,10 @@ impl TrackerNode {
         }
         let grasp = Grasp::new(&points[..n], GraspKind::Squeezing).ok()?;
         match self.tracker.start_from(&self.points, &grasp) {
-            Ok(g) => Some(g),
+            Ok(g) => {
+                self.seeded_from = Some(*contacts);
+                Some(g)
+            }
             Err(err) => {
                 log::warn!("cannot track the planner's grasp: {err}; tracking a synthesised one");
                 None
@@ -389,6 +422,9 @@ mod tests {
     #[test]
     fn the_planners_grasp_seeds_three_finger_tracking() {
         let mut node = TrackerNode::new(TrackerNodeSettings::default()).unwrap();
+        // A contour before any plan: the tracker's own grasp.
+        let own = node.on_contour(&contour(1, ContourStatus::Found));
+        assert_eq!(own.status, TrackStatus::Synthesised.to_wire());
         let grasp_m = [[0.05, 0.0], [0.05, 0.02], [0.0, 0.04]];
         node.on_plan(&plan(grasp_m));
         let mut out = node.on_contour(&contour(1, ContourStatus::Found));
@@ -412,6 +448,21 @@ mod tests {
         assert_eq!(again.status, TrackStatus::Translated.to_wire());
         assert_eq!(again.failed_criteria, 0);
         assert_eq!(again.contour_seq, 2);
+        assert_eq!(again.image_points_px[..3], out.image_points_px[..3]);
+        // The same plan republished changes nothing; a regrasp step moves the grasp.
+        node.on_plan(&plan(grasp_m));
+        let same = node.on_contour(&contour(3, ContourStatus::Found));
+        assert_eq!(same.status, TrackStatus::Translated.to_wire());
+        let moved_m = [[0.07, 0.0], [0.05, 0.02], [0.0, 0.04]];
+        node.on_plan(&plan(moved_m));
+        let moved = node.on_contour(&contour(4, ContourStatus::Found));
+        assert_eq!(moved.status, TrackStatus::Synthesised.to_wire());
+        assert!(
+            (moved.image_points_px[0][0] - 170.0).abs() < 0.6,
+            "{:?}",
+            moved.image_points_px[0]
+        );
+        assert_eq!(node.counts().synthesised, 3);
     }
 
     #[test]

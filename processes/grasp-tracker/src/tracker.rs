@@ -247,7 +247,7 @@ impl GraspTracker {
             return self.synthesise(contour, moments, None);
         }
         let translated = self.translate_with(contour, &moments);
-        let (grasp, displacement_px) = match translated {
+        let (grasp, positions, displacement_px) = match translated {
             Ok(t) => t,
             Err(err) => {
                 let verdict = self.analyser.untranslatable();
@@ -268,7 +268,7 @@ impl GraspTracker {
         let verdict = self.analyser.evaluate(
             contour,
             &moments,
-            grasp.points_px(),
+            &positions[..grasp.fingers()],
             displacement_px,
             &reference.shape,
         );
@@ -292,7 +292,7 @@ impl GraspTracker {
     /// reference (the RRP method does advance its active contour).
     pub fn translate(&mut self, contour: &[Point]) -> Result<Grasp, TrackError> {
         let moments = ContourMoments::of(contour)?;
-        self.translate_with(contour, &moments).map(|(g, _)| g)
+        self.translate_with(contour, &moments).map(|(g, _, _)| g)
     }
 
     fn lost_view(&mut self, err: TrackError) -> TrackOutput {
@@ -382,12 +382,13 @@ impl GraspTracker {
         Ok(())
     }
 
-    /// The translated and refined grasp, and the largest refinement displacement, px.
+    /// The translated and refined grasp, its points' positions on the contour and the
+    /// largest refinement displacement, px.
     fn translate_with(
         &mut self,
         contour: &[Point],
         moments: &ContourMoments,
-    ) -> Result<(Grasp, f64), TrackError> {
+    ) -> Result<(Grasp, [ContourPosition; MAX_FINGERS], f64), TrackError> {
         let r = self
             .reference
             .as_ref()
@@ -464,21 +465,29 @@ impl GraspTracker {
             }
         }
         let raw = self.raw;
-        let (refined, displacement) = refine(contour, &raw[..n], &mut self.hits)?;
-        Ok((r.grasp.with_points(&refined[..n]), displacement))
+        let (positions, displacement) = refine(contour, &raw[..n], &mut self.hits)?;
+        let mut points = [[0.0; 2]; MAX_FINGERS];
+        for (p, pos) in points.iter_mut().zip(&positions) {
+            *p = pos.point;
+        }
+        Ok((r.grasp.with_points(&points[..n]), positions, displacement))
     }
 }
 
 /// Moves translated points onto the contour (sec. 3.4.3, "refinement"): for two fingers the
 /// intersections of the translated grasp line with the contour nearest to each translated
-/// point (Fig. 3.11); for more, the nearest contour point. Returns the points and the largest
-/// distance one moved, px.
+/// point (Fig. 3.11); for more, the nearest contour point. Returns the points' positions on
+/// the contour and the largest distance one moved, px.
 pub(crate) fn refine(
     contour: &[Point],
     raw: &[Point],
     hits: &mut Vec<(f64, ContourPosition)>,
-) -> Result<([Point; MAX_FINGERS], f64), TrackError> {
-    let mut out = [[0.0; 2]; MAX_FINGERS];
+) -> Result<([ContourPosition; MAX_FINGERS], f64), TrackError> {
+    let mut out = [ContourPosition {
+        segment: 0,
+        t: 0.0,
+        point: [0.0; 2],
+    }; MAX_FINGERS];
     let mut moved: f64 = 0.0;
     if let [a, b] = raw {
         line_intersections(contour, *a, *b, hits);
@@ -493,7 +502,7 @@ pub(crate) fn refine(
                 .enumerate()
                 .filter(|(k, _)| Some(*k) != skip)
                 .min_by(|x, y| (x.1 .0 - target).abs().total_cmp(&(y.1 .0 - target).abs()))
-                .map(|(k, h)| (k, h.1.point))
+                .map(|(k, h)| (k, h.1))
         };
         let (ka, pa) =
             nearest(0.0, None).ok_or_else(|| TrackError::Translation("no intersection".into()))?;
@@ -501,12 +510,12 @@ pub(crate) fn refine(
             .ok_or_else(|| TrackError::Translation("no intersection".into()))?;
         out[0] = pa;
         out[1] = pb;
-        moved = distance_px(*a, pa).max(distance_px(*b, pb));
+        moved = distance_px(*a, pa.point).max(distance_px(*b, pb.point));
     } else {
         for (slot, &p) in out.iter_mut().zip(raw) {
             let (pos, d) = nearest_on_contour(contour, p)
                 .ok_or_else(|| TrackError::Contour("empty contour".into()))?;
-            *slot = pos.point;
+            *slot = pos;
             moved = moved.max(d);
         }
     }

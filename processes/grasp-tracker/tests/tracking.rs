@@ -216,13 +216,21 @@ fn four_dof_motions_relative_and_rrp_within_1_5_px_of_the_truth() {
 fn six_dof_tilts_homography_within_2_px_of_the_truth() {
     let views = render(&six_dof(16), None, None);
     for fingers in [2, 3] {
-        let r = run(Method::Homography, fingers, &views);
-        println!(
-            "6 DoF, {fingers} fingers, homography: mean {:.2} px, max {:.2} px",
-            r.mean_px, r.max_px
-        );
-        assert!(resynthesised(&r.statuses).is_empty(), "{:?}", r.statuses);
-        assert!(r.mean_px < 2.0, "mean {} px", r.mean_px);
+        for method in [Method::Homography, Method::Relative, Method::Rrp] {
+            let r = run(method, fingers, &views);
+            println!(
+                "6 DoF, {fingers} fingers, {:>10}: mean {:.2} px, max {:.2} px, views not translated {:?}",
+                method.name(),
+                r.mean_px,
+                r.max_px,
+                resynthesised(&r.statuses)
+            );
+            // Only the homography is invariant under tilts; the others are shown for contrast.
+            if method == Method::Homography {
+                assert!(resynthesised(&r.statuses).is_empty(), "{:?}", r.statuses);
+                assert!(r.mean_px < 2.0, "mean {} px", r.mean_px);
+            }
+        }
     }
 }
 
