@@ -115,7 +115,7 @@ fn main() {
     for faces in [4, 12, 20] {
         let set = grasps(faces);
         let mut reference = Vec::new();
-        // Default method, end to end (grasp map, SVD, A, b, solve).
+        // Default method, end to end (grasp map, QR of G' or SVD, A, b, solve).
         let mut times = Vec::new();
         for _ in 0..REPEATS {
             reference.clear();

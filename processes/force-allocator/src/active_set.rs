@@ -32,81 +32,112 @@ pub(crate) struct Outcome {
     pub iterations: usize,
 }
 
-/// Thin QR of the active normals `n_j = -a_j` (columns of `q`, `r` upper triangular, stored by
-/// columns).
+/// Thin QR of the active normals `n_j = -a_j`, flat and allocated once per solve: `q` holds the
+/// orthonormal columns (column `k` at `k p..(k + 1) p`), `r` the columns of the upper
+/// triangular factor packed (column `k`, of `k + 1` entries, at `k (k + 1) / 2`).
 struct Factor {
     p: usize,
-    q: Vec<Vec<f64>>,
-    r: Vec<Vec<f64>>,
+    len: usize,
+    q: Vec<f64>,
+    r: Vec<f64>,
+}
+
+/// Buffers of [`Factor::rebuild`], reused across the rebuilds of one solve.
+#[derive(Default)]
+struct Scratch {
+    normal: Vec<f64>,
+    w: Vec<f64>,
+    z: Vec<f64>,
 }
 
 impl Factor {
     fn new(p: usize) -> Self {
         Factor {
             p,
-            q: Vec::new(),
-            r: Vec::new(),
+            len: 0,
+            q: Vec::with_capacity(p * p),
+            r: Vec::with_capacity(p * (p + 1) / 2),
         }
     }
 
-    /// `(w, z)` with `w = Q'n` and `z = n - Q w` (twice, for orthogonality).
-    fn project(&self, n: &[f64]) -> (Vec<f64>, Vec<f64>) {
-        let mut z = n.to_vec();
-        let mut w = vec![0.0; self.q.len()];
+    /// Column `k` of `Q`.
+    fn q_column(&self, k: usize) -> &[f64] {
+        &self.q[k * self.p..(k + 1) * self.p]
+    }
+
+    /// `R[i][j]`, `i <= j`.
+    fn r_at(&self, i: usize, j: usize) -> f64 {
+        self.r[j * (j + 1) / 2 + i]
+    }
+
+    /// `(w, z)` with `w = Q'n` and `z = n - Q w` (twice, for orthogonality), into the buffers.
+    fn project(&self, n: &[f64], w: &mut Vec<f64>, z: &mut Vec<f64>) {
+        z.clear();
+        z.extend_from_slice(n);
+        w.clear();
+        w.resize(self.len, 0.0);
         for _ in 0..2 {
-            for (wk, qk) in w.iter_mut().zip(&self.q) {
-                let c = dot(qk, &z);
+            for (k, wk) in w.iter_mut().enumerate() {
+                let qk = self.q_column(k);
+                let c = dot(qk, z);
                 *wk += c;
                 for (zi, qi) in z.iter_mut().zip(qk) {
                     *zi -= c * qi;
                 }
             }
         }
-        (w, z)
     }
 
     /// Appends `n` given its projection `(w, z)`; `z` must be non-zero.
-    fn push(&mut self, w: Vec<f64>, z: &[f64]) {
+    fn push(&mut self, w: &[f64], z: &[f64]) {
         let norm = dot(z, z).sqrt();
-        let mut column = w;
-        column.push(norm);
-        self.q.push(z.iter().map(|v| v / norm).collect());
-        self.r.push(column);
+        self.r.extend_from_slice(w);
+        self.r.push(norm);
+        self.q.extend(z.iter().map(|v| v / norm));
+        self.len += 1;
     }
 
-    /// `R^{-1} w` (back substitution).
-    fn solve_r(&self, w: &[f64]) -> Vec<f64> {
-        let q = self.r.len();
-        let mut x = w.to_vec();
+    /// `x = R^{-1} w` (back substitution).
+    fn solve_r(&self, w: &[f64], x: &mut Vec<f64>) {
+        let q = self.len;
+        x.clear();
+        x.extend_from_slice(w);
         for i in (0..q).rev() {
-            let tail: f64 = (i + 1..q).map(|j| self.r[j][i] * x[j]).sum();
-            x[i] = (x[i] - tail) / self.r[i][i];
+            let tail: f64 = (i + 1..q).map(|j| self.r_at(i, j) * x[j]).sum();
+            x[i] = (x[i] - tail) / self.r_at(i, i);
         }
-        x
     }
 
     /// `R^{-T} c` (forward substitution).
     fn solve_rt(&self, c: &[f64]) -> Vec<f64> {
-        let q = self.r.len();
+        let q = self.len;
         let mut y = c.to_vec();
         for i in 0..q {
-            let head: f64 = self.r[i].iter().zip(&y).take(i).map(|(r, v)| r * v).sum();
-            y[i] = (y[i] - head) / self.r[i][i];
+            let head: f64 = (0..i).map(|l| self.r_at(l, i) * y[l]).sum();
+            y[i] = (y[i] - head) / self.r_at(i, i);
         }
         y
     }
 
-    /// Rebuilds the factor of the given normals (used after a drop); returns the indices of
-    /// `normals` that were linearly dependent and left out.
-    fn rebuild<'a>(&mut self, normals: impl Iterator<Item = &'a [f64]>) -> Vec<usize> {
+    /// Rebuilds the factor of the normals of the given constraints (used after a drop); returns
+    /// the positions in `constraints` of those that were linearly dependent and left out.
+    fn rebuild(
+        &mut self,
+        problem: &ReducedProblem,
+        constraints: &[usize],
+        scratch: &mut Scratch,
+    ) -> Vec<usize> {
+        self.len = 0;
         self.q.clear();
         self.r.clear();
         let mut dependent = Vec::new();
-        for (index, n) in normals.enumerate() {
-            let (w, z) = self.project(n);
-            if dot(&z, &z).sqrt() > DEPENDENCE_TOLERANCE * dot(n, n).sqrt() && self.q.len() < self.p
-            {
-                self.push(w, &z);
+        for (index, &j) in constraints.iter().enumerate() {
+            normal(problem, j, &mut scratch.normal);
+            let n = &scratch.normal;
+            self.project(n, &mut scratch.w, &mut scratch.z);
+            let z = &scratch.z;
+            if dot(z, z).sqrt() > DEPENDENCE_TOLERANCE * dot(n, n).sqrt() && self.len < self.p {
+                self.push(&scratch.w, z);
             } else {
                 dependent.push(index);
             }
@@ -119,15 +150,22 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
-fn normal(problem: &ReducedProblem, j: usize) -> Vec<f64> {
-    problem
-        .a_row(j)
-        .map(|row| row.iter().map(|v| -v).collect())
-        .unwrap_or_default()
+/// `n_j = -a_j` into `out`.
+fn normal(problem: &ReducedProblem, j: usize, out: &mut Vec<f64>) {
+    out.clear();
+    if let Some(row) = problem.a_row(j) {
+        out.extend(row.iter().map(|v| -v));
+    }
 }
 
-fn violation(problem: &ReducedProblem, j: usize, x: &[f64]) -> f64 {
-    problem.a_row(j).map_or(0.0, |row| dot(row, x)) + problem.b().get(j).copied().unwrap_or(0.0)
+/// `a_j'x + b_j`; `j` must be a constraint index. The common `p = 3` (three contacts) is
+/// spelled out: the same sum in the same order as [`dot`].
+fn violation(a: &[f64], b: &[f64], p: usize, j: usize, x: &[f64]) -> f64 {
+    let row = &a[j * p..(j + 1) * p];
+    match (row, x) {
+        ([a0, a1, a2], [x0, x1, x2]) => a0 * x0 + a1 * x1 + a2 * x2 + b[j],
+        _ => dot(row, x) + b[j],
+    }
 }
 
 /// Solves the problem, warm-started from `warm_active` (constraint indices of a previous
@@ -143,6 +181,7 @@ pub(crate) fn solve(problem: &ReducedProblem, warm_active: &[usize], tolerance: 
     let mut iterations = 0;
 
     let mut factor = Factor::new(p);
+    let mut scratch = Scratch::default();
     let mut active: Vec<usize> = Vec::new();
     let mut u: Vec<f64> = Vec::new();
     let mut x = vec![0.0; p];
@@ -155,15 +194,15 @@ pub(crate) fn solve(problem: &ReducedProblem, warm_active: &[usize], tolerance: 
         }
     }
     while !candidates.is_empty() {
-        let normals: Vec<Vec<f64>> = candidates.iter().map(|&j| normal(problem, j)).collect();
-        let dependent = factor.rebuild(normals.iter().map(Vec::as_slice));
+        let dependent = factor.rebuild(problem, &candidates, &mut scratch);
         for &d in dependent.iter().rev() {
             candidates.remove(d);
         }
         // n_j'x = c_j with c_j = b_j:  x = Q R^{-T} c,  u = R^{-1} R^{-T} c.
         let c: Vec<f64> = candidates.iter().map(|&j| b[j]).collect();
         let y = factor.solve_rt(&c);
-        let multipliers = factor.solve_r(&y);
+        let mut multipliers = Vec::new();
+        factor.solve_r(&y, &mut multipliers);
         let most_negative = multipliers
             .iter()
             .enumerate()
@@ -177,8 +216,8 @@ pub(crate) fn solve(problem: &ReducedProblem, warm_active: &[usize], tolerance: 
             }
             None => {
                 x = vec![0.0; p];
-                for (yk, qk) in y.iter().zip(&factor.q) {
-                    for (xi, qi) in x.iter_mut().zip(qk) {
+                for (k, yk) in y.iter().enumerate().take(factor.len) {
+                    for (xi, qi) in x.iter_mut().zip(factor.q_column(k)) {
                         *xi += yk * qi;
                     }
                 }
@@ -189,17 +228,29 @@ pub(crate) fn solve(problem: &ReducedProblem, warm_active: &[usize], tolerance: 
         }
     }
     if active.is_empty() {
-        factor.rebuild(std::iter::empty());
+        factor.rebuild(problem, &[], &mut scratch);
     }
+
+    let a = problem.a();
+    // Buffers of the steps: the added normal, its projection and the dual step direction.
+    let mut n_p = Vec::with_capacity(p);
+    let mut w = Vec::with_capacity(p);
+    let mut z = Vec::with_capacity(p);
+    let mut r = Vec::with_capacity(p);
+    let mut is_active = vec![false; m];
 
     let status = 'outer: loop {
         // Step 1: the most violated constraint.
         let mut worst: Option<(usize, f64)> = None;
-        for j in 0..m {
-            if active.contains(&j) {
+        is_active.fill(false);
+        for &j in &active {
+            is_active[j] = true;
+        }
+        for (j, &skip) in is_active.iter().enumerate() {
+            if skip {
                 continue;
             }
-            let v = violation(problem, j, &x);
+            let v = violation(a, b, p, j, &x);
             if v > feasibility_tolerance && worst.is_none_or(|(_, best)| v > best) {
                 worst = Some((j, v));
             }
@@ -207,7 +258,7 @@ pub(crate) fn solve(problem: &ReducedProblem, warm_active: &[usize], tolerance: 
         let Some((added, _)) = worst else {
             break Status::Optimal;
         };
-        let n_p = normal(problem, added);
+        normal(problem, added, &mut n_p);
         let n_norm = dot(&n_p, &n_p).sqrt();
         let mut u_p = 0.0;
         // Step 2: steps until `added` is active.
@@ -216,8 +267,8 @@ pub(crate) fn solve(problem: &ReducedProblem, warm_active: &[usize], tolerance: 
             if iterations > iteration_limit {
                 break 'outer Status::IterationLimit;
             }
-            let (w, z) = factor.project(&n_p);
-            let r = factor.solve_r(&w);
+            factor.project(&n_p, &mut w, &mut z);
+            factor.solve_r(&w, &mut r);
             let z_norm2 = dot(&z, &z);
             // Partial (dual) step length: a multiplier reaching zero.
             let mut partial: Option<(usize, f64)> = None;
@@ -230,7 +281,7 @@ pub(crate) fn solve(problem: &ReducedProblem, warm_active: &[usize], tolerance: 
                 }
             }
             let full = if z_norm2.sqrt() > DEPENDENCE_TOLERANCE * n_norm {
-                Some(violation(problem, added, &x).max(0.0) / z_norm2)
+                Some(violation(a, b, p, added, &x).max(0.0) / z_norm2)
             } else {
                 None
             };
@@ -241,7 +292,7 @@ pub(crate) fn solve(problem: &ReducedProblem, warm_active: &[usize], tolerance: 
                         *uk -= t * rk;
                     }
                     u_p += t;
-                    drop_constraint(problem, &mut factor, &mut active, &mut u, k);
+                    drop_constraint(problem, &mut factor, &mut scratch, &mut active, &mut u, k);
                 }
                 (partial, Some(t_full)) => {
                     let (t, drop) = match partial {
@@ -256,9 +307,16 @@ pub(crate) fn solve(problem: &ReducedProblem, warm_active: &[usize], tolerance: 
                     }
                     u_p += t;
                     match drop {
-                        Some(k) => drop_constraint(problem, &mut factor, &mut active, &mut u, k),
+                        Some(k) => drop_constraint(
+                            problem,
+                            &mut factor,
+                            &mut scratch,
+                            &mut active,
+                            &mut u,
+                            k,
+                        ),
                         None => {
-                            factor.push(w, &z);
+                            factor.push(&w, &z);
                             active.push(added);
                             u.push(u_p);
                             continue 'outer;
@@ -285,6 +343,7 @@ pub(crate) fn solve(problem: &ReducedProblem, warm_active: &[usize], tolerance: 
 fn drop_constraint(
     problem: &ReducedProblem,
     factor: &mut Factor,
+    scratch: &mut Scratch,
     active: &mut Vec<usize>,
     u: &mut Vec<f64>,
     k: usize,
@@ -293,10 +352,9 @@ fn drop_constraint(
         active.remove(k);
         u.remove(k);
     }
-    let normals: Vec<Vec<f64>> = active.iter().map(|&j| normal(problem, j)).collect();
     // The remaining normals stay independent in exact arithmetic; should rounding make one
     // dependent, it leaves the active set with the factor, keeping the two consistent.
-    let dependent = factor.rebuild(normals.iter().map(Vec::as_slice));
+    let dependent = factor.rebuild(problem, active, scratch);
     for &d in dependent.iter().rev() {
         active.remove(d);
         u.remove(d);

@@ -206,7 +206,8 @@ fn check_contact_count(n: usize) -> Result<(), AllocError> {
     Ok(())
 }
 
-/// `f^p` and `N` of eqs. 2.6-2.8 from the SVD of `G` (faer).
+/// `f^p` and `N` of eqs. 2.6-2.8.
+#[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Decomposition {
     /// Numerical rank of `G`.
     pub rank: usize,
@@ -218,7 +219,148 @@ pub(crate) struct Decomposition {
     pub range_residual: f64,
 }
 
+/// The most columns `3n` of `G`.
+const MAX_COLUMNS: usize = 3 * MAX_CONTACTS;
+
+/// Safety factor of the QR path's full-rank certificate (rounding in `R` and `R⁻¹`, far below
+/// a factor 2 at any condition number the certificate accepts).
+const CERTIFICATE_MARGIN: f64 = 2.0;
+
+/// `f^p` and `N`: from a Householder QR of `G'` when `G` certifiably has full row rank 6 (the
+/// pipeline's grasps of 3 or more contacts), otherwise from the SVD of `G`. Both give the same
+/// rank, the same `f^p` and the same null space (the bases may differ by an orthogonal
+/// transform of `h`, which leaves the minimiser `f` unchanged); the QR is several times cheaper.
 pub(crate) fn decompose(g: &GraspMap, wrench_ext: &[f64; 6]) -> Result<Decomposition, AllocError> {
+    match decompose_qr(g, wrench_ext) {
+        Some(decomposition) => Ok(decomposition),
+        None => decompose_svd(g, wrench_ext),
+    }
+}
+
+/// The decomposition from the Householder QR of `G' = Q [R; 0]` (`3n × 6`, `R` upper
+/// triangular `6 × 6`): with `Q = [Q1 Q2]`, `G = R' Q1'`, so `N = Q2` and
+/// `f^p = -G⁺ w_ext = -Q1 R'⁻¹ w_ext` (the minimum-norm solution).
+///
+/// `None` (use the SVD) unless `G` has full row rank by the SVD's own test
+/// `sigma_min > RANK_TOLERANCE sigma_max`, certified without the singular values (those of `G`
+/// are those of `R`) by `sigma_min >= 1 / |R⁻¹|_F` and `sigma_max <= |R|_F`:
+/// `|R|_F |R⁻¹|_F < 1 / (CERTIFICATE_MARGIN RANK_TOLERANCE)`. The bound is pessimistic by at
+/// most a factor `6 CERTIFICATE_MARGIN`, so grasps within a factor 12 of the tolerance (and
+/// any non-finite intermediate) go to the SVD, which decides exactly as before.
+pub(crate) fn decompose_qr(g: &GraspMap, wrench_ext: &[f64; 6]) -> Option<Decomposition> {
+    let n = g.columns.len();
+    if !(6..=MAX_COLUMNS).contains(&n) {
+        return None;
+    }
+    // `a[j]` is column `j` of `G'` (row `j` of `G`); after the factorisation it holds the
+    // Householder vectors `v_k` (rows `k..n` of column `k`, `v_k[k] = 1`) below and on the
+    // diagonal and `R`'s strict upper triangle above (`R[i][j] = a[j][i]`, `i < j`).
+    let mut a = [[0.0; MAX_COLUMNS]; 6];
+    for (i, column) in g.columns.iter().enumerate() {
+        for (row, &value) in a.iter_mut().zip(column) {
+            row[i] = value;
+        }
+    }
+    let mut tau = [0.0; 6];
+    let mut diag = [0.0; 6];
+    for k in 0..6 {
+        let (head, tail) = a.split_at_mut(k + 1);
+        let x = &mut head[k][k..n];
+        let alpha = x[0];
+        let sigma: f64 = x[1..].iter().map(|v| v * v).sum();
+        x[0] = 1.0;
+        if sigma == 0.0 {
+            // Already triangular in this column: H_k = I.
+            diag[k] = alpha;
+            continue;
+        }
+        let norm = (alpha * alpha + sigma).sqrt();
+        let beta = if alpha >= 0.0 { -norm } else { norm };
+        tau[k] = (beta - alpha) / beta;
+        diag[k] = beta;
+        let scale = 1.0 / (alpha - beta);
+        for v in &mut x[1..] {
+            *v *= scale;
+        }
+        let v = &*x;
+        for column in tail.iter_mut() {
+            let y = &mut column[k..n];
+            let s = tau[k] * dot(v, y);
+            for (yi, vi) in y.iter_mut().zip(v) {
+                *yi -= s * vi;
+            }
+        }
+    }
+    let r = |i: usize, j: usize| if i == j { diag[i] } else { a[j][i] };
+
+    // Full-rank certificate, written so that NaN fails it: first the cheap necessary test on
+    // the diagonal (`sigma_min / sigma_max <= min |R_kk| / max |R_kk|`), then the bound.
+    let largest = diag.iter().fold(0.0_f64, |m, d| m.max(d.abs()));
+    let smallest = diag.iter().fold(f64::INFINITY, |m, d| m.min(d.abs()));
+    let threshold = CERTIFICATE_MARGIN * RANK_TOLERANCE;
+    let diagonal_passes = smallest > threshold * largest;
+    if !diagonal_passes {
+        return None;
+    }
+    let mut r_frobenius2 = 0.0;
+    let mut inverse_frobenius2 = 0.0;
+    for j in 0..6 {
+        // Column j of R⁻¹ by back substitution.
+        let mut x = [0.0; 6];
+        x[j] = 1.0 / diag[j];
+        for i in (0..j).rev() {
+            let s: f64 = (i + 1..=j).map(|l| r(i, l) * x[l]).sum();
+            x[i] = -s / diag[i];
+        }
+        inverse_frobenius2 += x.iter().map(|v| v * v).sum::<f64>();
+        r_frobenius2 += (0..=j).map(|i| r(i, j) * r(i, j)).sum::<f64>();
+    }
+    let certified = (r_frobenius2 * inverse_frobenius2).sqrt() * threshold < 1.0;
+    if !certified {
+        return None;
+    }
+
+    // Applies Q = H_0 H_1 ... H_5 to x in place.
+    let apply_q = |x: &mut [f64]| {
+        for k in (0..6).rev() {
+            let v = &a[k][k..n];
+            let y = &mut x[k..n];
+            let s = tau[k] * dot(v, y);
+            for (yi, vi) in y.iter_mut().zip(v) {
+                *yi -= s * vi;
+            }
+        }
+    };
+    // f^p = -Q [R'⁻¹ w; 0]: forward substitution with R', then Q.
+    let mut particular = vec![0.0; n];
+    for i in 0..6 {
+        let s: f64 = (0..i).map(|l| r(l, i) * particular[l]).sum();
+        particular[i] = (wrench_ext[i] - s) / diag[i];
+    }
+    apply_q(&mut particular);
+    for value in &mut particular {
+        *value = -*value;
+    }
+    // N = Q2 = Q [0; I].
+    let mut null_basis = vec![0.0; n * (n - 6)];
+    for (j, column) in null_basis.chunks_exact_mut(n).enumerate() {
+        column[6 + j] = 1.0;
+        apply_q(column);
+    }
+    let range_residual = range_residual(g, &particular, wrench_ext);
+    Some(Decomposition {
+        rank: 6,
+        particular,
+        null_basis,
+        range_residual,
+    })
+}
+
+/// The decomposition from the SVD of `G` (faer): any rank.
+pub(crate) fn decompose_svd(
+    g: &GraspMap,
+    wrench_ext: &[f64; 6],
+) -> Result<Decomposition, AllocError> {
     let cols = g.columns.len();
     let matrix = faer::Mat::<f64>::from_fn(6, cols, |r, c| {
         g.columns
@@ -253,24 +395,33 @@ pub(crate) fn decompose(g: &GraspMap, wrench_ext: &[f64; 6]) -> Result<Decomposi
             null_basis.push(v[(i, k)]);
         }
     }
-    let mut produced = [0.0; 6];
-    for (column, value) in g.columns.iter().zip(&particular) {
-        for (w, gv) in produced.iter_mut().zip(column) {
-            *w += gv * value;
-        }
-    }
-    let range_residual = produced
-        .iter()
-        .zip(wrench_ext)
-        .map(|(p, w)| (p + w) * (p + w))
-        .sum::<f64>()
-        .sqrt();
+    let range_residual = range_residual(g, &particular, wrench_ext);
     Ok(Decomposition {
         rank,
         particular,
         null_basis,
         range_residual,
     })
+}
+
+/// `|G f^p + w_ext|`.
+fn range_residual(g: &GraspMap, particular: &[f64], wrench_ext: &[f64; 6]) -> f64 {
+    let mut produced = [0.0; 6];
+    for (column, value) in g.columns.iter().zip(particular) {
+        for (w, gv) in produced.iter_mut().zip(column) {
+            *w += gv * value;
+        }
+    }
+    produced
+        .iter()
+        .zip(wrench_ext)
+        .map(|(p, w)| (p + w) * (p + w))
+        .sum::<f64>()
+        .sqrt()
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
 }
 
 pub(crate) fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {

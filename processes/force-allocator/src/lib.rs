@@ -5,8 +5,9 @@
 //!
 //! 1. [`GraspMap`] `G ∈ R^{6×3n}` from [`Contact`]s in the object frame (eq. 2.4); the contacts
 //!    must produce `G f = -w_ext` (eq. 2.5).
-//! 2. SVD of `G` (faer): the particular solution `f^p = -G⁺ w_ext` (eq. 2.7) and an orthonormal
-//!    basis `N` of the null space (eq. 2.8), so `f = f^p + N h` (eq. 2.6). A rank-deficient
+//! 2. A Householder QR of `G'` (the SVD of `G`, faer, when `G` is rank-deficient or nearly so):
+//!    the particular solution `f^p = -G⁺ w_ext` (eq. 2.7) and an orthonormal basis `N` of the
+//!    null space (eq. 2.8), so `f = f^p + N h` (eq. 2.6). A rank-deficient
 //!    `G` (two contacts, collinear contacts) is handled with `N` of dimension `3n - rank`; when
 //!    the wrench is outside its range the answer is [`Status::RankDeficient`].
 //! 3. The pyramids of `m` faces (eqs. 2.27-2.32, [`friction_cone_rows`]) give

@@ -1,7 +1,7 @@
 //! The linearised friction cones (eqs. 2.27-2.32) and the reduced problem of eqs. 2.34-2.37:
 //! `min |h|²` subject to `A h + b <= 0`, with `A = A^c N` and `b = A^c f^p`.
 
-use crate::grasp::{decompose, dot3, GraspMap};
+use crate::grasp::{decompose, dot3, Decomposition, GraspMap};
 use crate::AllocError;
 
 /// The fewest and most pyramid faces accepted.
@@ -31,12 +31,20 @@ pub fn friction_cone_rows(mu: f64, faces: usize) -> Result<Vec<[f64; 3]>, AllocE
         return Err(AllocError::InvalidFaces(faces));
     }
     let step = 2.0 * std::f64::consts::PI / faces as f64;
+    // Each vertex angle `phi_k = step k` is evaluated once: row k reuses the sine and cosine of
+    // `phi_{k+1}` from row k + 1's `phi_k`, and the last row those of `phi_1` (the same numbers
+    // as evaluating both angles for every row).
+    let first = step.sin_cos();
+    let mut current = first;
     Ok((1..=faces)
         .map(|k| {
-            let phi_k = step * k as f64;
-            let phi_next = step * (k % faces + 1) as f64;
-            let (sin_k, cos_k) = phi_k.sin_cos();
-            let (sin_n, cos_n) = phi_next.sin_cos();
+            let (sin_k, cos_k) = current;
+            let (sin_n, cos_n) = if k == faces {
+                first
+            } else {
+                (step * (k + 1) as f64).sin_cos()
+            };
+            current = (sin_n, cos_n);
             [
                 -mu * (sin_n * cos_k - sin_k * cos_n),
                 sin_k - sin_n,
@@ -68,14 +76,26 @@ pub struct ReducedProblem {
 }
 
 impl ReducedProblem {
-    /// Builds `f^p`, `N` (SVD of `G`), the cone rows, `A` and `b`. `wrench_ext` is `w_ext` of
-    /// eq. 2.5 (`[force_n; torque_n_m]` in the object frame): the contacts must produce
-    /// `G f = -w_ext`.
+    /// Builds `f^p`, `N` (a QR of `G'`, or the SVD of `G` when it is rank-deficient), the cone
+    /// rows, `A` and `b`. `wrench_ext` is `w_ext` of eq. 2.5 (`[force_n; torque_n_m]` in the
+    /// object frame): the contacts must produce `G f = -w_ext`.
     pub fn new(
         grasp_map: &GraspMap,
         mu: f64,
         faces: usize,
         wrench_ext: [f64; 6],
+    ) -> Result<Self, AllocError> {
+        Self::with_decomposition(grasp_map, mu, faces, wrench_ext, decompose)
+    }
+
+    /// As [`ReducedProblem::new`], with `f^p` and `N` from `decompose` (the tests compare the
+    /// QR and SVD paths through it).
+    pub(crate) fn with_decomposition(
+        grasp_map: &GraspMap,
+        mu: f64,
+        faces: usize,
+        wrench_ext: [f64; 6],
+        decompose: impl FnOnce(&GraspMap, &[f64; 6]) -> Result<Decomposition, AllocError>,
     ) -> Result<Self, AllocError> {
         if !wrench_ext.iter().all(|v| v.is_finite()) {
             return Err(AllocError::InvalidWrench);

@@ -703,3 +703,234 @@ fn seeded_sweep_covers_feasible_and_infeasible() {
         "{feasible} feasible, {infeasible} infeasible"
     );
 }
+
+/// `N N'` (`3n × 3n`, row-major): the orthogonal projector on the null space, the same for
+/// every orthonormal basis of it.
+fn null_projector(problem: &ReducedProblem) -> Vec<f64> {
+    let dim = 3 * problem.contact_count();
+    let mut projector = vec![0.0; dim * dim];
+    for k in 0..problem.null_dim() {
+        let column = problem.null_basis_column(k).unwrap();
+        for (i, ci) in column.iter().enumerate() {
+            for (j, cj) in column.iter().enumerate() {
+                projector[i * dim + j] += ci * cj;
+            }
+        }
+    }
+    projector
+}
+
+fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter().zip(b).fold(0.0, |m, (x, y)| m.max((x - y).abs()))
+}
+
+/// The QR path (the default for full-rank grasps) against the SVD path on one problem: the
+/// same rank, `f^p`, null space (`N N'`), statuses and forces; both answers pass every check.
+fn compare_decompositions(
+    contacts: &[Contact],
+    mu: f64,
+    faces: usize,
+    wrench: [f64; 6],
+) -> Result<(), TestCaseError> {
+    let g = GraspMap::from_contacts(contacts).unwrap();
+    let svd =
+        ReducedProblem::with_decomposition(&g, mu, faces, wrench, grasp::decompose_svd).unwrap();
+    prop_assume!(svd.rank() == 6);
+    let qr = grasp::decompose_qr(&g, &wrench);
+    prop_assert!(qr.is_some(), "a full-rank random grasp left the QR path");
+    let qr = ReducedProblem::with_decomposition(&g, mu, faces, wrench, |g, w| {
+        grasp::decompose_qr(g, w).ok_or(AllocError::Numerical("no QR".into()))
+    })
+    .unwrap();
+    // The default constructor takes the QR path.
+    let default = ReducedProblem::new(&g, mu, faces, wrench).unwrap();
+    prop_assert_eq!(default.particular_force(), qr.particular_force());
+    prop_assert_eq!(default.b(), qr.b());
+
+    prop_assert_eq!(qr.rank(), 6);
+    prop_assert_eq!(qr.null_dim(), svd.null_dim());
+    let fp_scale = norm(svd.particular_force()).max(1e-300);
+    let fp_diff = max_abs_diff(qr.particular_force(), svd.particular_force());
+    prop_assert!(fp_diff <= 1e-12 * fp_scale, "f^p differs by {fp_diff:e}");
+    let n_diff = max_abs_diff(&null_projector(&qr), &null_projector(&svd));
+    prop_assert!(n_diff <= 1e-12, "N N' differs by {n_diff:e}");
+    prop_assert!(qr.wrench_in_range() && svd.wrench_in_range());
+
+    let by_qr = Allocator::new(Method::ActiveSet)
+        .solve_reduced(&qr)
+        .unwrap();
+    let by_svd = Allocator::new(Method::ActiveSet)
+        .solve_reduced(&svd)
+        .unwrap();
+    prop_assert_eq!(by_qr.status, by_svd.status);
+    prop_assert_eq!(by_qr.grasp_map_rank, by_svd.grasp_map_rank);
+    if by_svd.status == Status::Optimal {
+        check_answer(&g, &qr, &wrench, &by_qr);
+        check_answer(&g, &svd, &wrench, &by_svd);
+        let f_qr: Vec<f64> = by_qr.forces_n.iter().flatten().copied().collect();
+        let f_svd: Vec<f64> = by_svd.forces_n.iter().flatten().copied().collect();
+        let f_diff = max_abs_diff(&f_qr, &f_svd);
+        prop_assert!(
+            f_diff <= 1e-10 * by_svd.norm_n.max(1e-300),
+            "forces differ by {f_diff:e} (|f| = {})",
+            by_svd.norm_n
+        );
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: 64,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x0d0c_0a1b),
+        ..ProptestConfig::default()
+    })]
+
+    #[test]
+    fn qr_and_svd_paths_agree_on_random_grasps(
+        contacts in prop::collection::vec(contact_strategy(), 3..=6),
+        mu in 0.2..1.0f64,
+        faces in prop::sample::select(vec![4usize, 8, 12, 20]),
+        wrench in prop::array::uniform6(-2.0..2.0f64),
+    ) {
+        compare_decompositions(&contacts, mu, faces, wrench)?;
+    }
+
+    #[test]
+    fn qr_and_svd_paths_agree_on_random_inward_grasps(
+        contacts in prop::collection::vec(inward_contact_strategy(), 3..=MAX_CONTACTS),
+        mu in 0.3..1.0f64,
+        faces in prop::sample::select(vec![4usize, 8, 12, 20]),
+        wrench in prop::array::uniform6(-2.0..2.0f64),
+    ) {
+        compare_decompositions(&contacts, mu, faces, wrench)?;
+    }
+}
+
+/// The bench's planar grasps (3 contacts on an ellipse) and the thesis's grasp take the QR path
+/// and give the SVD path's forces.
+#[test]
+fn qr_path_matches_svd_path_on_planar_and_thesis_grasps() {
+    let mut state: u64 = 0x5eed_0000;
+    let mut next = move || {
+        state ^= state >> 12;
+        state ^= state << 25;
+        state ^= state >> 27;
+        (state.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for case in 0..60 {
+        let contacts: Vec<Contact> = (0..3)
+            .map(|k| {
+                let t = 2.0 * std::f64::consts::PI * (k as f64 + 0.1 + 0.8 * next()) / 3.0;
+                let (s, c) = t.sin_cos();
+                Contact::planar([1.5 * c, s], [-c, -1.5 * s]).unwrap()
+            })
+            .collect();
+        let wrench = std::array::from_fn(|_| 2.0 * next() - 1.0);
+        let faces = [4, 12, 20][case % 3];
+        let g = GraspMap::from_contacts(&contacts).unwrap();
+        assert!(grasp::decompose_qr(&g, &wrench).is_some());
+        compare_decompositions(&contacts, 0.5, faces, wrench).unwrap();
+    }
+    for wrench in [
+        [0.0, 0.0, -1.0, 0.0, 0.0, 0.0],
+        [1.0, -2.0, 5.0, -4.0, 1.0, 2.0],
+    ] {
+        for faces in [4, 8, 12, 20] {
+            compare_decompositions(&thesis_contacts(), 0.3, faces, wrench).unwrap();
+        }
+    }
+}
+
+/// Rank-deficient (or nearly so) grasp maps never take the QR path: `decompose` returns exactly
+/// what the SVD returns, so ranks, statuses and errors of degenerate grasps are as before.
+#[test]
+fn rank_deficient_grasps_take_the_svd_path() {
+    let weight = [0.0, 0.0, -1.0, 0.3, 0.0, 0.0];
+    let in_plane = [0.0, -1.0, 0.0, 0.0, 0.0, 0.0];
+    let two_fingers = GraspMap::from_contacts(&[
+        Contact::planar([-1.0, 0.0], [1.0, 0.0]).unwrap(),
+        Contact::planar([1.0, 0.0], [-1.0, 0.0]).unwrap(),
+    ])
+    .unwrap();
+    // Three fingers on a line: no torque about it.
+    let collinear = GraspMap::from_contacts(&[
+        Contact::planar([-1.0, 0.0], [0.0, 1.0]).unwrap(),
+        Contact::planar([0.0, 0.0], [0.0, -1.0]).unwrap(),
+        Contact::planar([1.0, 0.0], [0.0, 1.0]).unwrap(),
+    ])
+    .unwrap();
+    let one_finger =
+        GraspMap::from_contacts(&[Contact::planar([1.0, 0.0], [-1.0, 0.0]).unwrap()]).unwrap();
+    let scaled_row = |factor: f64| {
+        let mut rows = thesis_grasp_map_rows();
+        for v in &mut rows[3] {
+            *v *= factor;
+        }
+        GraspMap::from_rows(&rows).unwrap()
+    };
+    let diagonal = |d: f64| {
+        let rows: Vec<Vec<f64>> = (0..6)
+            .map(|r| {
+                let mut row = vec![0.0; 9];
+                row[r] = if r == 5 { d } else { 1.0 };
+                row
+            })
+            .collect();
+        GraspMap::from_rows(&rows).unwrap()
+    };
+    let cases = [
+        ("two fingers", two_fingers, Some(5)),
+        ("collinear", collinear, Some(5)),
+        ("one finger", one_finger, Some(3)),
+        (
+            "zero map",
+            GraspMap::from_rows(&vec![vec![0.0; 9]; 6]).unwrap(),
+            Some(0),
+        ),
+        ("zero row", scaled_row(0.0), Some(5)),
+        // sigma_min / sigma_max about 1e-11: below the tolerance 1e-9.
+        ("row at 1e-11", scaled_row(1e-11), Some(5)),
+        // G = [D 0], D = diag(1, 1, 1, 1, 1, d): singular values 1 and d exactly.
+        ("sigma ratio 5e-10", diagonal(5e-10), Some(5)),
+        // Above the tolerance but within the certificate's margin: the SVD decides (rank 6).
+        ("sigma ratio 2e-9", diagonal(2e-9), Some(6)),
+    ];
+    for (name, g, rank) in cases {
+        for w in [weight, in_plane] {
+            assert!(grasp::decompose_qr(&g, &w).is_none(), "{name}");
+            let svd = grasp::decompose_svd(&g, &w).unwrap();
+            if let Some(rank) = rank {
+                assert_eq!(svd.rank, rank, "{name}");
+            }
+            assert_eq!(grasp::decompose(&g, &w).unwrap(), svd, "{name}");
+            for method in [Method::ActiveSet, Method::DualGradient] {
+                let by_default = Allocator::new(method).solve_grasp_map(&g, 0.5, 8, w);
+                let problem =
+                    ReducedProblem::with_decomposition(&g, 0.5, 8, w, grasp::decompose_svd);
+                let by_svd = problem.and_then(|p| Allocator::new(method).solve_reduced(&p));
+                assert_eq!(by_default, by_svd, "{name} {method:?}");
+            }
+        }
+    }
+    // The SVD's verdicts on the two fingers, as in `two_contacts_are_rank_deficient`.
+    let g = GraspMap::from_contacts(&[
+        Contact::planar([-1.0, 0.0], [1.0, 0.0]).unwrap(),
+        Contact::planar([1.0, 0.0], [-1.0, 0.0]).unwrap(),
+    ])
+    .unwrap();
+    let s = Allocator::new(Method::ActiveSet)
+        .solve_grasp_map(&g, 0.5, 8, weight)
+        .unwrap();
+    assert_eq!((s.status, s.grasp_map_rank), (Status::RankDeficient, 5));
+    // Well clear of the tolerance the QR path is taken again and agrees with the SVD.
+    let w = [1.0, -2.0, 5.0, -4.0, 1.0, 2.0];
+    for g in [scaled_row(1e-6), diagonal(1e-6)] {
+        let qr = grasp::decompose_qr(&g, &w).unwrap();
+        let svd = grasp::decompose_svd(&g, &w).unwrap();
+        assert_eq!((qr.rank, svd.rank), (6, 6));
+        let scale = norm(&svd.particular);
+        assert!(max_abs_diff(&qr.particular, &svd.particular) <= 1e-9 * scale);
+    }
+}
