@@ -250,11 +250,10 @@ impl Analyser {
                 normal_rad: inward_normal_rad(contour, *pos, half_window_px, moments.orientation),
             };
         }
-        let points = positions;
-        match points.len() {
+        match positions.len() {
             2 => squeezing_inside_cones(&contacts[0], &contacts[1], self.friction.half_angle_rad()),
             3 => force_closure_3(&[contacts[0], contacts[1], contacts[2]], &self.friction),
-            _ => grasp_planner::force_closure(&contacts[..points.len()], &self.friction),
+            _ => grasp_planner::force_closure(&contacts[..positions.len()], &self.friction),
         }
     }
 }

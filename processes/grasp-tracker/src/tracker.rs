@@ -424,30 +424,25 @@ impl GraspTracker {
                     .active
                     .as_mut()
                     .ok_or_else(|| TrackError::Translation("rrp: no active contour".into()))?;
+                let axis = moments.axis_towards(self.previous_axis_rad, self.settings.min_skewness);
+                self.previous_axis_rad = axis;
                 let fit = active.track(contour);
                 if !matches!(&fit, Ok(f) if !f.lost) {
                     // Lost track (a large jump between views): start again from the pose the
-                    // moments give.
+                    // moments give, the similarity taking the reference centroid, axis and
+                    // scale to this view's.
+                    let rrp_err = |err| TrackError::Translation(format!("rrp: {err}"));
                     let scale = moments.scale_px() / r.moments.scale_px();
-                    let axis =
-                        moments.axis_towards(self.previous_axis_rad, self.settings.min_skewness);
                     let rotation = axis - r.axis_rad;
-                    let (s, c) = rotation.sin_cos();
-                    let [x, y] = r.moments.centroid_px;
-                    let moved = [scale * (c * x - s * y), scale * (s * x + c * y)];
-                    let pose = Similarity::new(
-                        scale,
-                        rotation,
-                        [
-                            moments.centroid_px[0] - moved[0],
-                            moments.centroid_px[1] - moved[1],
-                        ],
-                    )
-                    .map_err(|err| TrackError::Translation(format!("rrp: {err}")))?;
-                    active.set_pose(pose);
-                    let fit = active
-                        .track(contour)
-                        .map_err(|err| TrackError::Translation(format!("rrp: {err}")))?;
+                    let turned = Similarity::new(scale, rotation, [0.0, 0.0])
+                        .map_err(rrp_err)?
+                        .apply(r.moments.centroid_px);
+                    let offset = [
+                        moments.centroid_px[0] - turned[0],
+                        moments.centroid_px[1] - turned[1],
+                    ];
+                    active.set_pose(Similarity::new(scale, rotation, offset).map_err(rrp_err)?);
+                    let fit = active.track(contour).map_err(rrp_err)?;
                     if fit.lost {
                         return Err(TrackError::Translation(format!(
                             "rrp: the active contour lost the object (rms {:.1} px)",
@@ -455,8 +450,6 @@ impl GraspTracker {
                         )));
                     }
                 }
-                self.previous_axis_rad =
-                    moments.axis_towards(self.previous_axis_rad, self.settings.min_skewness);
                 for (slot, coord) in self.raw.iter_mut().zip(&r.rrp[..n]) {
                     *slot = point_of(*coord, active.reference_points()).ok_or_else(|| {
                         TrackError::Translation("rrp: reference point out of range".into())
