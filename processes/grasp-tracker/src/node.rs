@@ -320,6 +320,27 @@ pub enum NodeError {
     Transport(#[from] TransportError),
 }
 
+/// Tracks every contour waiting on `contours`, in order, none skipped, and publishes each
+/// grasp with its compute time.
+fn track_waiting(
+    node: &mut TrackerNode,
+    contours: &ipc_types::Subscriber<Contour>,
+    tracked: &mut ipc_types::Publisher<TrackedGrasp>,
+    transport: &Transport,
+) -> Result<(), TransportError> {
+    while let Some(contour) = contours.receive() {
+        let started = Instant::now();
+        let mut message = node.on_contour(&contour);
+        let ns = started.elapsed().as_nanos() as u64;
+        message.compute_ns = ns;
+        node.record_compute(ns);
+        transport.counters().set_last_cycle_ns(ns);
+        let origin = message.header.origin_stamp_ns;
+        tracked.publish(Some(origin), |m| *m = message)?;
+    }
+    Ok(())
+}
+
 /// The process loop: subscribes `vision/contour` and `grasp/plan`, publishes `grasp/tracked`
 /// for every contour and the heartbeat, until SIGINT or SIGTERM.
 pub fn run(settings: TrackerNodeSettings, transport: &Transport) -> Result<(), NodeError> {
@@ -345,22 +366,15 @@ pub fn run(settings: TrackerNodeSettings, transport: &Transport) -> Result<(), N
             }
         }
         if woken.fired(&on_contour) {
-            // Every contour gets its grasp: they are tracked in order, none skipped.
-            while let Some(contour) = contours.receive() {
-                let started = Instant::now();
-                let mut message = node.on_contour(&contour);
-                let ns = started.elapsed().as_nanos() as u64;
-                message.compute_ns = ns;
-                node.record_compute(ns);
-                transport.counters().set_last_cycle_ns(ns);
-                let origin = message.header.origin_stamp_ns;
-                tracked.publish(Some(origin), |m| *m = message)?;
-            }
+            track_waiting(&mut node, &contours, &mut tracked, transport)?;
         }
         if woken.fired(&beat) {
             heartbeat.report(node.health())?;
         }
     }
+    // The contours already received are tracked before leaving: the supervisor stops the
+    // extractor and the tracker together, so the last one is often still waiting here.
+    track_waiting(&mut node, &contours, &mut tracked, transport)?;
     heartbeat.last_beat("stopping on a signal");
     Ok(())
 }
