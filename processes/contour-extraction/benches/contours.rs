@@ -4,7 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-use contour_extraction::{ContourExtractor, ExtractorConfig};
+use contour_extraction::{ContourExtractor, ExtractorConfig, ThresholdMode};
 use image::GrayImage;
 use imageproc::contours::find_contours_with_threshold;
 use imageproc::contrast::otsu_level;
@@ -76,6 +76,22 @@ fn main() {
             2000,
         );
 
+        // The same work without the histogram: what thresholding costs, and what is left.
+        let fixed = ExtractorConfig {
+            threshold: ThresholdMode::Fixed(ex.extract(&px, w, h, w).expect("frame").threshold()),
+            ..ExtractorConfig::default()
+        };
+        let mut ex_fixed =
+            ContourExtractor::with_capacity(fixed, w, h, 1 << 16).expect("extractor");
+        let ours_fixed = time(
+            || {
+                let r = ex_fixed.extract(&px, w, h, w).expect("frame");
+                std::hint::black_box(r.selected());
+            },
+            Duration::from_millis(1500),
+            2000,
+        );
+
         let t = otsu_level(&img);
         let theirs_count = find_contours_with_threshold::<u32>(&img, t).len();
         let theirs = time(
@@ -87,8 +103,10 @@ fn main() {
             500,
         );
         let (om, op) = stats(&ours);
+        let (fm, fp) = stats(&ours_fixed);
         let (tm, tp) = stats(&theirs);
         println!("| {w}x{h} | ours: Otsu + Suzuki-Abe + moments + selection | {ours_count} | {om:.3} | {op:.3} | {:.1}x |", tm / om);
+        println!("| {w}x{h} | ours, fixed threshold (no histogram) | {ours_count} | {fm:.3} | {fp:.3} | {:.1}x |", tm / fm);
         println!("| {w}x{h} | imageproc 0.27: otsu_level + find_contours_with_threshold | {theirs_count} | {tm:.3} | {tp:.3} | 1.0x |");
     }
 }

@@ -211,8 +211,8 @@ const EAST: usize = 4;
 #[derive(Debug)]
 pub struct ContourExtractor {
     config: ExtractorConfig,
-    /// Padded label image, (width + 2) x (height + 2) plus 8 spare bytes for word reads; the
-    /// one-pixel frame is always background.
+    /// Padded label image, (width + 2) x (height + 2); the one-pixel frame is always
+    /// background.
     labels: Vec<u8>,
     /// Border number (contour index + 2) of each marked pixel; only read where `labels` says
     /// the pixel is marked, so it is never cleared.
@@ -312,7 +312,7 @@ impl ContourExtractor {
             self.padded_width = pw;
             self.padded_height = ph;
             self.labels.clear();
-            self.labels.resize(pw * ph + 8, BG);
+            self.labels.resize(pw * ph, BG);
             self.border_of.clear();
             self.border_of.resize(pw * ph, 0);
         }
@@ -363,11 +363,8 @@ impl ContourExtractor {
             while i < end {
                 let v = self.labels[i];
                 if v == BG {
-                    i += 1;
-                    // Skip runs of background eight pixels at a time.
-                    while i + 8 <= end && self.word_at(i) == 0 {
-                        i += 8;
-                    }
+                    // Nothing starts on a background run.
+                    i = first_differing(&self.labels, i + 1, end, BG);
                     continue;
                 }
                 let left = self.labels[i - 1];
@@ -380,12 +377,15 @@ impl ContourExtractor {
                     }
                     self.follow(i, EAST, BorderKind::Hole, lnbd, pw);
                 } else if v == FG {
-                    // Interior of an unvisited run: skip while the next eight pixels are
-                    // unvisited foreground too (no border can start before them).
-                    i += 1;
-                    while i + 9 <= end + 1 && self.word_at(i + 1) == 0x0101_0101_0101_0101 {
-                        i += 8;
-                    }
+                    // Inside a run of unvisited foreground nothing starts and LNBD stays: go
+                    // to the run's first pixel that is not, or to its last pixel when the run
+                    // ends on background (a hole may start there).
+                    let next = first_differing(&self.labels, i + 1, end + 1, FG);
+                    i = if self.labels[next] == BG {
+                        (next - 1).max(i + 1)
+                    } else {
+                        next
+                    };
                     continue;
                 }
                 if self.labels[i] != FG {
@@ -394,14 +394,6 @@ impl ContourExtractor {
                 i += 1;
             }
         }
-    }
-
-    #[inline]
-    fn word_at(&self, i: usize) -> u64 {
-        self.labels
-            .get(i..i + 8)
-            .and_then(|s| <[u8; 8]>::try_from(s).ok())
-            .map_or(u64::MAX, u64::from_ne_bytes)
     }
 
     /// Follows one border starting at padded index `start`, whose background neighbour is in
@@ -520,6 +512,41 @@ impl ContourExtractor {
             _ => largest(&mut { candidates }),
         }
     }
+}
+
+/// The first index in `from..end` whose label is not `value`, or `end`: 32 labels at a time
+/// (four words), then the word, then the byte.
+#[inline]
+fn first_differing(labels: &[u8], from: usize, end: usize, value: u8) -> usize {
+    let Some(run) = labels.get(from..end) else {
+        return end;
+    };
+    let pattern = u64::from_le_bytes([value; 8]);
+    let diff = |word: &[u8]| u64::from_le_bytes(word.try_into().unwrap_or([value; 8])) ^ pattern;
+    let mut blocks = run.chunks_exact(32);
+    let mut at = from;
+    for block in &mut blocks {
+        let (a, b) = block.split_at(16);
+        let ((w0, w1), (w2, w3)) = (a.split_at(8), b.split_at(8));
+        if diff(w0) | diff(w1) | diff(w2) | diff(w3) != 0 {
+            break;
+        }
+        at += 32;
+    }
+    let rest = run.get(at - from..).unwrap_or(&[]);
+    let mut words = rest.chunks_exact(8);
+    for word in &mut words {
+        let d = diff(word);
+        if d != 0 {
+            return at + (d.trailing_zeros() / 8) as usize;
+        }
+        at += 8;
+    }
+    words
+        .remainder()
+        .iter()
+        .position(|&l| l != value)
+        .map_or(end, |k| at + k)
 }
 
 fn check_size(width: usize, height: usize) -> Result<(), ExtractError> {

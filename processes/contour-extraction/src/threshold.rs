@@ -25,23 +25,35 @@ pub enum ThresholdMode {
 }
 
 /// Counts the grey levels of a strided 8-bit frame. The caller has validated the layout.
+///
+/// The pixels are read sixteen at a time as two `u64` words and counted into four
+/// interleaved sub-histograms. Four sub-histograms break the store-to-load dependency on
+/// runs of equal values (flat backgrounds); the word loads keep the frame reads from
+/// queueing behind the counter stores. Reading byte by byte instead was 1.1x to 7x slower,
+/// depending on where the sub-histograms landed relative to the frame (a memory-ordering
+/// stall on this project's AMD EPYC machine).
 pub(crate) fn histogram(frame: &[u8], width: usize, height: usize, stride: usize) -> [u32; 256] {
-    // Four interleaved sub-histograms break the store-to-load dependency on runs of equal
-    // values (flat backgrounds), which otherwise serialise the increments.
+    /// Counts the four bytes of `word` from bit `shift` on, one per sub-histogram.
+    fn count_bytes(sub: &mut [[u32; 256]; 4], word: u64, shift: u32) {
+        for (k, h) in sub.iter_mut().enumerate() {
+            h[((word >> (shift + 8 * k as u32)) & 0xff) as usize] += 1;
+        }
+    }
     let mut sub = [[0u32; 256]; 4];
     for row in frame.chunks(stride).take(height) {
         let row = row.get(..width).unwrap_or(row);
-        let mut quads = row.chunks_exact(4);
-        for q in &mut quads {
-            if let [a, b, c, d] = *q {
-                sub[0][a as usize] += 1;
-                sub[1][b as usize] += 1;
-                sub[2][c as usize] += 1;
-                sub[3][d as usize] += 1;
-            }
+        let mut blocks = row.chunks_exact(16);
+        for block in &mut blocks {
+            let (lo, hi) = block.split_at(8);
+            let lo = u64::from_le_bytes(lo.try_into().unwrap_or([0; 8]));
+            let hi = u64::from_le_bytes(hi.try_into().unwrap_or([0; 8]));
+            count_bytes(&mut sub, lo, 0);
+            count_bytes(&mut sub, hi, 0);
+            count_bytes(&mut sub, lo, 32);
+            count_bytes(&mut sub, hi, 32);
         }
-        for &p in quads.remainder() {
-            sub[0][p as usize] += 1;
+        for &p in blocks.remainder() {
+            sub[0][usize::from(p)] += 1;
         }
     }
     let mut hist = [0u32; 256];
@@ -151,5 +163,33 @@ mod tests {
         assert_eq!(hist[99], 0);
         assert_eq!(hist.iter().sum::<u32>(), 6);
         assert_eq!(hist[6], 1);
+    }
+
+    #[test]
+    fn histogram_matches_a_pixel_by_pixel_count() {
+        // Widths around the 16-pixel blocks, a stride with padding, pseudo-random levels.
+        let mut state = 7u64;
+        for width in [1usize, 7, 15, 16, 17, 31, 33, 64, 100] {
+            let (height, stride) = (5, width + 3);
+            let frame: Vec<u8> = (0..height * stride)
+                .map(|_| {
+                    state = state
+                        .wrapping_mul(6364136223846793005)
+                        .wrapping_add(1442695040888963407);
+                    (state >> 56) as u8
+                })
+                .collect();
+            let mut expected = [0u32; 256];
+            for row in frame.chunks(stride) {
+                for &p in &row[..width] {
+                    expected[usize::from(p)] += 1;
+                }
+            }
+            assert_eq!(
+                histogram(&frame, width, height, stride),
+                expected,
+                "width {width}"
+            );
+        }
     }
 }
