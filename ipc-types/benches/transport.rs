@@ -6,8 +6,8 @@
 //! The sender writes the whole payload, then takes the stamp and sends; the receiver takes
 //! its time once it holds the message (for the socket: once the whole payload has been read
 //! out of the kernel), then reads the payload (one byte per 4 KiB page, so every page is
-//! touched). Sender and receiver are two threads with their own iceoryx2 nodes; both stamps
-//! come from CLOCK_MONOTONIC. Run: `cargo bench -p ipc-types --bench transport`.
+//! touched). Whatever the payload, a message starts every 4 ms. Sender and receiver are two
+//! threads with their own iceoryx2 nodes; both stamps come from CLOCK_MONOTONIC. Run: `cargo bench -p ipc-types --bench transport`.
 
 use std::io::{Read, Write};
 use std::os::unix::net::UnixStream;
@@ -45,11 +45,31 @@ fn touch(pixels: &[u8]) -> u64 {
         + *pixels.last().unwrap_or(&0) as u64
 }
 
-fn samples_for(bytes: usize) -> (usize, Duration) {
-    if bytes >= 1 << 20 {
-        (300, Duration::from_millis(4))
-    } else {
-        (2000, Duration::from_micros(500))
+/// Latency samples per payload and transport, and the sender's period between them. The
+/// period is the same for every payload: how long the receiver has slept decides how long it
+/// takes to wake up (on this machine a 64 B message after 4 ms asleep takes 1.6x as long as
+/// after 0.5 ms), so a period that grew with the payload would be measured as a latency that
+/// grows with the payload. Writing 4 MiB takes well under 4 ms.
+const LATENCY_SAMPLES: usize = 500;
+const LATENCY_PERIOD: Duration = Duration::from_millis(4);
+
+/// Starts a message every `period`, however long writing it took.
+struct Pace {
+    period: Duration,
+    next: Instant,
+}
+
+impl Pace {
+    fn new(period: Duration) -> Self {
+        Pace {
+            period,
+            next: Instant::now() + period,
+        }
+    }
+
+    fn wait(&mut self) {
+        std::thread::sleep(self.next.saturating_duration_since(Instant::now()));
+        self.next = Instant::now().max(self.next) + self.period;
     }
 }
 
@@ -70,7 +90,7 @@ fn stats(mut lat_ns: Vec<u64>) -> Stats {
 }
 
 fn iceoryx_latency(prefix: &str, bytes: usize, mode: Mode) -> Stats {
-    let (count, period) = samples_for(bytes);
+    let (count, period) = (LATENCY_SAMPLES, LATENCY_PERIOD);
     let ready = Arc::new(AtomicBool::new(false));
     let receiver = {
         let prefix = prefix.to_string();
@@ -112,19 +132,20 @@ fn iceoryx_latency(prefix: &str, bytes: usize, mode: Mode) -> Stats {
     }
     std::thread::sleep(Duration::from_millis(50));
     let deadline = Instant::now() + Duration::from_secs(60);
+    let mut pace = Pace::new(period);
     let mut n = 0u8;
     while !receiver.is_finished() && Instant::now() < deadline {
         n = n.wrapping_add(1);
         publisher
             .publish(header(bytes), None, |pixels| pixels.fill(n))
             .expect("publish");
-        std::thread::sleep(period);
+        pace.wait();
     }
     stats(receiver.join().expect("receiver"))
 }
 
 fn socket_latency(bytes: usize) -> Stats {
-    let (count, period) = samples_for(bytes);
+    let (count, period) = (LATENCY_SAMPLES, LATENCY_PERIOD);
     let (mut tx, mut rx) = UnixStream::pair().expect("socketpair");
     let receiver = std::thread::spawn(move || {
         let mut buffer = vec![0u8; 8 + bytes];
@@ -141,12 +162,13 @@ fn socket_latency(bytes: usize) -> Stats {
         lat
     });
     let mut message = vec![0u8; 8 + bytes];
+    let mut pace = Pace::new(period);
     for i in 0..count {
         message[8..].fill(i as u8);
         let stamp = monotonic_now_ns();
         message[..8].copy_from_slice(&stamp.to_le_bytes());
         tx.write_all(&message).expect("write");
-        std::thread::sleep(period);
+        pace.wait();
     }
     stats(receiver.join().expect("receiver"))
 }
