@@ -37,6 +37,7 @@ grace_period_s = 3.0
 [processes.contour-extraction]
 binary = "contour-extraction"
 restart = "never"
+stop_after = ["camera-ingest"]
 [processes.contour-extraction.settings]
 threshold = "otsu"
 selection = "largest"
@@ -278,6 +279,7 @@ fn every_contour_gets_its_tracked_grasp() {
 [processes.grasp-tracker]
 binary = "grasp-tracker"
 restart = "never"
+stop_after = ["contour-extraction"]
 [processes.grasp-tracker.settings]
 method = "homography"
 fingers = 2
@@ -291,6 +293,12 @@ fingers = 2
     );
     let (seen, code, output) = run_and_probe(&scratch, &prefix, &cfg, frames as usize, false, true);
     assert_eq!(code, 0, "the run failed:\n{output}");
+    // Shutdown follows the data flow (the camera has finished by itself): the tracker is
+    // stopped after the extractor has exited, so the last contour's grasp is not lost.
+    assert!(
+        output.contains("stopped:  contour-extraction -> grasp-tracker\n"),
+        "{output}"
+    );
     assert_every_frame_has_its_contour(&seen, frames, 640, 480);
     // The tracker subscribed before the first frame, so its n-th grasp is for contour n.
     let seqs: Vec<u64> = seen.tracked.iter().map(|t| t.contour_seq).collect();

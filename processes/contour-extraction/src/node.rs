@@ -299,6 +299,9 @@ pub fn run(settings: &ExtractorSettings, transport: &Transport) -> Result<(), No
             heartbeat.report(node.health())?;
         }
     }
+    // A frame already received is processed before leaving (the supervisor stops the
+    // extractor once the camera has exited, so the camera's last frame may be waiting).
+    process_latest(&mut node, &frames, &mut contours)?;
     heartbeat.last_beat("stopping on a signal");
     Ok(())
 }

@@ -372,8 +372,8 @@ pub fn run(settings: TrackerNodeSettings, transport: &Transport) -> Result<(), N
             heartbeat.report(node.health())?;
         }
     }
-    // The contours already received are tracked before leaving: the supervisor stops the
-    // extractor and the tracker together, so the last one is often still waiting here.
+    // The contours already received are tracked before leaving (the supervisor stops the
+    // tracker once the extractor has exited, so its last contours may be waiting here).
     track_waiting(&mut node, &contours, &mut tracked, transport)?;
     heartbeat.last_beat("stopping on a signal");
     Ok(())

@@ -32,18 +32,21 @@ pub enum ConfigError {
         key: String,
         message: String,
     },
-    /// A process depends on one that is not configured.
-    #[error(
-        "{file}: key `processes.{process}.depends_on`: no process named {missing:?} is configured"
-    )]
+    /// A process's `depends_on` or `stop_after` (the `key`) names one that is not configured.
+    #[error("{file}: key `processes.{process}.{key}`: no process named {missing:?} is configured")]
     UnknownDependency {
         file: String,
         process: String,
+        key: &'static str,
         missing: String,
     },
-    /// The dependencies form a cycle.
-    #[error("{file}: the dependencies form a cycle: {}", cycle.join(" -> "))]
-    Cycle { file: String, cycle: Vec<String> },
+    /// The `depends_on` or `stop_after` lists (the `key`) form a cycle.
+    #[error("{file}: the `{key}` lists form a cycle: {}", cycle.join(" -> "))]
+    Cycle {
+        file: String,
+        key: &'static str,
+        cycle: Vec<String>,
+    },
     /// A process's binary cannot be found.
     #[error("{file}: key `processes.{process}.binary`: cannot find the executable {binary:?} (looked next to dexpipe in {searched} and on PATH)")]
     MissingBinary {
@@ -137,6 +140,12 @@ pub struct ProcessSection {
     /// Processes that must be ready (first heartbeat) before this one starts.
     #[serde(default)]
     pub depends_on: Vec<String>,
+    /// Processes that must have exited before this one is sent SIGTERM at shutdown: its
+    /// upstream in the data flow, so that what they sent last is still received. Every
+    /// process but the sources is stopped after every source anyway, and the recorder after
+    /// everything else.
+    #[serde(default)]
+    pub stop_after: Vec<String>,
     /// A source produces data from outside (camera, plant): stopped first at shutdown.
     #[serde(default)]
     pub source: bool,
@@ -214,7 +223,8 @@ impl PipelineConfig {
             message: err.to_string().trim_end().replace('\n', "\n  "),
         })?;
         check_values(&schema, file)?;
-        let order = start_order(&schema.processes, file)?;
+        let order = order(&schema.processes, OrderBy::DependsOn, file)?;
+        check_stop_order(&schema.processes, file)?;
         let processes = order
             .into_iter()
             .map(|name| {
@@ -319,16 +329,42 @@ fn check_values(schema: &FileSchema, file: &str) -> Result<(), ConfigError> {
     Ok(())
 }
 
-/// Dependency order (Kahn's algorithm, ties by name), or the cycle.
-fn start_order(
+/// Which of a process's lists an order follows.
+#[derive(Clone, Copy)]
+enum OrderBy {
+    DependsOn,
+    StopAfter,
+}
+
+impl OrderBy {
+    fn key(self) -> &'static str {
+        match self {
+            OrderBy::DependsOn => "depends_on",
+            OrderBy::StopAfter => "stop_after",
+        }
+    }
+
+    fn list(self, section: &ProcessSection) -> &[String] {
+        match self {
+            OrderBy::DependsOn => &section.depends_on,
+            OrderBy::StopAfter => &section.stop_after,
+        }
+    }
+}
+
+/// Every process after the ones its `by` list names (Kahn's algorithm, ties by name), or the
+/// unknown name or the cycle.
+fn order(
     processes: &BTreeMap<String, ProcessSection>,
+    by: OrderBy,
     file: &str,
 ) -> Result<Vec<String>, ConfigError> {
     for (name, s) in processes {
-        if let Some(missing) = s.depends_on.iter().find(|d| !processes.contains_key(*d)) {
+        if let Some(missing) = by.list(s).iter().find(|d| !processes.contains_key(*d)) {
             return Err(ConfigError::UnknownDependency {
                 file: file.to_string(),
                 process: name.clone(),
+                key: by.key(),
                 missing: missing.clone(),
             });
         }
@@ -336,14 +372,15 @@ fn start_order(
     let mut order: Vec<String> = Vec::with_capacity(processes.len());
     while order.len() < processes.len() {
         let next = processes.iter().find(|(name, s)| {
-            !order.contains(name) && s.depends_on.iter().all(|d| order.contains(d))
+            !order.contains(name) && by.list(s).iter().all(|d| order.contains(d))
         });
         match next {
             Some((name, _)) => order.push(name.clone()),
             None => {
                 return Err(ConfigError::Cycle {
                     file: file.to_string(),
-                    cycle: find_cycle(processes, &order),
+                    key: by.key(),
+                    cycle: find_cycle(processes, by, &order),
                 })
             }
         }
@@ -351,17 +388,21 @@ fn start_order(
     Ok(order)
 }
 
-/// A cycle among the processes not yet ordered: follow unordered dependencies until a name
+/// A cycle among the processes not yet ordered: follow unordered list entries until a name
 /// repeats.
-fn find_cycle(processes: &BTreeMap<String, ProcessSection>, ordered: &[String]) -> Vec<String> {
+fn find_cycle(
+    processes: &BTreeMap<String, ProcessSection>,
+    by: OrderBy,
+    ordered: &[String],
+) -> Vec<String> {
     let Some(start) = processes.keys().find(|n| !ordered.contains(n)) else {
         return Vec::new();
     };
     let mut path = vec![start.clone()];
     loop {
         let last = &path[path.len() - 1];
-        let next = processes[last]
-            .depends_on
+        let next = by
+            .list(&processes[last])
             .iter()
             .find(|d| !ordered.contains(d))
             .cloned();
@@ -373,6 +414,40 @@ fn find_cycle(processes: &BTreeMap<String, ProcessSection>, ordered: &[String]) 
         }
         path.push(next);
     }
+}
+
+/// The shutdown order is acyclic: the `stop_after` lists are, a source waits for sources
+/// only (every other process waits for the sources), and nothing waits for the recorder
+/// (it waits for everything).
+fn check_stop_order(
+    processes: &BTreeMap<String, ProcessSection>,
+    file: &str,
+) -> Result<(), ConfigError> {
+    order(processes, OrderBy::StopAfter, file)?;
+    for (name, s) in processes {
+        for after in &s.stop_after {
+            let other = &processes[after];
+            let message = if other.recorder {
+                Some(format!(
+                    "{after:?} is the recorder, which is stopped after every other process"
+                ))
+            } else if s.source && !other.source {
+                Some(format!(
+                    "{name:?} is a source and {after:?} is not: sources are stopped first"
+                ))
+            } else {
+                None
+            };
+            if let Some(message) = message {
+                return Err(ConfigError::Value {
+                    file: file.to_string(),
+                    key: format!("processes.{name}.stop_after"),
+                    message,
+                });
+            }
+        }
+    }
+    Ok(())
 }
 
 fn is_executable(path: &Path) -> bool {
@@ -494,5 +569,59 @@ depends_on = ["b", "a"]
             .contains("pipeline.prefix"));
         let text = BASE.replace("prefix = \"t_\"", "prefix = \"t_\"\nduration_s = -1.0");
         assert!(parse(&text).unwrap_err().to_string().contains("duration_s"));
+    }
+
+    #[test]
+    fn stop_after_is_checked_like_depends_on() {
+        // Valid: c stops after b, b after a.
+        let text = BASE
+            .replace(
+                "depends_on = [\"a\"]",
+                "depends_on = [\"a\"]\nstop_after = [\"a\"]",
+            )
+            .replace("depends_on = [\"b\", \"a\"]", "stop_after = [\"b\"]");
+        let config = parse(&text).expect("valid");
+        let c = config.processes.iter().find(|p| p.name == "c").unwrap();
+        assert_eq!(c.section.stop_after, ["b"]);
+
+        let unknown = BASE.replace("depends_on = [\"a\"]", "stop_after = [\"x\"]");
+        let err = parse(&unknown).unwrap_err().to_string();
+        assert!(err.contains("processes.b.stop_after"), "{err}");
+        assert!(err.contains("\"x\""), "{err}");
+
+        let cycle = BASE.replace(
+            "[processes.a]\nbinary = \"true\"",
+            "[processes.a]\nbinary = \"true\"\nstop_after = [\"b\"]",
+        );
+        let cycle = cycle.replace("depends_on = [\"a\"]", "stop_after = [\"a\"]");
+        match parse(&cycle).unwrap_err() {
+            ConfigError::Cycle { key, cycle, .. } => {
+                assert_eq!(key, "stop_after");
+                assert_eq!(cycle.first(), cycle.last());
+            }
+            other => panic!("expected a cycle, got {other}"),
+        }
+    }
+
+    #[test]
+    fn stop_after_cannot_contradict_sources_or_the_recorder() {
+        // A source waiting for a non-source would wait forever: the non-source waits for it.
+        let text = BASE.replace(
+            "[processes.a]\nbinary = \"true\"",
+            "[processes.a]\nbinary = \"true\"\nsource = true\nstop_after = [\"b\"]",
+        );
+        let err = parse(&text).unwrap_err().to_string();
+        assert!(err.contains("processes.a.stop_after"), "{err}");
+        assert!(err.contains("sources are stopped first"), "{err}");
+        // Nothing can wait for the recorder: it stops last.
+        let text = BASE
+            .replace(
+                "[processes.a]\nbinary = \"true\"",
+                "[processes.a]\nbinary = \"true\"\nrecorder = true",
+            )
+            .replace("depends_on = [\"b\", \"a\"]", "stop_after = [\"a\"]");
+        let err = parse(&text).unwrap_err().to_string();
+        assert!(err.contains("processes.c.stop_after"), "{err}");
+        assert!(err.contains("recorder"), "{err}");
     }
 }

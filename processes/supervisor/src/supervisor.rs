@@ -80,6 +80,9 @@ pub struct RunReport {
     pub reason: String,
     /// Run time, s.
     pub elapsed_s: f64,
+    /// The processes sent SIGTERM at shutdown, in waves: each wave was sent once the
+    /// processes it waited for had exited (one that had exited by itself is not listed).
+    pub stop_order: Vec<Vec<String>>,
     /// Per process, in start order.
     pub processes: Vec<ProcessReport>,
     /// The recording, when one was written.
@@ -496,7 +499,7 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
     }
 
     say(format!("stopping: {reason}"));
-    shutdown(
+    let stop_order = shutdown(
         &mut slots,
         Duration::from_secs_f64(pipeline.grace_period_s),
         &say,
@@ -524,6 +527,7 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
     Ok(RunReport {
         reason,
         elapsed_s,
+        stop_order,
         processes,
         record: record.filter(|r| r.exists()),
         leftovers,
@@ -532,60 +536,101 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
     })
 }
 
-/// Stops the children: SIGTERM to the sources, then (once they are gone) to the rest but the
-/// recorder, then to the recorder so that it flushes everything; SIGKILL to whatever is left
-/// when the grace period ends.
-fn shutdown(slots: &mut [Slot], grace: Duration, say: &impl Fn(String)) {
-    let deadline = Instant::now() + grace;
-    let stages: [fn(&ProcessSpec) -> bool; 3] = [
-        |s| s.section.source,
-        |s| !s.section.source && !s.section.recorder,
-        |s| s.section.recorder,
-    ];
-    for stage in stages {
-        for slot in slots.iter_mut().filter(|s| stage(&s.spec)) {
-            if let Some(running) = &slot.running {
-                running.signal(libc::SIGTERM);
+/// Which processes may be sent SIGTERM now that those marked in `ended` have exited: the
+/// sources first; every other process once the sources and everything in its `stop_after`
+/// have exited; the recorder once every other process has, so that it records everything.
+fn stoppable(specs: &[&ProcessSpec], ended: &[bool]) -> Vec<bool> {
+    let all_ended = |wanted: &dyn Fn(&ProcessSpec) -> bool| {
+        specs
+            .iter()
+            .zip(ended)
+            .all(|(spec, &ended)| ended || !wanted(spec))
+    };
+    let sources_ended = all_ended(&|s| s.section.source);
+    let others_ended = all_ended(&|s| !s.section.recorder);
+    specs
+        .iter()
+        .map(|spec| {
+            let upstream_ended = spec.section.stop_after.iter().all(|name| {
+                specs
+                    .iter()
+                    .zip(ended)
+                    .all(|(other, &ended)| ended || other.name != *name)
+            });
+            if spec.section.recorder {
+                others_ended
+            } else {
+                upstream_ended && (spec.section.source || sources_ended)
             }
-            slot.phase = Phase::Ended;
-        }
-        while Instant::now() < deadline {
-            let mut alive = false;
-            for slot in slots.iter_mut().filter(|s| stage(&s.spec)) {
-                if let Some(running) = &mut slot.running {
-                    match running.try_ending() {
-                        Some(ending) => {
-                            slot.report.last_ending = Some(ending);
-                            if !matches!(ending, Ending::Code(0) | Ending::Signal(libc::SIGTERM)) {
-                                say(format!("{} stopped with {ending}", slot.spec.name));
-                            }
-                            slot.running = None;
-                        }
-                        None => alive = true,
+        })
+        .collect()
+}
+
+/// Stops the children in data-flow order ([`stoppable`]): each gets SIGTERM once what it
+/// waits for has exited, and SIGKILL when it has not exited a grace period after its
+/// SIGTERM. Returns the names sent SIGTERM, wave by wave.
+fn shutdown(slots: &mut [Slot], grace: Duration, say: &impl Fn(String)) -> Vec<Vec<String>> {
+    let mut terminated_at: Vec<Option<Instant>> = vec![None; slots.len()];
+    let mut order = Vec::with_capacity(slots.len());
+    loop {
+        for slot in slots.iter_mut() {
+            if let Some(running) = &mut slot.running {
+                if let Some(ending) = running.try_ending() {
+                    slot.report.last_ending = Some(ending);
+                    if !matches!(ending, Ending::Code(0) | Ending::Signal(libc::SIGTERM)) {
+                        say(format!("{} stopped with {ending}", slot.spec.name));
                     }
+                    slot.running = None;
                 }
             }
-            if !alive {
-                break;
-            }
-            std::thread::sleep(Duration::from_millis(5));
-        }
-    }
-    for slot in slots.iter_mut() {
-        if let Some(mut running) = slot.running.take() {
-            say(format!(
-                "{} (pid {}) did not stop within the grace period of {:.1} s: SIGKILL",
-                slot.spec.name,
-                running.pid,
-                grace.as_secs_f64()
-            ));
-            running.signal(libc::SIGKILL);
-            let reap_deadline = Instant::now() + Duration::from_secs(2);
-            while running.try_ending().is_none() && Instant::now() < reap_deadline {
-                std::thread::sleep(Duration::from_millis(5));
+            if slot.running.is_none() {
+                slot.phase = Phase::Ended;
             }
         }
+        let ended: Vec<bool> = slots.iter().map(|s| s.running.is_none()).collect();
+        if ended.iter().all(|&e| e) {
+            break;
+        }
+        let specs: Vec<&ProcessSpec> = slots.iter().map(|s| &s.spec).collect();
+        let may_stop = stoppable(&specs, &ended);
+        let now = Instant::now();
+        let mut wave = Vec::new();
+        for ((slot, at), may_stop) in slots.iter_mut().zip(&mut terminated_at).zip(may_stop) {
+            let Some(running) = &mut slot.running else {
+                continue;
+            };
+            match *at {
+                None if may_stop => {
+                    running.signal(libc::SIGTERM);
+                    *at = Some(now);
+                    wave.push(slot.spec.name.clone());
+                }
+                Some(sent) if now.duration_since(sent) >= grace => {
+                    say(format!(
+                        "{} (pid {}) did not stop within the grace period of {:.1} s: SIGKILL",
+                        slot.spec.name,
+                        running.pid,
+                        grace.as_secs_f64()
+                    ));
+                    running.signal(libc::SIGKILL);
+                    let reap_deadline = Instant::now() + Duration::from_secs(2);
+                    let mut ending = running.try_ending();
+                    while ending.is_none() && Instant::now() < reap_deadline {
+                        std::thread::sleep(Duration::from_millis(5));
+                        ending = running.try_ending();
+                    }
+                    slot.report.last_ending = ending;
+                    slot.running = None;
+                }
+                _ => {}
+            }
+        }
+        if !wave.is_empty() {
+            order.push(wave);
+        }
+        std::thread::sleep(Duration::from_millis(5));
     }
+    order
 }
 
 fn status_line(slots: &[Slot], started: Instant, last_out: &mut [(u64, Instant)]) -> String {
@@ -635,6 +680,10 @@ pub fn summary(report: &RunReport) -> String {
         "  ended:    {} after {:.1} s",
         report.reason, report.elapsed_s
     );
+    if !report.stop_order.is_empty() {
+        let waves: Vec<String> = report.stop_order.iter().map(|w| w.join(", ")).collect();
+        let _ = writeln!(out, "  stopped:  {}", waves.join(" -> "));
+    }
     let _ = writeln!(
         out,
         "  {:<20} {:>8} {:>9} {:>10} {:>10} {:>8} {:>7} {:>12}  last ending",
@@ -714,4 +763,89 @@ pub fn summary(report: &RunReport) -> String {
         }
     );
     out
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+
+    use std::path::Path;
+
+    use super::*;
+
+    /// The vision pipeline's shape: camera -> extractor -> tracker, a plant source beside,
+    /// and the tap recording everything.
+    const PIPELINE: &str = r#"
+[pipeline]
+prefix = "t_"
+[processes.tap]
+binary = "true"
+recorder = true
+[processes.camera]
+binary = "true"
+source = true
+[processes.plant]
+binary = "true"
+source = true
+[processes.extractor]
+binary = "true"
+stop_after = ["camera"]
+[processes.tracker]
+binary = "true"
+stop_after = ["extractor"]
+[processes.logger]
+binary = "true"
+"#;
+
+    /// Runs the shutdown rule to the end, everything signalled exiting at once: the waves.
+    fn waves(text: &str) -> Vec<Vec<String>> {
+        let config = PipelineConfig::parse(text, "t.toml", Some(Path::new("/bin"))).unwrap();
+        let specs: Vec<&ProcessSpec> = config.processes.iter().collect();
+        let mut ended = vec![false; specs.len()];
+        let mut waves = Vec::new();
+        while ended.iter().any(|e| !e) {
+            let may = stoppable(&specs, &ended);
+            let wave: Vec<usize> = (0..specs.len()).filter(|&i| may[i] && !ended[i]).collect();
+            assert!(!wave.is_empty(), "shutdown stuck with {ended:?}");
+            let mut names: Vec<String> = wave.iter().map(|&i| specs[i].name.clone()).collect();
+            names.sort();
+            for i in wave {
+                ended[i] = true;
+            }
+            waves.push(names);
+        }
+        waves
+    }
+
+    #[test]
+    fn shutdown_follows_sources_then_stop_after_then_the_recorder() {
+        assert_eq!(
+            waves(PIPELINE),
+            [
+                vec!["camera", "plant"],
+                vec!["extractor", "logger"],
+                vec!["tracker"],
+                vec!["tap"],
+            ]
+        );
+    }
+
+    #[test]
+    fn a_process_that_ended_early_does_not_hold_up_the_ones_after_it() {
+        let config = PipelineConfig::parse(PIPELINE, "t.toml", Some(Path::new("/bin"))).unwrap();
+        let specs: Vec<&ProcessSpec> = config.processes.iter().collect();
+        let index = |name: &str| specs.iter().position(|s| s.name == name).unwrap();
+        // The extractor crashed before the stop: once the sources are gone, the tracker goes.
+        let mut ended = vec![false; specs.len()];
+        ended[index("extractor")] = true;
+        assert!(!stoppable(&specs, &ended)[index("tracker")]);
+        ended[index("camera")] = true;
+        ended[index("plant")] = true;
+        let may = stoppable(&specs, &ended);
+        assert!(may[index("tracker")] && may[index("logger")]);
+        assert!(
+            !may[index("tap")],
+            "the recorder waits for the tracker and the logger"
+        );
+    }
 }
