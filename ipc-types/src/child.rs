@@ -49,6 +49,26 @@ pub enum SettingsError {
     Invalid { process: String, message: String },
 }
 
+/// A setting whose value cannot be used: its key and why. Every process's settings check
+/// returns it; [`load_settings`] reports it as [`SettingsError::Invalid`].
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("key `{key}`: {reason}")]
+pub struct InvalidSetting {
+    /// The offending key, as written in the settings (`camera.fx_px`).
+    pub key: String,
+    /// What is wrong with its value.
+    pub reason: String,
+}
+
+impl InvalidSetting {
+    pub fn new(key: impl Into<String>, reason: impl Into<String>) -> Self {
+        InvalidSetting {
+            key: key.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
 /// Reads the settings of `process` from `path` (defaults without a file) and validates them.
 pub fn load_settings<S: DeserializeOwned + Default, E: Display>(
     process: &str,

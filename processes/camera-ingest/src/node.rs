@@ -20,6 +20,7 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
+use ipc_types::child::InvalidSetting;
 use ipc_types::{
     FrameHeader, FramePublisher, PixelFormat, PlantState, ProcessState, Transform, Transport,
     TransportError, Waiter, Woken, HEARTBEAT_PERIOD,
@@ -166,26 +167,13 @@ impl Default for CameraSettings {
 /// The default horizontal field of view, degrees.
 pub const DEFAULT_HORIZONTAL_FOV_DEG: f64 = 60.0;
 
-/// A setting that cannot be used: the key and why.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("key `{key}`: {reason}")]
-pub struct SettingsError {
-    /// The offending key.
-    pub key: &'static str,
-    /// What is wrong with its value.
-    pub reason: String,
-}
-
-fn bad<T>(key: &'static str, reason: impl Into<String>) -> Result<T, SettingsError> {
-    Err(SettingsError {
-        key,
-        reason: reason.into(),
-    })
+fn bad<T>(key: &str, reason: impl Into<String>) -> Result<T, InvalidSetting> {
+    Err(InvalidSetting::new(key, reason))
 }
 
 impl CameraSettings {
     /// Checks every key (reads the mask image and lists the frame directory, touches no IPC).
-    pub fn validate(&self) -> Result<(), SettingsError> {
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
         if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= MAX_RATE_HZ) {
             return bad(
                 "rate_hz",
@@ -216,10 +204,7 @@ impl CameraSettings {
                     return bad("directory", "required with source = \"files\"");
                 };
                 FileSource::open(dir, self.looping)
-                    .map_err(|e| SettingsError {
-                        key: "directory",
-                        reason: e.to_string(),
-                    })
+                    .map_err(|e| InvalidSetting::new("directory", e.to_string()))
                     .map(drop)?;
                 self.file_intrinsics(640, 480)?;
             }
@@ -227,7 +212,7 @@ impl CameraSettings {
         Ok(())
     }
 
-    fn focal_override(&self) -> Result<Option<(f64, f64)>, SettingsError> {
+    fn focal_override(&self) -> Result<Option<(f64, f64)>, InvalidSetting> {
         match (self.fx_px, self.horizontal_fov_deg) {
             (Some(_), Some(_)) => bad(
                 "horizontal_fov_deg",
@@ -246,7 +231,7 @@ impl CameraSettings {
     }
 
     /// The synthetic camera's intrinsics.
-    pub fn synthetic_intrinsics(&self) -> Result<Intrinsics, SettingsError> {
+    pub fn synthetic_intrinsics(&self) -> Result<Intrinsics, InvalidSetting> {
         let (w, h) = (self.width_px, self.height_px);
         let intr = match self.focal_override()? {
             Some((fx, fy)) => Intrinsics::new(
@@ -268,14 +253,12 @@ impl CameraSettings {
                 )
             }),
         };
-        intr.map_err(|e| SettingsError {
-            key: if self.fx_px.is_some() {
-                "fx_px"
-            } else {
-                "horizontal_fov_deg"
-            },
-            reason: e.to_string(),
-        })
+        let key = if self.fx_px.is_some() {
+            "fx_px"
+        } else {
+            "horizontal_fov_deg"
+        };
+        intr.map_err(|e| InvalidSetting::new(key, e.to_string()))
     }
 
     /// The intrinsics reported for a file frame of `width` x `height` px.
@@ -283,7 +266,7 @@ impl CameraSettings {
         &self,
         width: u32,
         height: u32,
-    ) -> Result<ipc_types::Intrinsics, SettingsError> {
+    ) -> Result<ipc_types::Intrinsics, InvalidSetting> {
         let (fx, fy) = match self.focal_override()? {
             Some(f) => f,
             None => {
@@ -311,24 +294,19 @@ impl CameraSettings {
     }
 
     /// The synthetic scene.
-    pub fn scene(&self) -> Result<Scene, SettingsError> {
+    pub fn scene(&self) -> Result<Scene, InvalidSetting> {
         let shape = match self.object {
             ObjectSetting::Ellipse => ObjectShape::thesis_ellipse(self.ellipse_scale_m, 512)
-                .map_err(|e| SettingsError {
-                    key: "ellipse_scale_m",
-                    reason: e.to_string(),
-                })?,
+                .map_err(|e| InvalidSetting::new("ellipse_scale_m", e.to_string()))?,
             ObjectSetting::Concave => ObjectShape::concave_example(),
             ObjectSetting::Mask => {
                 let Some(path) = &self.mask_path else {
                     return bad("mask_path", "required with object = \"mask\"");
                 };
-                ObjectShape::Mask(Mask::from_file(path, self.mask_metres_per_pixel).map_err(
-                    |e| SettingsError {
-                        key: "mask_path",
-                        reason: e.to_string(),
-                    },
-                )?)
+                ObjectShape::Mask(
+                    Mask::from_file(path, self.mask_metres_per_pixel)
+                        .map_err(|e| InvalidSetting::new("mask_path", e.to_string()))?,
+                )
             }
         };
         let pose = PlanarPose {
@@ -352,7 +330,7 @@ impl CameraSettings {
     }
 
     /// The render options.
-    pub fn render_options(&self) -> Result<RenderOptions, SettingsError> {
+    pub fn render_options(&self) -> Result<RenderOptions, InvalidSetting> {
         let options = RenderOptions {
             object_grey: self.object_grey,
             background_grey: self.background_grey,
@@ -362,13 +340,13 @@ impl CameraSettings {
             seed: self.seed,
         };
         let intr = self.synthetic_intrinsics()?;
-        Renderer::new(intr, options).map_err(|e| SettingsError {
-            key: match e {
+        Renderer::new(intr, options).map_err(|e| {
+            let key = match e {
                 CameraError::Render(ref m) if m.contains("antialias") => "antialias_samples",
                 CameraError::Render(ref m) if m.contains("noise") => "noise_sigma_grey",
                 _ => "gradient",
-            },
-            reason: e.to_string(),
+            };
+            InvalidSetting::new(key, e.to_string())
         })?;
         Ok(options)
     }
@@ -384,7 +362,7 @@ impl CameraSettings {
 pub enum NodeError {
     /// The settings are unusable.
     #[error("invalid camera-ingest settings: {0}")]
-    Settings(#[from] SettingsError),
+    Settings(#[from] InvalidSetting),
     /// The camera library failed.
     #[error(transparent)]
     Camera(#[from] CameraError),
@@ -570,10 +548,10 @@ impl FileCamera {
     /// Lists the directory and sizes the frames: the largest frame among the files whose
     /// header can be read (within 1920x1080), or 1920x1080 when none can.
     pub fn new(settings: &CameraSettings) -> Result<Self, NodeError> {
-        let dir = settings.directory.clone().ok_or_else(|| SettingsError {
-            key: "directory",
-            reason: "required with source = \"files\"".into(),
-        })?;
+        let dir = settings
+            .directory
+            .clone()
+            .ok_or_else(|| InvalidSetting::new("directory", "required with source = \"files\""))?;
         let source = FileSource::open(&dir, settings.looping)?;
         let (mw, mh) = MAX_FRAME_SIZE_PX;
         let capacity = source

@@ -16,6 +16,7 @@
 
 use std::time::{Duration, Instant};
 
+use ipc_types::child::InvalidSetting;
 use ipc_types::{
     AllocationStatus, CommandStatus as WireStatus, ControlCommand, ControlMode, ForceSetpoint,
     GraspPlan, PlanStatus, PlantState, ProcessState, TaskPhase as WirePhase, TrackedGrasp,
@@ -31,16 +32,6 @@ use crate::{
 
 /// The process name: its node name and its heartbeat service `health/contact-controller`.
 pub const PROCESS_NAME: &str = "contact-controller";
-
-/// A setting that cannot be used: the key and why.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("key `{key}`: {reason}")]
-pub struct SettingsError {
-    /// The offending key.
-    pub key: String,
-    /// What is wrong with its value.
-    pub reason: String,
-}
 
 /// The switching rule, as written in the settings.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -189,13 +180,8 @@ impl ControllerSettings {
     }
 
     /// The hand's configuration (runs the design).
-    pub fn hand_config(&self) -> Result<HandConfig, SettingsError> {
-        let err = |key: &str, reason: String| {
-            Err(SettingsError {
-                key: key.to_string(),
-                reason,
-            })
-        };
+    pub fn hand_config(&self) -> Result<HandConfig, InvalidSetting> {
+        let err = |key: &str, reason: String| Err(InvalidSetting::new(key, reason));
         if !(1..=MAX_FINGERS).contains(&self.num_fingers) {
             return err(
                 "num_fingers",
@@ -221,10 +207,8 @@ impl ControllerSettings {
                 return err(key, format!("{v} must be finite (and >= 0 for a time)"));
             }
         }
-        let d = design(&self.design_request()).map_err(|e| SettingsError {
-            key: "design".into(),
-            reason: e.to_string(),
-        })?;
+        let d = design(&self.design_request())
+            .map_err(|e| InvalidSetting::new("design", e.to_string()))?;
         Ok(HandConfig {
             fingers: vec![Gains::from(&d); self.num_fingers],
             switching: match self.switching {
@@ -245,14 +229,11 @@ impl ControllerSettings {
     }
 
     /// Checks every key (including the controller design).
-    pub fn validate(&self) -> Result<(), SettingsError> {
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
         let config = self.hand_config()?;
         HandController::new(config)
             .map(|_| ())
-            .map_err(|e| SettingsError {
-                key: "settings".into(),
-                reason: e.to_string(),
-            })
+            .map_err(|e| InvalidSetting::new("settings", e.to_string()))
     }
 }
 
@@ -270,11 +251,9 @@ pub struct ControllerNode {
 
 impl ControllerNode {
     /// A node with validated `settings`.
-    pub fn new(settings: ControllerSettings) -> Result<Self, SettingsError> {
-        let hand = HandController::new(settings.hand_config()?).map_err(|e| SettingsError {
-            key: "settings".into(),
-            reason: e.to_string(),
-        })?;
+    pub fn new(settings: ControllerSettings) -> Result<Self, InvalidSetting> {
+        let hand = HandController::new(settings.hand_config()?)
+            .map_err(|e| InvalidSetting::new("settings", e.to_string()))?;
         let mut node = Self {
             settings,
             hand,
@@ -475,7 +454,7 @@ fn wire_phase(phase: TaskPhase) -> WirePhase {
 pub enum NodeError {
     /// The settings are unusable.
     #[error("invalid contact-controller settings: {0}")]
-    Settings(#[from] SettingsError),
+    Settings(#[from] InvalidSetting),
     /// The transport failed.
     #[error(transparent)]
     Transport(#[from] TransportError),

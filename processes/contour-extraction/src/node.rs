@@ -12,6 +12,7 @@
 
 use std::time::Instant;
 
+use ipc_types::child::InvalidSetting;
 use ipc_types::{
     Contour, ContourStatus, FrameHeader, ProcessState, Transport, TransportError, Waiter, Woken,
     HEARTBEAT_PERIOD, MAX_CONTOUR_POINTS,
@@ -84,30 +85,20 @@ impl Default for ExtractorSettings {
     }
 }
 
-/// A setting that cannot be used: the key and why.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("key `{key}`: {reason}")]
-pub struct SettingsError {
-    /// The offending key.
-    pub key: &'static str,
-    /// What is wrong with its value.
-    pub reason: String,
-}
-
 impl ExtractorSettings {
     /// Checks every key.
-    pub fn validate(&self) -> Result<(), SettingsError> {
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
         if !(self.min_object_area_px2.is_finite() && self.min_object_area_px2 >= 0.0) {
-            return Err(SettingsError {
-                key: "min_object_area_px2",
-                reason: format!("{} must be finite and >= 0", self.min_object_area_px2),
-            });
+            return Err(InvalidSetting::new(
+                "min_object_area_px2",
+                format!("{} must be finite and >= 0", self.min_object_area_px2),
+            ));
         }
         if self.threshold == ThresholdSetting::Fixed && self.fixed_threshold == 255 {
-            return Err(SettingsError {
-                key: "fixed_threshold",
-                reason: "255 leaves nothing in the high class; use 0..=254".into(),
-            });
+            return Err(InvalidSetting::new(
+                "fixed_threshold",
+                "255 leaves nothing in the high class; use 0..=254",
+            ));
         }
         Ok(())
     }
@@ -137,7 +128,7 @@ impl ExtractorSettings {
 pub enum NodeError {
     /// The settings are unusable.
     #[error("invalid contour-extraction settings: {0}")]
-    Settings(#[from] SettingsError),
+    Settings(#[from] InvalidSetting),
     /// The extractor rejected its configuration.
     #[error("invalid extractor configuration: {0}")]
     Extractor(#[from] ExtractError),

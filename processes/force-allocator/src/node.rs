@@ -37,6 +37,7 @@
 
 use std::time::{Duration, Instant};
 
+use ipc_types::child::InvalidSetting;
 use ipc_types::{
     AllocationStatus, ForceSetpoint, GraspPlan, PlanContact, PlantState, ProcessState, Transport,
     TransportError, Waiter, Woken, HEARTBEAT_PERIOD, MAX_CONTACTS,
@@ -113,20 +114,10 @@ impl Default for AllocatorSettings {
     }
 }
 
-/// A setting that cannot be used: the key and why.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("key `{key}`: {reason}")]
-pub struct SettingsError {
-    /// The offending key.
-    pub key: &'static str,
-    /// What is wrong with its value.
-    pub reason: String,
-}
-
 impl AllocatorSettings {
     /// Checks every key.
-    pub fn validate(&self) -> Result<(), SettingsError> {
-        let err = |key, reason: String| Err(SettingsError { key, reason });
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
+        let err = |key: &str, reason: String| Err(InvalidSetting::new(key, reason));
         if !(MIN_FACES..=MAX_FACES).contains(&self.faces) {
             return err(
                 "faces",
@@ -239,7 +230,7 @@ pub struct AllocatorNode {
 
 impl AllocatorNode {
     /// A node with validated `settings`, waiting for its first plan.
-    pub fn new(settings: AllocatorSettings) -> Result<Self, SettingsError> {
+    pub fn new(settings: AllocatorSettings) -> Result<Self, InvalidSetting> {
         settings.validate()?;
         Ok(Self {
             allocator: Allocator::new(settings.method.method()),
@@ -528,7 +519,7 @@ fn is_rotation(r: &[[f64; 3]; 3]) -> bool {
 pub enum NodeError {
     /// The settings are unusable.
     #[error("invalid force-allocator settings: {0}")]
-    Settings(#[from] SettingsError),
+    Settings(#[from] InvalidSetting),
     /// The transport failed.
     #[error(transparent)]
     Transport(#[from] TransportError),

@@ -17,6 +17,7 @@
 
 use std::time::{Duration, Instant};
 
+use ipc_types::child::InvalidSetting;
 use ipc_types::{
     Contour, ContourStatus, ControlCommand, GraspPlan, MsgHeader, PlanContact, ProcessState,
     RegraspStep, Transport, TransportError, Waiter, Woken, HEARTBEAT_PERIOD, MAX_CONTACTS,
@@ -76,20 +77,10 @@ impl Default for PlannerSettings {
     }
 }
 
-/// A setting that cannot be used: the key and why.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("key `{key}`: {reason}")]
-pub struct SettingsError {
-    /// The offending key.
-    pub key: &'static str,
-    /// What is wrong with its value.
-    pub reason: String,
-}
-
 impl PlannerSettings {
     /// Checks every key.
-    pub fn validate(&self) -> Result<(), SettingsError> {
-        let err = |key, reason: String| Err(SettingsError { key, reason });
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
+        let err = |key: &str, reason: String| Err(InvalidSetting::new(key, reason));
         if Friction::new(self.mu).is_err() {
             return err("mu", format!("{} must be finite and >= 0", self.mu));
         }
@@ -178,7 +169,7 @@ pub struct PlannerNode {
 
 impl PlannerNode {
     /// A node with validated `settings`, waiting for its first contour.
-    pub fn new(settings: PlannerSettings) -> Result<Self, SettingsError> {
+    pub fn new(settings: PlannerSettings) -> Result<Self, InvalidSetting> {
         settings.validate()?;
         Ok(Self {
             settings,
@@ -513,7 +504,7 @@ fn empty_plan(mu: f64) -> GraspPlan {
 pub enum NodeError {
     /// The settings are unusable.
     #[error("invalid grasp-planner settings: {0}")]
-    Settings(#[from] SettingsError),
+    Settings(#[from] InvalidSetting),
     /// The transport failed.
     #[error(transparent)]
     Transport(#[from] TransportError),

@@ -13,6 +13,7 @@
 
 use std::time::{Duration, Instant};
 
+use ipc_types::child::InvalidSetting;
 use ipc_types::{
     ControlCommand, ControlMode, PlantState as PlantStateMsg, ProcessState, Transport,
     TransportError, Waiter, Woken, HEARTBEAT_PERIOD,
@@ -27,16 +28,6 @@ use crate::{
 
 /// The process name: its node name and its heartbeat service `health/plant-simulator`.
 pub const PROCESS_NAME: &str = "plant-simulator";
-
-/// A setting that cannot be used: the key and why.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("key `{key}`: {reason}")]
-pub struct SettingsError {
-    /// The offending key.
-    pub key: String,
-    /// What is wrong with its value.
-    pub reason: String,
-}
 
 /// The contact kind, as written in the settings.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -269,34 +260,23 @@ impl Default for PlantSettings {
     }
 }
 
-fn from_plant(e: PlantError) -> SettingsError {
+fn from_plant(e: PlantError) -> InvalidSetting {
     match e {
-        PlantError::InvalidConfig { field, reason } => SettingsError {
-            key: field,
-            reason: reason.to_string(),
-        },
-        other => SettingsError {
-            key: "settings".into(),
-            reason: other.to_string(),
-        },
+        PlantError::InvalidConfig { field, reason } => InvalidSetting::new(field, reason),
+        other => InvalidSetting::new("settings", other.to_string()),
     }
 }
 
 impl PlantSettings {
     /// Checks every key (by building the plant's configuration).
-    pub fn validate(&self) -> Result<(), SettingsError> {
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
         let config = self.plant_config()?;
         Plant::new(config).map(|_| ()).map_err(from_plant)
     }
 
     /// The plant's configuration.
-    pub fn plant_config(&self) -> Result<PlantConfig, SettingsError> {
-        let err = |key: &str, reason: String| {
-            Err(SettingsError {
-                key: key.to_string(),
-                reason,
-            })
-        };
+    pub fn plant_config(&self) -> Result<PlantConfig, InvalidSetting> {
+        let err = |key: &str, reason: String| Err(InvalidSetting::new(key, reason));
         if !(1..=MAX_FINGERS).contains(&self.num_fingers) {
             return err(
                 "num_fingers",
@@ -444,7 +424,7 @@ pub struct PlantNode {
 
 impl PlantNode {
     /// A node with validated `settings`, at simulated time 0.
-    pub fn new(settings: &PlantSettings) -> Result<Self, SettingsError> {
+    pub fn new(settings: &PlantSettings) -> Result<Self, InvalidSetting> {
         let plant = Plant::new(settings.plant_config()?).map_err(from_plant)?;
         Ok(Self {
             plant,
@@ -567,7 +547,7 @@ impl PlantNode {
 pub enum NodeError {
     /// The settings are unusable.
     #[error("invalid plant-simulator settings: {0}")]
-    Settings(#[from] SettingsError),
+    Settings(#[from] InvalidSetting),
     /// The transport failed.
     #[error(transparent)]
     Transport(#[from] TransportError),
