@@ -182,6 +182,131 @@ impl Drop for Scratch {
     }
 }
 
+/// One process binary started by a test on its own, without a supervisor: its settings are
+/// written to a file, `--check` must accept them, then it runs under `prefix`. Waits have a
+/// deadline and fail when the process dies early. Dropped before the process exited (a failed
+/// test), it kills the process; it always removes the settings file, and the prefix's
+/// resources when the test failed.
+pub struct NodeRun {
+    child: Option<Child>,
+    name: String,
+    prefix: String,
+    settings: PathBuf,
+}
+
+impl NodeRun {
+    /// How long [`NodeRun::wait_for`] and [`NodeRun::stop_cleanly`] wait.
+    pub const DEADLINE: Duration = Duration::from_secs(30);
+
+    /// Starts `exe` (`env!("CARGO_BIN_EXE_<name>")`), the process `name`, on `prefix` with
+    /// `settings` (the TOML of its `[processes.<name>.settings]` table).
+    pub fn start(exe: &str, name: &str, prefix: &str, settings: &str) -> Self {
+        let path = std::env::temp_dir().join(format!("{prefix}{name}.toml"));
+        std::fs::write(&path, settings).expect("write the settings");
+        let mut run = NodeRun {
+            child: None,
+            name: name.to_string(),
+            prefix: prefix.to_string(),
+            settings: path,
+        };
+        let check = Command::new(exe)
+            .arg("--check")
+            .arg("--settings")
+            .arg(&run.settings)
+            .env("DEXPIPE_PREFIX", prefix)
+            .status()
+            .unwrap_or_else(|err| panic!("cannot run {exe} --check: {err}"));
+        assert!(check.success(), "{name} --check: {check}");
+        let child = Command::new(exe)
+            .arg("--settings")
+            .arg(&run.settings)
+            .env("DEXPIPE_PREFIX", prefix)
+            .env("RUST_LOG", "info")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .spawn()
+            .unwrap_or_else(|err| panic!("cannot start {exe}: {err}"));
+        run.child = Some(child);
+        run
+    }
+
+    /// The process id.
+    pub fn pid(&self) -> u32 {
+        self.child.as_ref().map_or(0, Child::id)
+    }
+
+    /// Polls `condition` until it returns `Some`, failing after [`NodeRun::DEADLINE`] or
+    /// when the process has exited.
+    pub fn wait_for<T>(&mut self, what: &str, mut condition: impl FnMut() -> Option<T>) -> T {
+        let started = Instant::now();
+        loop {
+            if let Some(value) = condition() {
+                return value;
+            }
+            if let Some(child) = &mut self.child {
+                if let Some(status) = child.try_wait().expect("try_wait") {
+                    panic!("{} exited early ({status}) waiting for {what}", self.name);
+                }
+            }
+            assert!(
+                started.elapsed() < Self::DEADLINE,
+                "timed out waiting for {what}"
+            );
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    /// Sends SIGTERM and checks the clean stop: exit code 0 within the deadline, no node of
+    /// the prefix left, and of its files only the one iceoryx2 0.10 keeps on purpose, the
+    /// per-prefix persistent node counter (`<prefix>…_node.<version>.global_mgmt`, owned by
+    /// no node): everything the process opened (node, services, ports, events) went with
+    /// it. Then removes the counter as a run's owner does, and checks nothing is left.
+    pub fn stop_cleanly(mut self) {
+        let mut child = self.child.take().expect("the process runs");
+        send_signal(child.id(), libc::SIGTERM);
+        let started = Instant::now();
+        let status = loop {
+            if let Some(status) = child.try_wait().expect("try_wait") {
+                break status;
+            }
+            if started.elapsed() > Self::DEADLINE {
+                let _ = child.kill();
+                panic!("{} did not exit on SIGTERM", self.name);
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        };
+        assert_eq!(status.code(), Some(0), "{} exit status {status}", self.name);
+        let nodes = admin::list_nodes(&self.prefix).expect("list nodes");
+        assert!(nodes.is_empty(), "nodes left: {nodes:?}");
+        let is_node_counter = |path: &Path| {
+            path.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.contains("_node.") && n.ends_with(".global_mgmt"))
+        };
+        let left: Vec<_> = admin::resource_files(&self.prefix)
+            .into_iter()
+            .filter(|p| !is_node_counter(p))
+            .collect();
+        assert!(left.is_empty(), "{} left behind: {left:?}", self.name);
+        admin::remove_stale_resources(&self.prefix).expect("cleanup of the run's prefix");
+        let left = admin::resource_files(&self.prefix);
+        assert!(left.is_empty(), "left behind: {left:?}");
+    }
+}
+
+impl Drop for NodeRun {
+    fn drop(&mut self) {
+        if let Some(child) = &mut self.child {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+        let _ = std::fs::remove_file(&self.settings);
+        if std::thread::panicking() {
+            let _ = admin::remove_stale_resources(&self.prefix);
+        }
+    }
+}
+
 /// A `dexpipe` supervisor started by a test, with its console lines collected.
 pub struct Supervisor {
     /// The process.

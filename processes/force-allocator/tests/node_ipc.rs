@@ -3,9 +3,9 @@
 //! nothing left in shared memory.
 
 use std::f64::consts::PI;
-use std::path::PathBuf;
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Command;
+
+use dexpipe_tests::NodeRun;
 
 use force_allocator::{Contact, GraspMap};
 use ipc_types::{
@@ -13,70 +13,10 @@ use ipc_types::{
     PlantStatus, ProcessState, Publisher, Transport, IDENTITY_TRANSFORM,
 };
 
-const DEADLINE: Duration = Duration::from_secs(30);
-const POLL: Duration = Duration::from_millis(5);
 const A_M: f64 = 0.05;
 const B_M: f64 = 0.03;
 const MU: f64 = 0.5;
 const MASS_KG: f64 = 0.2;
-
-/// Kills the child if the test fails before it exits, and removes the run's files.
-struct Run {
-    child: Option<Child>,
-    prefix: String,
-    settings: PathBuf,
-}
-
-impl Drop for Run {
-    fn drop(&mut self) {
-        if let Some(child) = &mut self.child {
-            let _ = child.kill();
-            let _ = child.wait();
-        }
-        let _ = std::fs::remove_file(&self.settings);
-        if std::thread::panicking() {
-            let _ = ipc_types::admin::remove_stale_resources(&self.prefix);
-        }
-    }
-}
-
-impl Run {
-    fn child(&mut self) -> &mut Child {
-        self.child.as_mut().expect("the child runs")
-    }
-
-    fn assert_alive(&mut self) {
-        if let Some(status) = self.child().try_wait().expect("try_wait") {
-            panic!("force-allocator exited early: {status}");
-        }
-    }
-
-    fn wait_exit(&mut self) -> ExitStatus {
-        let started = Instant::now();
-        loop {
-            if let Some(status) = self.child().try_wait().expect("try_wait") {
-                self.child = None;
-                return status;
-            }
-            assert!(started.elapsed() < DEADLINE, "force-allocator did not exit");
-            std::thread::sleep(POLL);
-        }
-    }
-}
-
-/// Polls `condition` until it returns `Some`, failing after [`DEADLINE`] or when the child
-/// exits.
-fn wait_for<T>(run: &mut Run, what: &str, mut condition: impl FnMut() -> Option<T>) -> T {
-    let started = Instant::now();
-    loop {
-        if let Some(value) = condition() {
-            return value;
-        }
-        run.assert_alive();
-        assert!(started.elapsed() < DEADLINE, "timed out waiting for {what}");
-        std::thread::sleep(POLL);
-    }
-}
 
 fn on_ellipse(t: f64) -> PlanContact {
     let (nx, ny) = (-t.cos() / A_M, -t.sin() / B_M);
@@ -158,39 +98,17 @@ fn matches_gravity(setpoint: &ForceSetpoint, theta: f64) -> bool {
 #[test]
 fn allocator_process_balances_the_turning_weight_and_exits_cleanly() {
     let prefix = format!("dxfa_{}_", std::process::id());
-    let settings = std::env::temp_dir().join(format!("{prefix}allocator.toml"));
-    std::fs::write(
+    let settings = format!(
+        "faces = 8\nmethod = \"default\"\nobject_mass_kg = {MASS_KG:?}\n\
+         gravity_world_m_per_s2 = [0.0, -9.81, 0.0]\n\
+         external_wrench = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\nrate_hz = 1000.0\n"
+    );
+    let mut run = NodeRun::start(
+        env!("CARGO_BIN_EXE_force-allocator"),
+        "force-allocator",
+        &prefix,
         &settings,
-        format!(
-            "faces = 8\nmethod = \"default\"\nobject_mass_kg = {MASS_KG:?}\n\
-             gravity_world_m_per_s2 = [0.0, -9.81, 0.0]\n\
-             external_wrench = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\nrate_hz = 1000.0\n"
-        ),
-    )
-    .expect("write the settings");
-    let check = Command::new(env!("CARGO_BIN_EXE_force-allocator"))
-        .arg("--check")
-        .arg("--settings")
-        .arg(&settings)
-        .env("DEXPIPE_PREFIX", &prefix)
-        .status()
-        .expect("run --check");
-    assert!(check.success(), "--check: {check}");
-
-    let child = Command::new(env!("CARGO_BIN_EXE_force-allocator"))
-        .arg("--settings")
-        .arg(&settings)
-        .env("DEXPIPE_PREFIX", &prefix)
-        .env("RUST_LOG", "info")
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .spawn()
-        .expect("start force-allocator");
-    let mut run = Run {
-        child: Some(child),
-        prefix: prefix.clone(),
-        settings,
-    };
+    );
 
     {
         let transport = Transport::open("node-ipc-test", &prefix).expect("transport");
@@ -205,17 +123,13 @@ fn allocator_process_balances_the_turning_weight_and_exits_cleanly() {
             .publisher::<PlantState>()
             .expect("state publisher");
 
-        let first = wait_for(&mut run, "the first heartbeat", || {
-            health.receive().map(|m| *m)
-        });
+        let first = run.wait_for("the first heartbeat", || health.receive().map(|m| *m));
         assert_eq!(first.process_name(), "force-allocator");
-        assert_eq!(first.pid, run.child().id());
+        assert_eq!(first.pid, run.pid());
         assert_eq!(first.state, ProcessState::Degraded.to_wire());
 
         // Before any plan: NoContacts, at a low rate.
-        let idle = wait_for(&mut run, "a NoContacts setpoint", || {
-            setpoints.receive().map(|m| *m)
-        });
+        let idle = run.wait_for("a NoContacts setpoint", || setpoints.receive().map(|m| *m));
         assert_eq!(idle.status, AllocationStatus::NoContacts.to_wire());
         assert_eq!(idle.num_contacts, 0);
 
@@ -234,7 +148,7 @@ fn allocator_process_balances_the_turning_weight_and_exits_cleanly() {
             })
             .expect("publish the plan");
 
-        let balanced = wait_for(&mut run, "an optimal setpoint for the plan", || {
+        let balanced = run.wait_for("an optimal setpoint for the plan", || {
             publish_state(&mut states, theta);
             std::iter::from_fn(|| setpoints.receive().map(|m| *m)).find(|s| {
                 s.status == AllocationStatus::Optimal.to_wire() && matches_gravity(s, theta)
@@ -252,7 +166,7 @@ fn allocator_process_balances_the_turning_weight_and_exits_cleanly() {
 
         // The object turns: the setpoint follows.
         let turned = 2.0;
-        let followed = wait_for(&mut run, "a setpoint for the turned object", || {
+        let followed = run.wait_for("a setpoint for the turned object", || {
             publish_state(&mut states, turned);
             std::iter::from_fn(|| setpoints.receive().map(|m| *m)).find(|s| {
                 s.status == AllocationStatus::Optimal.to_wire() && matches_gravity(s, turned)
@@ -264,12 +178,12 @@ fn allocator_process_balances_the_turning_weight_and_exits_cleanly() {
         // Setpoints come at the control rate, not only on change: several more with no new
         // input (bounded wait, no assertion on speed).
         let before = followed.header.seq;
-        wait_for(&mut run, "setpoints at the control rate", || {
+        run.wait_for("setpoints at the control rate", || {
             std::iter::from_fn(|| setpoints.receive().map(|m| *m))
                 .find(|s| s.header.seq > before + 20)
         });
 
-        let running = wait_for(&mut run, "a running heartbeat", || {
+        let running = run.wait_for("a running heartbeat", || {
             std::iter::from_fn(|| health.receive().map(|m| *m))
                 .find(|m| m.state == ProcessState::Running.to_wire())
         });
@@ -280,17 +194,7 @@ fn allocator_process_balances_the_turning_weight_and_exits_cleanly() {
         assert!(running.last_cycle_ns > 0);
     }
 
-    let pid = run.child().id() as libc::pid_t;
-    // SAFETY: kill only sends a signal to our own child, which has not been reaped yet.
-    assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
-    let status = run.wait_exit();
-    assert_eq!(status.code(), Some(0), "exit status {status}");
-    let nodes = ipc_types::admin::list_nodes(&prefix).expect("list nodes");
-    assert!(nodes.is_empty(), "nodes left: {nodes:?}");
-    // iceoryx2 keeps one per-prefix node counter file on purpose; the run's owner removes it.
-    ipc_types::admin::remove_stale_resources(&prefix).expect("cleanup of the run's prefix");
-    let left = ipc_types::admin::resource_files(&prefix);
-    assert!(left.is_empty(), "left behind: {left:?}");
+    run.stop_cleanly();
 }
 
 #[test]

@@ -2,9 +2,9 @@
 //! clean exit on SIGTERM and nothing left in shared memory.
 
 use std::f64::consts::PI;
-use std::path::PathBuf;
-use std::process::{Child, Command, ExitStatus, Stdio};
-use std::time::{Duration, Instant};
+use std::process::Command;
+
+use dexpipe_tests::NodeRun;
 
 use grasp_planner::{plane_from_image, Boundary, MoveCosts, PlanStatus, RegraspPlanner};
 use ipc_types::{
@@ -12,71 +12,10 @@ use ipc_types::{
     ProcessState, TaskPhase, Transport, MAX_CONTOUR_POINTS,
 };
 
-const DEADLINE: Duration = Duration::from_secs(30);
-const POLL: Duration = Duration::from_millis(5);
 const A_M: f64 = 0.05;
 const B_M: f64 = 0.03;
 const N: usize = 40;
 const MU: f64 = 0.3;
-
-/// Kills the child if the test fails before it exits, and removes the run's files.
-struct Run {
-    child: Option<Child>,
-    prefix: String,
-    settings: PathBuf,
-}
-
-impl Drop for Run {
-    fn drop(&mut self) {
-        if let Some(child) = &mut self.child {
-            let _ = child.kill();
-            let _ = child.wait();
-        }
-        let _ = std::fs::remove_file(&self.settings);
-        if std::thread::panicking() {
-            let _ = ipc_types::admin::remove_stale_resources(&self.prefix);
-        }
-    }
-}
-
-impl Run {
-    fn child(&mut self) -> &mut Child {
-        self.child.as_mut().expect("the child runs")
-    }
-
-    /// Fails the test when the child has exited early.
-    fn assert_alive(&mut self) {
-        if let Some(status) = self.child().try_wait().expect("try_wait") {
-            panic!("grasp-planner exited early: {status}");
-        }
-    }
-
-    fn wait_exit(&mut self) -> ExitStatus {
-        let started = Instant::now();
-        loop {
-            if let Some(status) = self.child().try_wait().expect("try_wait") {
-                self.child = None;
-                return status;
-            }
-            assert!(started.elapsed() < DEADLINE, "grasp-planner did not exit");
-            std::thread::sleep(POLL);
-        }
-    }
-}
-
-/// Polls `condition` until it returns `Some`, failing after [`DEADLINE`] or when the child
-/// exits.
-fn wait_for<T>(run: &mut Run, what: &str, mut condition: impl FnMut() -> Option<T>) -> T {
-    let started = Instant::now();
-    loop {
-        if let Some(value) = condition() {
-            return value;
-        }
-        run.assert_alive();
-        assert!(started.elapsed() < DEADLINE, "timed out waiting for {what}");
-        std::thread::sleep(POLL);
-    }
-}
 
 fn homography() -> [[f64; 3]; 3] {
     let (s, a) = (4000.0, -0.4_f64);
@@ -131,39 +70,17 @@ fn planner_process_plans_follows_progress_and_exits_cleanly() {
     let pixels = ellipse_pixels(&h);
     let (start, goal, configs) = reference(&pixels, &h);
 
-    let settings = std::env::temp_dir().join(format!("{prefix}planner.toml"));
-    std::fs::write(
+    let settings = format!(
+        "mu = {MU:?}\nboundary_points = {N}\ngoal = [{}, {}, {}]\nslide_cost = 1.0\n\
+         jump_cost = 1.0\nmetres_per_pixel = 0.001\n",
+        goal[0], goal[1], goal[2]
+    );
+    let mut run = NodeRun::start(
+        env!("CARGO_BIN_EXE_grasp-planner"),
+        "grasp-planner",
+        &prefix,
         &settings,
-        format!(
-            "mu = {MU:?}\nboundary_points = {N}\ngoal = [{}, {}, {}]\nslide_cost = 1.0\n\
-             jump_cost = 1.0\nmetres_per_pixel = 0.001\n",
-            goal[0], goal[1], goal[2]
-        ),
-    )
-    .expect("write the settings");
-    let check = Command::new(env!("CARGO_BIN_EXE_grasp-planner"))
-        .arg("--check")
-        .arg("--settings")
-        .arg(&settings)
-        .env("DEXPIPE_PREFIX", &prefix)
-        .status()
-        .expect("run --check");
-    assert!(check.success(), "--check: {check}");
-
-    let child = Command::new(env!("CARGO_BIN_EXE_grasp-planner"))
-        .arg("--settings")
-        .arg(&settings)
-        .env("DEXPIPE_PREFIX", &prefix)
-        .env("RUST_LOG", "info")
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .spawn()
-        .expect("start grasp-planner");
-    let mut run = Run {
-        child: Some(child),
-        prefix: prefix.clone(),
-        settings,
-    };
+    );
 
     {
         let transport = Transport::open("node-ipc-test", &prefix).expect("transport");
@@ -179,11 +96,9 @@ fn planner_process_plans_follows_progress_and_exits_cleanly() {
             .expect("command publisher");
 
         // Ready: its first heartbeat, sent after it subscribed.
-        let first = wait_for(&mut run, "the first heartbeat", || {
-            health.receive().map(|m| *m)
-        });
+        let first = run.wait_for("the first heartbeat", || health.receive().map(|m| *m));
         assert_eq!(first.process_name(), "grasp-planner");
-        assert_eq!(first.pid, run.child().id());
+        assert_eq!(first.pid, run.pid());
         assert!(plans.receive().is_none(), "no plan before a contour");
 
         let origin = monotonic_now_ns();
@@ -201,7 +116,7 @@ fn planner_process_plans_follows_progress_and_exits_cleanly() {
             })
             .expect("publish the contour");
 
-        let plan = wait_for(&mut run, "a grasp plan", || plans.receive().map(|p| *p));
+        let plan = run.wait_for("a grasp plan", || plans.receive().map(|p| *p));
         assert_eq!(plan.validate(), Ok(()));
         assert_eq!(
             ipc_types::PlanStatus::from_wire(plan.status),
@@ -234,7 +149,7 @@ fn planner_process_plans_follows_progress_and_exits_cleanly() {
                 c.completed_steps = 1;
             })
             .expect("publish the command");
-        let advanced = wait_for(&mut run, "current_step 1", || {
+        let advanced = run.wait_for("current_step 1", || {
             std::iter::from_fn(|| plans.receive().map(|p| *p)).find(|p| p.current_step == 1)
         });
         assert_eq!(advanced.validate(), Ok(()));
@@ -243,7 +158,7 @@ fn planner_process_plans_follows_progress_and_exits_cleanly() {
         assert!(advanced.header.seq > plan.header.seq);
 
         // The heartbeat after the progress: running, at step 1, with the counters.
-        let running = wait_for(&mut run, "a heartbeat at step 1", || {
+        let running = run.wait_for("a heartbeat at step 1", || {
             std::iter::from_fn(|| health.receive().map(|m| *m)).find(|m| {
                 m.state == ProcessState::Running.to_wire() && m.status().contains("step 1 of")
             })
@@ -257,31 +172,7 @@ fn planner_process_plans_follows_progress_and_exits_cleanly() {
         );
     }
 
-    let pid = run.child().id() as libc::pid_t;
-    // SAFETY: kill only sends a signal to our own child, which has not been reaped yet.
-    assert_eq!(unsafe { libc::kill(pid, libc::SIGTERM) }, 0);
-    let status = run.wait_exit();
-    assert_eq!(status.code(), Some(0), "exit status {status}");
-    // Everything the processes opened (node, services, ports, events) went with them. The one
-    // file iceoryx2 0.10 keeps on purpose is its per-prefix persistent node counter
-    // (`<prefix>…_node.<version>.global_mgmt`, never owned by a node); the run's owner (the
-    // supervisor, here the test) removes it once no live node uses the prefix.
-    let left: Vec<_> = ipc_types::admin::resource_files(&prefix)
-        .into_iter()
-        .filter(|p| !is_global_node_counter(p))
-        .collect();
-    assert!(left.is_empty(), "left behind: {left:?}");
-    let nodes = ipc_types::admin::list_nodes(&prefix).expect("list nodes");
-    assert!(nodes.is_empty(), "nodes left: {nodes:?}");
-    ipc_types::admin::remove_stale_resources(&prefix).expect("cleanup of the run's prefix");
-    let left = ipc_types::admin::resource_files(&prefix);
-    assert!(left.is_empty(), "left behind: {left:?}");
-}
-
-fn is_global_node_counter(path: &std::path::Path) -> bool {
-    path.file_name()
-        .and_then(|n| n.to_str())
-        .is_some_and(|n| n.contains("_node.") && n.ends_with(".global_mgmt"))
+    run.stop_cleanly();
 }
 
 #[test]
