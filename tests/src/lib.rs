@@ -149,6 +149,24 @@ pub fn assert_child_contract(exe: &str, process: &str, extra: &[&str]) {
     assert!(err.contains(&*missing), "{process}: {err}");
 }
 
+/// Checks that `--check` of the process binary `exe` rejects each `(settings, key)`: exit
+/// code 2 and a message naming the key.
+pub fn assert_check_rejects(exe: &str, process: &str, cases: &[(&str, &str)]) {
+    let scratch = Scratch::new(&format!("rejects_{process}"));
+    for (settings, key) in cases {
+        let path = scratch.write("bad.toml", settings);
+        let (code, _, err) = run_to_end(
+            Path::new(exe),
+            &["--check", "--settings", &path.to_string_lossy()],
+        );
+        assert_eq!(code, 2, "{process} accepted {settings:?}: {err}");
+        assert!(
+            err.contains(key),
+            "{process}: {settings:?}: no `{key}` in: {err}"
+        );
+    }
+}
+
 /// The files of `prefix` left in /dev/shm and the iceoryx2 root directory.
 pub fn leftovers(prefix: &str) -> Vec<PathBuf> {
     admin::resource_files(prefix)

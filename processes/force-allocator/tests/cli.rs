@@ -9,3 +9,18 @@ fn the_binary_keeps_the_child_contract() {
         &[],
     );
 }
+
+#[test]
+fn check_rejects_bad_settings_naming_the_key() {
+    dexpipe_tests::assert_check_rejects(
+        env!("CARGO_BIN_EXE_force-allocator"),
+        "force-allocator",
+        &[
+            ("faces = 1\n", "faces"),
+            ("method = \"newton\"\n", "method"),
+            ("rate_hz = -5.0\n", "rate_hz"),
+            ("mu_override = 0.0\n", "mu_override"),
+            ("friction = 0.3\n", "friction"),
+        ],
+    );
+}

@@ -3,7 +3,6 @@
 //! nothing left in shared memory.
 
 use std::f64::consts::PI;
-use std::process::Command;
 
 use dexpipe_tests::NodeRun;
 
@@ -195,28 +194,4 @@ fn allocator_process_balances_the_turning_weight_and_exits_cleanly() {
     }
 
     run.stop_cleanly();
-}
-
-#[test]
-fn check_rejects_invalid_settings_with_exit_code_2() {
-    let path = std::env::temp_dir().join(format!("dxfa_{}_bad.toml", std::process::id()));
-    for (text, key) in [
-        ("faces = 1\n", "faces"),
-        ("method = \"newton\"\n", "method"),
-        ("rate_hz = -5.0\n", "rate_hz"),
-        ("mu_override = 0.0\n", "mu_override"),
-        ("friction = 0.3\n", "friction"),
-    ] {
-        std::fs::write(&path, text).expect("write");
-        let out = Command::new(env!("CARGO_BIN_EXE_force-allocator"))
-            .arg("--check")
-            .arg("--settings")
-            .arg(&path)
-            .output()
-            .expect("run --check");
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{text}: {stderr}");
-        assert!(stderr.contains(key), "{text}: {stderr}");
-    }
-    let _ = std::fs::remove_file(&path);
 }

@@ -5,3 +5,16 @@
 fn the_binary_keeps_the_child_contract() {
     dexpipe_tests::assert_child_contract(env!("CARGO_BIN_EXE_grasp-planner"), "grasp-planner", &[]);
 }
+
+#[test]
+fn check_rejects_bad_settings_naming_the_key() {
+    dexpipe_tests::assert_check_rejects(
+        env!("CARGO_BIN_EXE_grasp-planner"),
+        "grasp-planner",
+        &[
+            ("mu = -1.0\n", "mu"),
+            ("goal = [0, 0, 5]\n", "goal"),
+            ("friction = 0.3\n", "friction"),
+        ],
+    );
+}

@@ -2,7 +2,6 @@
 //! clean exit on SIGTERM and nothing left in shared memory.
 
 use std::f64::consts::PI;
-use std::process::Command;
 
 use dexpipe_tests::NodeRun;
 
@@ -173,26 +172,4 @@ fn planner_process_plans_follows_progress_and_exits_cleanly() {
     }
 
     run.stop_cleanly();
-}
-
-#[test]
-fn check_rejects_invalid_settings_with_exit_code_2() {
-    let path = std::env::temp_dir().join(format!("dxgp_{}_bad.toml", std::process::id()));
-    for (text, key) in [
-        ("mu = -1.0\n", "mu"),
-        ("goal = [0, 0, 5]\n", "goal"),
-        ("friction = 0.3\n", "friction"),
-    ] {
-        std::fs::write(&path, text).expect("write");
-        let out = Command::new(env!("CARGO_BIN_EXE_grasp-planner"))
-            .arg("--check")
-            .arg("--settings")
-            .arg(&path)
-            .output()
-            .expect("run --check");
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{text}: {stderr}");
-        assert!(stderr.contains(key), "{text}: {stderr}");
-    }
-    let _ = std::fs::remove_file(&path);
 }
