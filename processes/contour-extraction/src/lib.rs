@@ -586,3 +586,34 @@ pub fn decimate(points: &[Point], max_points: usize) -> impl Iterator<Item = Poi
     let m = n.min(max_points);
     (0..m).filter_map(move |k| points.get(k * n / m.max(1)).copied())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn first_differing_finds_the_exact_end_of_every_run() {
+        // Runs of every length from every start, ending at every position of the 32-label
+        // blocks and the words, or not ending before `end`.
+        for value in [BG, FG] {
+            for len in 0..100 {
+                for from in 0..9 {
+                    let mut labels = vec![value; 120];
+                    let stop = from + len;
+                    if let Some(l) = labels.get_mut(stop) {
+                        *l = MARK_POS;
+                    }
+                    for end in [stop.min(120), 120] {
+                        let expected = if stop < end { stop } else { end };
+                        assert_eq!(
+                            first_differing(&labels, from, end, value),
+                            expected,
+                            "value {value}, from {from}, run {len}, end {end}"
+                        );
+                    }
+                }
+            }
+        }
+        assert_eq!(first_differing(&[0; 4], 3, 2, BG), 2, "an empty range");
+    }
+}
