@@ -150,15 +150,17 @@ pub fn assert_child_contract(exe: &str, process: &str, extra: &[&str]) {
 }
 
 /// Checks that `--check` of the process binary `exe` rejects each `(settings, key)`: exit
-/// code 2 and a message naming the key.
-pub fn assert_check_rejects(exe: &str, process: &str, cases: &[(&str, &str)]) {
+/// code 2 and a message naming the key. `extra` as in [`assert_child_contract`].
+pub fn assert_check_rejects(exe: &str, process: &str, extra: &[&str], cases: &[(&str, &str)]) {
     let scratch = Scratch::new(&format!("rejects_{process}"));
     for (settings, key) in cases {
         let path = scratch.write("bad.toml", settings);
-        let (code, _, err) = run_to_end(
-            Path::new(exe),
-            &["--check", "--settings", &path.to_string_lossy()],
-        );
+        let path = path.to_string_lossy();
+        let args: Vec<&str> = ["--check", "--settings", &path]
+            .into_iter()
+            .chain(extra.iter().copied())
+            .collect();
+        let (code, _, err) = run_to_end(Path::new(exe), &args);
         assert_eq!(code, 2, "{process} accepted {settings:?}: {err}");
         assert!(
             err.contains(key),

@@ -15,6 +15,7 @@ fn check_rejects_bad_settings_naming_the_key() {
     dexpipe_tests::assert_check_rejects(
         env!("CARGO_BIN_EXE_force-allocator"),
         "force-allocator",
+        &[],
         &[
             ("faces = 1\n", "faces"),
             ("method = \"newton\"\n", "method"),

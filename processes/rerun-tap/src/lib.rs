@@ -27,6 +27,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Duration;
 
+use ipc_types::child::InvalidSetting;
 use ipc_types::*;
 use rerun::RecordingStream;
 
@@ -53,12 +54,12 @@ impl TapSettings {
     /// Checks the values.
     pub fn validate(&self) -> Result<(), TapError> {
         if !(self.image_rate_hz.is_finite() && self.image_rate_hz >= 0.0) {
-            return Err(TapError::Settings(
-                "image_rate_hz: expected a non-negative number".into(),
-            ));
+            return Err(
+                InvalidSetting::new("image_rate_hz", "expected a non-negative number").into(),
+            );
         }
         if self.application_id.is_empty() {
-            return Err(TapError::Settings("application_id: expected a name".into()));
+            return Err(InvalidSetting::new("application_id", "expected a name").into());
         }
         Ok(())
     }
@@ -78,7 +79,7 @@ pub enum Sink {
 pub enum TapError {
     /// Bad settings.
     #[error("invalid settings: {0}")]
-    Settings(String),
+    Settings(#[from] InvalidSetting),
     /// The recording could not be opened or written.
     #[error("rerun: {0}")]
     Rerun(String),
@@ -379,7 +380,7 @@ impl<'t> Tap<'t> {
     ) -> Result<Self, TapError> {
         settings.validate()?;
         let application_id = rerun::ApplicationId::try_new(settings.application_id.clone())
-            .map_err(|err| TapError::Settings(format!("application_id: {err}")))?;
+            .map_err(|err| InvalidSetting::new("application_id", err.to_string()))?;
         let builder = rerun::RecordingStreamBuilder::new(application_id);
         let rec = match sink {
             Sink::File(path) => builder.save(path),

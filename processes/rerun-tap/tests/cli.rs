@@ -9,3 +9,16 @@ fn the_binary_keeps_the_child_contract() {
         &["--record", "unused.rrd"],
     );
 }
+
+#[test]
+fn check_rejects_bad_settings_naming_the_key() {
+    dexpipe_tests::assert_check_rejects(
+        env!("CARGO_BIN_EXE_rerun-tap"),
+        "rerun-tap",
+        &["--record", "unused.rrd"],
+        &[
+            ("image_rate_hz = -1.0\n", "image_rate_hz"),
+            ("application_id = \"\"\n", "application_id"),
+        ],
+    );
+}
