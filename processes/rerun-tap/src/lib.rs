@@ -37,6 +37,10 @@ use rerun::RecordingStream;
 pub struct TapSettings {
     /// Most camera images logged per second (0 logs none); contours are always logged.
     pub image_rate_hz: f64,
+    /// How long rows are batched into one chunk when recording to a file, s. Fewer, larger
+    /// chunks make a smaller file (each chunk carries its schema); a live viewer always gets
+    /// rerun's low-latency batching instead.
+    pub file_batch_s: f64,
     /// Application id of the recording.
     pub application_id: String,
 }
@@ -45,6 +49,7 @@ impl Default for TapSettings {
     fn default() -> Self {
         Self {
             image_rate_hz: 5.0,
+            file_batch_s: 2.0,
             application_id: "dexpipe".into(),
         }
     }
@@ -57,6 +62,10 @@ impl TapSettings {
             return Err(
                 InvalidSetting::new("image_rate_hz", "expected a non-negative number").into(),
             );
+        }
+        if !(self.file_batch_s.is_finite() && self.file_batch_s > 0.0 && self.file_batch_s <= 60.0)
+        {
+            return Err(InvalidSetting::new("file_batch_s", "expected seconds in (0, 60]").into());
         }
         if self.application_id.is_empty() {
             return Err(InvalidSetting::new("application_id", "expected a name").into());
@@ -383,7 +392,12 @@ impl<'t> Tap<'t> {
             .map_err(|err| InvalidSetting::new("application_id", err.to_string()))?;
         let builder = rerun::RecordingStreamBuilder::new(application_id);
         let rec = match sink {
-            Sink::File(path) => builder.save(path),
+            Sink::File(path) => builder
+                .batcher_config(rerun::log::ChunkBatcherConfig {
+                    flush_tick: Duration::from_secs_f64(settings.file_batch_s),
+                    ..rerun::log::ChunkBatcherConfig::DEFAULT
+                })
+                .save(path),
             Sink::Viewer(url) => builder.connect_grpc_opts(url.as_str()),
         }
         .map_err(|err| TapError::Rerun(err.to_string()))?;
