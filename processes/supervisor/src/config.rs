@@ -223,7 +223,7 @@ impl PipelineConfig {
             message: err.to_string().trim_end().replace('\n', "\n  "),
         })?;
         check_values(&schema, file)?;
-        let order = order(&schema.processes, OrderBy::DependsOn, file)?;
+        let order = order_by(&schema.processes, OrderBy::DependsOn, file)?;
         check_stop_order(&schema.processes, file)?;
         let processes = order
             .into_iter()
@@ -354,7 +354,7 @@ impl OrderBy {
 
 /// Every process after the ones its `by` list names (Kahn's algorithm, ties by name), or the
 /// unknown name or the cycle.
-fn order(
+fn order_by(
     processes: &BTreeMap<String, ProcessSection>,
     by: OrderBy,
     file: &str,
@@ -423,7 +423,7 @@ fn check_stop_order(
     processes: &BTreeMap<String, ProcessSection>,
     file: &str,
 ) -> Result<(), ConfigError> {
-    order(processes, OrderBy::StopAfter, file)?;
+    order_by(processes, OrderBy::StopAfter, file)?;
     for (name, s) in processes {
         for after in &s.stop_after {
             let other = &processes[after];
