@@ -149,8 +149,8 @@ pub fn assert_child_contract(exe: &str, process: &str, extra: &[&str]) {
     assert!(err.contains(&*missing), "{process}: {err}");
 }
 
-/// Checks that `--check` of the process binary `exe` rejects each `(settings, key)`: exit
-/// code 2 and a message naming the key. `extra` as in [`assert_child_contract`].
+/// Checks that `--check` of the process binary `exe` rejects each `(settings, key)` for its
+/// value: exit code 2 and a message naming the key (not an unknown-key error). `extra` as in [`assert_child_contract`].
 pub fn assert_check_rejects(exe: &str, process: &str, extra: &[&str], cases: &[(&str, &str)]) {
     let scratch = Scratch::new(&format!("rejects_{process}"));
     for (settings, key) in cases {
@@ -162,6 +162,11 @@ pub fn assert_check_rejects(exe: &str, process: &str, extra: &[&str], cases: &[(
             .collect();
         let (code, _, err) = run_to_end(Path::new(exe), &args);
         assert_eq!(code, 2, "{process} accepted {settings:?}: {err}");
+        // A misspelt key would be rejected too, for the wrong reason.
+        assert!(
+            !err.contains("unknown field"),
+            "{process}: {settings:?} is not a settings key: {err}"
+        );
         assert!(
             err.contains(key),
             "{process}: {settings:?}: no `{key}` in: {err}"

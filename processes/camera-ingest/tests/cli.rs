@@ -5,3 +5,17 @@
 fn the_binary_keeps_the_child_contract() {
     dexpipe_tests::assert_child_contract(env!("CARGO_BIN_EXE_camera-ingest"), "camera-ingest", &[]);
 }
+
+#[test]
+fn check_rejects_bad_settings_naming_the_key() {
+    dexpipe_tests::assert_check_rejects(
+        env!("CARGO_BIN_EXE_camera-ingest"),
+        "camera-ingest",
+        &[],
+        &[
+            ("source = \"files\"\n", "directory"),
+            ("horizontal_fov_deg = 200.0\n", "horizontal_fov_deg"),
+            ("object = \"mask\"\n", "mask_path"),
+        ],
+    );
+}

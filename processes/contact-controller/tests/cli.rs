@@ -9,3 +9,13 @@ fn the_binary_keeps_the_child_contract() {
         &[],
     );
 }
+
+#[test]
+fn check_rejects_bad_settings_naming_the_key() {
+    dexpipe_tests::assert_check_rejects(
+        env!("CARGO_BIN_EXE_contact-controller"),
+        "contact-controller",
+        &[],
+        &[("stale_limit_periods = 0\n", "stale_limit_periods")],
+    );
+}

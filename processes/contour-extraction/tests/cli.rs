@@ -9,3 +9,19 @@ fn the_binary_keeps_the_child_contract() {
         &[],
     );
 }
+
+#[test]
+fn check_rejects_bad_settings_naming_the_key() {
+    dexpipe_tests::assert_check_rejects(
+        env!("CARGO_BIN_EXE_contour-extraction"),
+        "contour-extraction",
+        &[],
+        &[
+            ("min_object_area_px2 = -1.0\n", "min_object_area_px2"),
+            (
+                "threshold = \"fixed\"\nfixed_threshold = 255\n",
+                "fixed_threshold",
+            ),
+        ],
+    );
+}

@@ -21,7 +21,6 @@ fn check_rejects_bad_settings_naming_the_key() {
             ("method = \"newton\"\n", "method"),
             ("rate_hz = -5.0\n", "rate_hz"),
             ("mu_override = 0.0\n", "mu_override"),
-            ("friction = 0.3\n", "friction"),
         ],
     );
 }

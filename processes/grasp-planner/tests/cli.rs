@@ -15,7 +15,6 @@ fn check_rejects_bad_settings_naming_the_key() {
         &[
             ("mu = -1.0\n", "mu"),
             ("goal = [0, 0, 5]\n", "goal"),
-            ("friction = 0.3\n", "friction"),
         ],
     );
 }

@@ -9,3 +9,13 @@ fn the_binary_keeps_the_child_contract() {
         &[],
     );
 }
+
+#[test]
+fn check_rejects_bad_settings_naming_the_key() {
+    dexpipe_tests::assert_check_rejects(
+        env!("CARGO_BIN_EXE_plant-simulator"),
+        "plant-simulator",
+        &[],
+        &[("speedup = 0.0\n", "speedup")],
+    );
+}
