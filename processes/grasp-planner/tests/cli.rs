@@ -12,9 +12,6 @@ fn check_rejects_bad_settings_naming_the_key() {
         env!("CARGO_BIN_EXE_grasp-planner"),
         "grasp-planner",
         &[],
-        &[
-            ("mu = -1.0\n", "mu"),
-            ("goal = [0, 0, 5]\n", "goal"),
-        ],
+        &[("mu = -1.0\n", "mu"), ("goal = [0, 0, 5]\n", "goal")],
     );
 }
