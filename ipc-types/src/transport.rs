@@ -880,8 +880,105 @@ pub enum Stop {
 
 /// An attachment of a [`Waiter`]; ask [`Woken::fired`] whether it fired.
 pub struct Attachment<'w, 'a> {
+    // Field order matters: the guard (which detaches the timer's descriptor from the wait
+    // set) is dropped before the timer it refers to.
     guard: WaitSetGuard<'w, 'a, Ipc>,
+    /// The timer of an [`Waiter::every`] attachment, and the waiter that drains it.
+    timer: Option<(Box<IntervalTimer>, &'w Waiter)>,
 }
+
+impl Drop for Attachment<'_, '_> {
+    fn drop(&mut self) {
+        if let Some((timer, waiter)) = &self.timer {
+            let raw = timer.raw();
+            waiter.timers.borrow_mut().retain(|(_, fd)| *fd != raw);
+        }
+    }
+}
+
+/// A periodic timer on `CLOCK_MONOTONIC`: a Linux timerfd firing on the absolute grid
+/// `start + k * period`, attached to the wait set as a file descriptor.
+///
+/// iceoryx2 0.10's own `attach_interval` wakes through its epoll timeout, which it rounds up to
+/// whole milliseconds: a 1 ms interval fired up to 1 ms late, and a 1 kHz loop on it ran at
+/// about 930 Hz with a median period error of 130 us (`loop_timing` bench). A timerfd is a
+/// kernel high-resolution timer, so the period holds.
+#[derive(Debug)]
+struct IntervalTimer {
+    fd: FileDescriptor,
+}
+
+impl IntervalTimer {
+    fn new(period: Duration) -> Result<Self, TransportError> {
+        let err = |what: &str| TransportError::Wait {
+            reason: format!("{what}: {}", std::io::Error::last_os_error()),
+        };
+        if period.is_zero() {
+            return Err(TransportError::Wait {
+                reason: "an interval of zero".into(),
+            });
+        }
+        // SAFETY: timerfd_create has no memory effects; the result is checked.
+        let raw = unsafe {
+            libc::timerfd_create(
+                libc::CLOCK_MONOTONIC,
+                libc::TFD_NONBLOCK | libc::TFD_CLOEXEC,
+            )
+        };
+        if raw < 0 {
+            return Err(err("timerfd_create"));
+        }
+        // SAFETY: `raw` is a new descriptor that nothing else owns; FileDescriptor closes it.
+        let fd = unsafe { FileDescriptor::new_unchecked(raw) };
+        let mut now = libc::timespec {
+            tv_sec: 0,
+            tv_nsec: 0,
+        };
+        // SAFETY: writes the current time into `now`.
+        if unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut now) } != 0 {
+            return Err(err("clock_gettime"));
+        }
+        let timespec = |d: Duration| libc::timespec {
+            tv_sec: d.as_secs() as libc::time_t,
+            tv_nsec: libc::c_long::from(d.subsec_nanos() as i32),
+        };
+        let now = Duration::new(now.tv_sec as u64, now.tv_nsec as u32);
+        let spec = libc::itimerspec {
+            it_interval: timespec(period),
+            it_value: timespec(now + period),
+        };
+        // SAFETY: `raw` is our timerfd; `spec` is a valid itimerspec; no old value is asked.
+        let set = unsafe {
+            libc::timerfd_settime(raw, libc::TFD_TIMER_ABSTIME, &spec, core::ptr::null_mut())
+        };
+        if set != 0 {
+            return Err(err("timerfd_settime"));
+        }
+        Ok(Self { fd })
+    }
+
+    fn raw(&self) -> i32 {
+        // SAFETY: only reads the descriptor's number; it stays owned by `self.fd`.
+        unsafe { self.fd.native_handle() }
+    }
+}
+
+/// Reads a fired timerfd's expiration count, so that it stops being readable until the next
+/// expiration (the wait set's epoll is level-triggered).
+fn drain_timer(raw: i32) {
+    let mut expirations = [0u8; 8];
+    // SAFETY: reads at most 8 bytes into a buffer of 8; a non-blocking descriptor with nothing
+    // to read returns EAGAIN, which is fine.
+    let _ = unsafe { libc::read(raw, expirations.as_mut_ptr().cast(), expirations.len()) };
+}
+
+impl FileDescriptorBased for IntervalTimer {
+    fn file_descriptor(&self) -> &FileDescriptor {
+        &self.fd
+    }
+}
+
+impl SynchronousMultiplexing for IntervalTimer {}
 
 /// The attachments that fired in one [`Waiter::wait`].
 #[derive(Default)]
@@ -908,6 +1005,8 @@ impl Woken {
 /// SIGTERM.
 pub struct Waiter {
     waitset: WaitSet<Ipc>,
+    /// The timers of [`Waiter::every`] attachments, drained when they fire.
+    timers: RefCell<Vec<(WaitSetAttachmentId<Ipc>, i32)>>,
 }
 
 impl Waiter {
@@ -919,7 +1018,10 @@ impl Waiter {
             .map_err(|err| TransportError::Wait {
                 reason: format!("{err:?}"),
             })?;
-        Ok(Self { waitset })
+        Ok(Self {
+            waitset,
+            timers: RefCell::new(Vec::new()),
+        })
     }
 
     /// Wakes when `source` receives a message.
@@ -933,7 +1035,7 @@ impl Waiter {
             .map_err(|err| TransportError::Wait {
                 reason: format!("{err:?}"),
             })?;
-        Ok(Attachment { guard })
+        Ok(Attachment { guard, timer: None })
     }
 
     /// Wakes when `source` receives a message, and also when nothing arrived for `deadline`.
@@ -948,18 +1050,30 @@ impl Waiter {
             .map_err(|err| TransportError::Wait {
                 reason: format!("{err:?}"),
             })?;
-        Ok(Attachment { guard })
+        Ok(Attachment { guard, timer: None })
     }
 
-    /// Wakes every `period`.
+    /// Wakes every `period`, on a fixed grid from now (a late wake-up does not shift the
+    /// next one), to the precision of the kernel's high-resolution timers.
     pub fn every(&self, period: Duration) -> Result<Attachment<'_, 'static>, TransportError> {
-        let guard = self
-            .waitset
-            .attach_interval(period)
-            .map_err(|err| TransportError::Wait {
-                reason: format!("{err:?}"),
-            })?;
-        Ok(Attachment { guard })
+        let timer = Box::new(IntervalTimer::new(period)?);
+        // SAFETY: the reference outlives its use: the guard that holds it is dropped before
+        // the boxed timer (field order of `Attachment`), the box is never moved out or
+        // replaced, and moving the `Attachment` does not move the timer's heap allocation.
+        let timer_ref: &'static IntervalTimer = unsafe { &*core::ptr::from_ref(timer.as_ref()) };
+        let guard =
+            self.waitset
+                .attach_notification(timer_ref)
+                .map_err(|err| TransportError::Wait {
+                    reason: format!("{err:?}"),
+                })?;
+        self.timers
+            .borrow_mut()
+            .push((WaitSetAttachmentId::from_guard(&guard), timer.raw()));
+        Ok(Attachment {
+            guard,
+            timer: Some((timer, self)),
+        })
     }
 
     /// Waits until an attachment fires or `timeout` passes, and records what fired in `woken`.
@@ -970,10 +1084,14 @@ impl Waiter {
         woken: &mut Woken,
     ) -> Result<Result<(), Stop>, TransportError> {
         woken.ids.clear();
+        let timers = self.timers.borrow();
         let result = self
             .waitset
             .wait_and_process_once_with_timeout(
                 |id| {
+                    if let Some((_, raw)) = timers.iter().find(|(timer, _)| *timer == id) {
+                        drain_timer(*raw);
+                    }
                     woken.ids.push(id);
                     CallbackProgression::Continue
                 },

@@ -265,3 +265,42 @@ fn text_fields_cut_at_character_boundaries() {
     write_text(&mut buffer, "ab");
     assert_eq!(&buffer, b"ab\0\0\0");
 }
+
+#[test]
+fn intervals_fire_on_their_own_period_and_stop_when_dropped() {
+    let waiter = Waiter::new().unwrap();
+    let fast = waiter.every(Duration::from_millis(5)).unwrap();
+    let slow = waiter.every(Duration::from_millis(13)).unwrap();
+    let mut woken = Woken::default();
+    let started = std::time::Instant::now();
+    let (mut fast_count, mut slow_count, mut wakes) = (0u32, 0u32, 0u32);
+    while fast_count < 20 {
+        waiter
+            .wait(Duration::from_secs(5), &mut woken)
+            .unwrap()
+            .unwrap();
+        wakes += 1;
+        assert!(!woken.is_empty(), "a 5 ms interval let a 5 s wait time out");
+        fast_count += u32::from(woken.fired(&fast));
+        slow_count += u32::from(woken.fired(&slow));
+    }
+    // A fired timer is drained: it does not fire again before its next period. (A bound
+    // from below on the elapsed time, so a loaded machine cannot fail it.)
+    assert!(
+        started.elapsed() >= Duration::from_millis(95),
+        "20 periods of 5 ms in {:?}",
+        started.elapsed()
+    );
+    assert!(slow_count >= 1 && slow_count <= fast_count, "{slow_count}");
+    assert!(wakes <= fast_count + slow_count, "{wakes} wakes");
+
+    drop(fast);
+    drop(slow);
+    // (A wait set with nothing attached refuses to wait.)
+    let _idle = waiter.every(Duration::from_secs(60)).unwrap();
+    waiter
+        .wait(Duration::from_millis(30), &mut woken)
+        .unwrap()
+        .unwrap();
+    assert!(woken.is_empty(), "a dropped interval still fired");
+}

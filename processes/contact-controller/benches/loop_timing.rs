@@ -4,8 +4,12 @@
 //! - round trip: the time at which the plant receives a `control/command`, minus the stamp of
 //!   the `plant/state` it answers (matched by `state_seq`; the command's `origin_stamp_ns` is
 //!   that stamp);
-//! - control-period jitter: `|interval between consecutive commands - 1 ms|`, from the
-//!   commands' publish stamps.
+//! - answer-period jitter: `|interval between consecutive answers - 1 ms|`, from the publish
+//!   stamps of the commands that answer a new state (the controller steps on each state);
+//! - the peer, the plant's own period jitter: the same for its `plant/state` stamps. The
+//!   controller answers states, so its period cannot be steadier than the plant's;
+//! - commands sent on the controller's own timer, when no new state came in a period (its
+//!   watchdog path), are counted, not mixed into the jitter.
 //!
 //! The controller thread runs the real node loop (`contact_controller::node::run_until`); the
 //! plant thread runs the plant-simulator's `PlantNode` on its own 1 kHz interval and records
@@ -25,8 +29,10 @@ const PERIOD: Duration = Duration::from_millis(1);
 
 struct Samples {
     round_trip_ns: Vec<u64>,
-    jitter_ns: Vec<u64>,
+    answer_jitter_ns: Vec<u64>,
+    plant_jitter_ns: Vec<u64>,
     commands: u64,
+    timer_commands: u64,
     states: u64,
     unanswered_states: u64,
 }
@@ -42,13 +48,17 @@ fn plant_thread(prefix: String, until: Instant) -> Samples {
     let mut woken = Woken::default();
     let mut samples = Samples {
         round_trip_ns: Vec::with_capacity(70_000),
-        jitter_ns: Vec::with_capacity(70_000),
+        answer_jitter_ns: Vec::with_capacity(70_000),
+        plant_jitter_ns: Vec::with_capacity(70_000),
         commands: 0,
+        timer_commands: 0,
         states: 0,
         unanswered_states: 0,
     };
     let mut answered: HashSet<u64> = HashSet::new();
-    let mut last_command_stamp: Option<u64> = None;
+    let mut last_answer_stamp: Option<u64> = None;
+    let mut last_state_stamp: Option<u64> = None;
+    let period_ns = PERIOD.as_nanos() as u64;
     // Skip the first half second (start-up, page faults).
     let warm_up = Instant::now() + Duration::from_millis(500);
     while Instant::now() < until {
@@ -65,20 +75,23 @@ fn plant_thread(prefix: String, until: Instant) -> Samples {
                 let now = monotonic_now_ns();
                 let measuring = Instant::now() >= warm_up;
                 samples.commands += 1;
-                if measuring {
-                    if c.state_seq > 0 && answered.insert(c.state_seq) {
+                let answers_a_new_state = c.state_seq > 0 && answered.insert(c.state_seq);
+                if !answers_a_new_state {
+                    if measuring {
+                        samples.timer_commands += 1;
+                    }
+                } else {
+                    if measuring {
                         samples
                             .round_trip_ns
                             .push(now.saturating_sub(c.header.origin_stamp_ns));
+                        if let Some(prev) = last_answer_stamp {
+                            let dt = c.header.stamp_ns.saturating_sub(prev);
+                            samples.answer_jitter_ns.push(dt.abs_diff(period_ns));
+                        }
                     }
-                    if let Some(prev) = last_command_stamp {
-                        let dt = c.header.stamp_ns.saturating_sub(prev);
-                        samples
-                            .jitter_ns
-                            .push(dt.abs_diff(PERIOD.as_nanos() as u64));
-                    }
+                    last_answer_stamp = Some(c.header.stamp_ns);
                 }
-                last_command_stamp = Some(c.header.stamp_ns);
                 newest = Some(*c);
             }
             if let Some(c) = newest {
@@ -90,7 +103,15 @@ fn plant_thread(prefix: String, until: Instant) -> Samples {
             states
                 .publish(None, |m| PlantNode::fill(&state, m))
                 .expect("publish");
+            // The stamp is taken inside `publish`; this is within a microsecond of it.
+            let stamp_ns = monotonic_now_ns();
             samples.states += 1;
+            if let (Some(prev), true) = (last_state_stamp, Instant::now() >= warm_up) {
+                samples
+                    .plant_jitter_ns
+                    .push(stamp_ns.saturating_sub(prev).abs_diff(period_ns));
+            }
+            last_state_stamp = Some(stamp_ns);
         }
     }
     let measured_states = samples.states.saturating_sub(500);
@@ -128,22 +149,30 @@ fn main() {
     let mut samples = plant.join().expect("plant thread");
     controller.join().expect("controller thread");
     let (rt50, rt99, rtmax) = percentiles(&mut samples.round_trip_ns);
-    let (j50, j99, jmax) = percentiles(&mut samples.jitter_ns);
+    let (j50, j99, jmax) = percentiles(&mut samples.answer_jitter_ns);
+    let (p50, p99, pmax) = percentiles(&mut samples.plant_jitter_ns);
     println!(
         "closed loop over IPC at 1 kHz for {seconds:.0} s: {} states, {} commands, {} round trips \
-         measured, {} states unanswered (after a 0.5 s warm-up)",
+         measured, {} states unanswered, {} commands on the controller's own timer (after a 0.5 s \
+         warm-up)",
         samples.states,
         samples.commands,
         samples.round_trip_ns.len(),
-        samples.unanswered_states
+        samples.unanswered_states,
+        samples.timer_commands
     );
     println!();
     println!("| quantity | p50 (us) | p99 (us) | max (us) |");
     println!("|---|---|---|---|");
     println!("| plant/state -> control/command round trip | {rt50:.1} | {rt99:.1} | {rtmax:.1} |");
-    println!("| control-period jitter, abs(interval - 1 ms) | {j50:.1} | {j99:.1} | {jmax:.1} |");
+    println!("| answer-period jitter, abs(interval - 1 ms) | {j50:.1} | {j99:.1} | {jmax:.1} |");
+    println!("| plant's own period jitter, abs(interval - 1 ms) (peer) | {p50:.1} | {p99:.1} | {pmax:.1} |");
     println!();
     println!("HandController::step alone: see `cargo bench -p contact-controller --bench controller_step`.");
+    // iceoryx2 keeps one node-counter file per prefix; remove it as the supervisor does.
+    if let Err(err) = ipc_types::admin::remove_stale_resources(&prefix) {
+        eprintln!("cleanup of {prefix} failed: {err}");
+    }
     let left = ipc_types::admin::resource_files(&prefix);
     if !left.is_empty() {
         eprintln!("warning: resources left under {prefix}: {left:?}");
