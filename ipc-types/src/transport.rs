@@ -987,12 +987,11 @@ pub struct Woken {
 }
 
 impl Woken {
-    /// True when `attachment` fired (an event arrived, its interval elapsed, or its deadline
-    /// was missed).
+    /// True when `attachment` fired (a message arrived, or its interval elapsed).
     pub fn fired(&self, attachment: &Attachment<'_, '_>) -> bool {
-        self.ids.iter().any(|id| {
-            id.has_event_from(&attachment.guard) || id.has_missed_deadline(&attachment.guard)
-        })
+        self.ids
+            .iter()
+            .any(|id| id.has_event_from(&attachment.guard))
     }
 
     /// True when nothing fired (the wait timed out).
@@ -1032,21 +1031,6 @@ impl Waiter {
         let guard = self
             .waitset
             .attach_notification(source.listener())
-            .map_err(|err| TransportError::Wait {
-                reason: format!("{err:?}"),
-            })?;
-        Ok(Attachment { guard, timer: None })
-    }
-
-    /// Wakes when `source` receives a message, and also when nothing arrived for `deadline`.
-    pub fn attach_with_deadline<'w, 'a>(
-        &'w self,
-        source: &'a impl Wakeable,
-        deadline: Duration,
-    ) -> Result<Attachment<'w, 'a>, TransportError> {
-        let guard = self
-            .waitset
-            .attach_deadline(source.listener(), deadline)
             .map_err(|err| TransportError::Wait {
                 reason: format!("{err:?}"),
             })?;
