@@ -6,8 +6,9 @@
 //! The sender writes the whole payload, then takes the stamp and sends; the receiver takes
 //! its time once it holds the message (for the socket: once the whole payload has been read
 //! out of the kernel), then reads the payload (one byte per 4 KiB page, so every page is
-//! touched). Whatever the payload, a message starts every 4 ms. Sender and receiver are two
-//! threads with their own iceoryx2 nodes; both stamps come from CLOCK_MONOTONIC. Run: `cargo bench -p ipc-types --bench transport`.
+//! touched). Whatever the payload, a message starts every 4 ms (`DEXPIPE_BENCH_PERIOD_US`
+//! overrides it). Sender and receiver are two threads with their own iceoryx2 nodes; both
+//! stamps come from CLOCK_MONOTONIC. Run: `cargo bench -p ipc-types --bench transport`.
 
 use std::io::{Read, Write};
 use std::os::unix::net::UnixStream;
@@ -53,6 +54,16 @@ fn touch(pixels: &[u8]) -> u64 {
 const LATENCY_SAMPLES: usize = 500;
 const LATENCY_PERIOD: Duration = Duration::from_millis(4);
 
+/// The latency period: [`LATENCY_PERIOD`], or `DEXPIPE_BENCH_PERIOD_US` microseconds (to see
+/// how the receiver's sleep changes its wake-up time).
+fn latency_period() -> Duration {
+    std::env::var("DEXPIPE_BENCH_PERIOD_US")
+        .ok()
+        .and_then(|us| us.parse::<u64>().ok())
+        .filter(|&us| us > 0)
+        .map_or(LATENCY_PERIOD, Duration::from_micros)
+}
+
 /// Starts a message every `period`, however long writing it took.
 struct Pace {
     period: Duration,
@@ -90,7 +101,7 @@ fn stats(mut lat_ns: Vec<u64>) -> Stats {
 }
 
 fn iceoryx_latency(prefix: &str, bytes: usize, mode: Mode) -> Stats {
-    let (count, period) = (LATENCY_SAMPLES, LATENCY_PERIOD);
+    let (count, period) = (LATENCY_SAMPLES, latency_period());
     let ready = Arc::new(AtomicBool::new(false));
     let receiver = {
         let prefix = prefix.to_string();
@@ -145,7 +156,7 @@ fn iceoryx_latency(prefix: &str, bytes: usize, mode: Mode) -> Stats {
 }
 
 fn socket_latency(bytes: usize) -> Stats {
-    let (count, period) = (LATENCY_SAMPLES, LATENCY_PERIOD);
+    let (count, period) = (LATENCY_SAMPLES, latency_period());
     let (mut tx, mut rx) = UnixStream::pair().expect("socketpair");
     let receiver = std::thread::spawn(move || {
         let mut buffer = vec![0u8; 8 + bytes];
@@ -246,8 +257,9 @@ fn main() {
     // `cargo bench` passes `--bench`; a filter argument is not supported.
     let prefix = format!("dxbench_{}_", std::process::id());
     println!(
-        "transport one-way latency (us) and throughput, {} cores",
-        std::thread::available_parallelism().map_or(0, |n| n.get())
+        "transport one-way latency (us) and throughput, {} cores, a message every {} us",
+        std::thread::available_parallelism().map_or(0, |n| n.get()),
+        latency_period().as_micros()
     );
     println!();
     println!("| payload | transport | p50 us | p99 us | max us | msgs/s | GB/s |");
