@@ -18,6 +18,9 @@ name = "{name}"
 grace_period_s = 3.0
 heartbeat_timeout_s = 1.5
 
+[hand]
+fingers = 3
+
 [processes.plant-simulator]
 binary = "plant-simulator"
 source = true
@@ -25,7 +28,6 @@ restart = "on-failure"
 restart_backoff_s = 0.5
 {tap_dep}
 [processes.plant-simulator.settings]
-num_fingers = 3
 realtime = true
 speedup = 1.0
 [processes.plant-simulator.settings.camera]
@@ -35,7 +37,6 @@ approach_s = 0.2
 binary = "contact-controller"
 depends_on = ["plant-simulator"]
 [processes.contact-controller.settings]
-num_fingers = 3
 force_setpoint_n = {FORCE_SETPOINT_N}
 stale_limit_periods = 3
 "#,

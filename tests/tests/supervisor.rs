@@ -431,4 +431,14 @@ fn bad_configs_fail_clearly_before_anything_starts() {
         &format!("{good}[processes.test-sink.settings]\nresullt = \"x\"\n"),
         &["processes.test-sink.settings", "resullt"],
     );
+    // A process table repeating the world, which is declared once for every process.
+    run_bad(
+        &format!("{good}[processes.test-sink.settings.world.object]\nmass_kg = 1.0\n"),
+        &["processes.test-sink.settings.world", "declared once"],
+    );
+    // A value of the world out of range, named from the top of the file.
+    run_bad(
+        &format!("{good}[world.object]\nmass_kg = -1.0\n"),
+        &["world.object.mass_kg"],
+    );
 }

@@ -216,7 +216,7 @@ fn synthetic_run(name: &str, width: u32, height: u32, rate_hz: f64, frames: u64)
     let scratch = Scratch::new(name);
     let prefix = unique_prefix(name);
     let cfg = config(&format!(
-        "source = \"synthetic\"\ncamera_pose = \"scripted\"\nwidth_px = {width}\nheight_px = {height}\nrate_hz = {rate_hz}\nframe_count = {frames}\nnoise_sigma_grey = 2.0"
+        "source = \"synthetic\"\ncamera_pose = \"scripted\"\nwidth_px = {width}\nheight_px = {height}\nrate_hz = {rate_hz}\nframe_count = {frames}\n[processes.camera-ingest.settings.render]\nnoise_sigma_grey = 2.0"
     ));
     let (seen, code, output) =
         run_and_probe(&scratch, &prefix, &cfg, frames as usize, false, false);
@@ -282,11 +282,14 @@ restart = "never"
 stop_after = ["contour-extraction"]
 [processes.grasp-tracker.settings]
 method = "homography"
+[world.object]
+shape = { kind = "l_bracket" }
+[hand]
 fingers = 2
 "#;
     let cfg = config_with(
         &format!(
-            "source = \"synthetic\"\ncamera_pose = \"scripted\"\nobject = \"concave\"\nrate_hz = 20.0\nframe_count = {frames}\nnoise_sigma_grey = 2.0"
+            "source = \"synthetic\"\ncamera_pose = \"scripted\"\nrate_hz = 20.0\nframe_count = {frames}\n[processes.camera-ingest.settings.render]\nnoise_sigma_grey = 2.0"
         ),
         tracker,
         r#", "grasp-tracker""#,

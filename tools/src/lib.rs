@@ -18,6 +18,14 @@ use std::path::{Path, PathBuf};
 
 use serde::de::DeserializeOwned;
 
+/// Parses a command-line value the way the pipeline file spells it (`bright_object`): the
+/// library's own enum, one casing everywhere. For clap's `value_parser`.
+pub fn parse_setting<T: DeserializeOwned>(value: &str) -> Result<T, String> {
+    use serde::de::IntoDeserializer;
+    T::deserialize(IntoDeserializer::<serde::de::value::Error>::into_deserializer(value))
+        .map_err(|e| e.to_string())
+}
+
 /// Why a command could not produce an answer.
 #[derive(Debug, thiserror::Error)]
 pub enum ToolError {

@@ -24,7 +24,6 @@
 
 mod camera;
 mod file_source;
-pub mod node;
 mod path;
 mod render;
 mod shape;
@@ -32,10 +31,11 @@ mod shape;
 pub use camera::{
     image_from_plane, look_at, project, Intrinsics, MAX_FRAME_SIZE_PX, MIN_FRAME_SIZE_PX,
 };
+pub use dexpipe_world::Polygon;
 pub use file_source::{FileSource, FRAME_EXTENSIONS};
 pub use path::{CameraPoseSource, ScriptedPath, Waypoint};
 pub use render::{FrameGeometry, FrameLayout, PlanarPose, RenderOptions, Renderer, Scene};
-pub use shape::{Mask, ObjectShape, Polygon};
+pub use shape::{Mask, ObjectShape};
 
 /// The default frame rate, in Hz.
 pub const DEFAULT_RATE_HZ: f64 = 30.0;

@@ -34,9 +34,12 @@ pub struct Scene {
 /// How frames look. The default is a bright object (grey 200) on a dark background (grey 40),
 /// 4x4 anti-aliasing, no gradient, no noise: contour-extraction's default polarity
 /// (`BrightObject`) matches it.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct RenderOptions {
+    /// Grey level of the object.
     pub object_grey: u8,
+    /// Grey level of the background.
     pub background_grey: u8,
     /// Anti-aliasing: sub-scanlines per pixel row (with exact horizontal coverage) for
     /// polygons, samples per axis for masks; 1 = off (a pixel is object when its centre is

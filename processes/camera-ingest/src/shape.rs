@@ -1,7 +1,10 @@
-//! The planar objects: polygons (the thesis ellipse, a concave example, any user polygon) and
-//! mask images, in the object frame on the world plane z = 0.
+//! The planar object as the renderer draws it: the `[world]` shape's polygon
+//! (`dexpipe_world::Polygon`: the thesis ellipse, the L bracket, any user polygon) or a mask
+//! image, in the object frame on the world plane z = 0.
 
 use std::path::Path;
+
+use dexpipe_world::{Polygon, Shape};
 
 use crate::CameraError;
 
@@ -15,101 +18,40 @@ pub enum ObjectShape {
 }
 
 impl ObjectShape {
-    /// The ellipse of the thesis (ch. 1, Example 1, and ch. 3's tracked object):
-    /// x = s cos t, y = 3 s sin t, as a polygon of `segments` vertices. The thesis gives it
-    /// without units; `scale_m` sets s (e.g. 0.02 m gives a 4 cm x 12 cm ellipse, the
-    /// default of [`ObjectShape::default`]). 512 segments deviate from the true ellipse by less
-    /// than 3 s 2e-5.
-    pub fn thesis_ellipse(scale_m: f64, segments: usize) -> Result<Self, CameraError> {
-        if !(scale_m.is_finite() && scale_m > 0.0) || segments < 3 {
-            return Err(CameraError::Shape(format!(
-                "ellipse needs scale_m > 0 and >= 3 segments, got {scale_m} and {segments}"
-            )));
+    /// The shape of `[world.object]`: its polygon, or its mask image read from disk.
+    pub fn from_world(shape: &Shape) -> Result<Self, CameraError> {
+        match shape {
+            Shape::Mask {
+                path,
+                metres_per_pixel,
+            } => Mask::from_file(path, *metres_per_pixel).map(ObjectShape::Mask),
+            other => match other.polygon() {
+                Some(polygon) => polygon
+                    .map(ObjectShape::Polygon)
+                    .map_err(|e| CameraError::Shape(e.to_string())),
+                None => Err(CameraError::Shape(format!("no polygon for {other:?}"))),
+            },
         }
-        let vertices_m = (0..segments)
-            .map(|i| {
-                let t = std::f64::consts::TAU * i as f64 / segments as f64;
-                [scale_m * t.cos(), 3.0 * scale_m * t.sin()]
-            })
-            .collect();
-        Polygon::new(vertices_m).map(ObjectShape::Polygon)
     }
 
-    /// A concave example: an L-shaped bracket, 8 cm x 6 cm with 2 cm wide arms, its bounding
-    /// box centred on the object origin.
+    /// The ellipse of the thesis (ch. 1, Example 1, and ch. 3's tracked object):
+    /// x = s cos t, y = 3 s sin t, as a polygon of `segments` vertices (`scale_m` = s).
+    pub fn thesis_ellipse(scale_m: f64, segments: usize) -> Result<Self, CameraError> {
+        Polygon::ellipse(scale_m, 3.0 * scale_m, segments)
+            .map(ObjectShape::Polygon)
+            .map_err(|e| CameraError::Shape(e.to_string()))
+    }
+
+    /// The concave example of [`Shape::LBracket`].
     pub fn concave_example() -> Self {
-        let l = [
-            [0.0, 0.0],
-            [0.08, 0.0],
-            [0.08, 0.02],
-            [0.02, 0.02],
-            [0.02, 0.06],
-            [0.0, 0.06],
-        ];
-        ObjectShape::Polygon(Polygon {
-            vertices_m: l.iter().map(|[x, y]| [x - 0.04, y - 0.03]).collect(),
-        })
+        ObjectShape::Polygon(Polygon::l_bracket())
     }
 }
 
 impl Default for ObjectShape {
-    /// The thesis ellipse with s = 0.02 m and 512 segments.
+    /// The default world's object: the thesis ellipse with s = 0.02 m.
     fn default() -> Self {
-        let vertices_m = (0..512)
-            .map(|i| {
-                let t = std::f64::consts::TAU * f64::from(i) / 512.0;
-                [0.02 * t.cos(), 0.06 * t.sin()]
-            })
-            .collect();
-        ObjectShape::Polygon(Polygon { vertices_m })
-    }
-}
-
-/// A simple polygon, vertices in m in the object frame, either orientation.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Polygon {
-    vertices_m: Vec<[f64; 2]>,
-}
-
-impl Polygon {
-    /// At least three finite vertices enclosing a non-zero area.
-    pub fn new(vertices_m: Vec<[f64; 2]>) -> Result<Self, CameraError> {
-        if vertices_m.len() < 3 {
-            return Err(CameraError::Shape(format!(
-                "a polygon needs >= 3 vertices, got {}",
-                vertices_m.len()
-            )));
-        }
-        if let Some(i) = vertices_m
-            .iter()
-            .position(|v| !(v[0].is_finite() && v[1].is_finite()))
-        {
-            return Err(CameraError::Shape(format!(
-                "polygon vertex {i} is not finite"
-            )));
-        }
-        let p = Polygon { vertices_m };
-        if p.area_m2() <= 0.0 {
-            return Err(CameraError::Shape("the polygon encloses no area".into()));
-        }
-        Ok(p)
-    }
-
-    pub fn vertices_m(&self) -> &[[f64; 2]] {
-        &self.vertices_m
-    }
-
-    /// Enclosed area (shoelace), in m^2.
-    pub fn area_m2(&self) -> f64 {
-        let n = self.vertices_m.len();
-        let twice: f64 = (0..n)
-            .map(|i| {
-                let a = self.vertices_m[i];
-                let b = self.vertices_m[(i + 1) % n];
-                a[0] * b[1] - b[0] * a[1]
-            })
-            .sum();
-        twice.abs() / 2.0
+        ObjectShape::Polygon(Polygon::default())
     }
 }
 

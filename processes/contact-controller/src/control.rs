@@ -56,8 +56,10 @@ pub enum Mode {
     Force,
 }
 
-/// How the controller decides between position and force control.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// How the controller decides between position and force control (`switching =
+/// "hysteresis"` or `"position"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Switching {
     /// The thesis's hybrid controller: q 0 -> 1 when the (filtered) measured force reaches
     /// gamma2, q 1 -> 0 when it falls to gamma1 (sec. 4.4.3).

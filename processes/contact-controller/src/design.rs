@@ -15,17 +15,12 @@ pub enum DesignError {
     },
 }
 
-/// What the designer is given: the environment, the task and the free choices.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DesignRequest {
-    /// Contact stiffness k_c, N/m.
-    pub kc_n_per_m: f64,
-    /// Contact damping b_c, N s/m.
-    pub bc_ns_per_m: f64,
-    /// Moving mass m, kg (the thesis uses a unit mass in N, mm, s: 1000 kg in SI).
-    pub mass_kg: f64,
-    /// Desired contact force f_c^d, N.
-    pub force_setpoint_n: f64,
+/// The free choices of the design: also the controller's settings table
+/// `[processes.contact-controller.settings.design]` (every key optional) and the `design`
+/// object of `dexpipe-tool design-controller`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DesignChoices {
     /// p1 of P_o (only the ratio p2/p1 matters: the level sets scale with P).
     pub p1: f64,
     /// p2 of P_o, 0 < p2 < p1.
@@ -56,23 +51,13 @@ pub struct DesignRequest {
     pub saturated_damping_ns_per_m: Option<f64>,
     /// Saturation level u_F of the force controller, N; `None` = 2 f_c^d.
     pub force_saturation_n: Option<f64>,
-    /// Standard deviation of the force measurement the controller will see, N (0 = none);
-    /// sets the contact-detection filter.
-    pub force_noise_sigma_n: f64,
-    /// Control period, s.
-    pub control_period_s: f64,
 }
 
-impl DesignRequest {
-    /// A request with the defaults for every free choice: p2/p1 = 1/400 (the ratio that
-    /// reproduces the k_f and x2* columns of thesis Table 4.1), no margin beyond the level
-    /// set, unsaturated, noise-free, 1 kHz.
-    pub fn new(kc_n_per_m: f64, bc_ns_per_m: f64, mass_kg: f64, force_setpoint_n: f64) -> Self {
+impl Default for DesignChoices {
+    /// p2/p1 = 1/400 (the ratio that reproduces the k_f and x2* columns of thesis Table
+    /// 4.1), no margin beyond the level set, the gains from their rules, unsaturated.
+    fn default() -> Self {
         Self {
-            kc_n_per_m,
-            bc_ns_per_m,
-            mass_kg,
-            force_setpoint_n,
             p1: 1.0,
             p2: 1.0 / 400.0,
             margin_m: 0.0,
@@ -87,8 +72,43 @@ impl DesignRequest {
             position_saturation_n: None,
             saturated_damping_ns_per_m: None,
             force_saturation_n: None,
+        }
+    }
+}
+
+/// What the designer is given: the contact and the finger (in a pipeline, `[hand]`'s), the
+/// task and the free choices. An invalid input is named as in the settings: `design.p2` for a
+/// choice, the request's own field name otherwise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DesignRequest {
+    /// Contact stiffness k_c, N/m.
+    pub kc_n_per_m: f64,
+    /// Contact damping b_c, N s/m.
+    pub bc_ns_per_m: f64,
+    /// Moving mass m, kg (the thesis uses a unit mass in N, mm, s: 1000 kg in SI).
+    pub mass_kg: f64,
+    /// Desired contact force f_c^d, N.
+    pub force_setpoint_n: f64,
+    /// Standard deviation of the force measurement the controller will see, N (0 = none);
+    /// sets the contact-detection filter.
+    pub force_noise_sigma_n: f64,
+    /// Control period, s.
+    pub control_period_s: f64,
+    /// The free choices.
+    pub choices: DesignChoices,
+}
+
+impl DesignRequest {
+    /// A request with the default free choices, noise-free, at 1 kHz.
+    pub fn new(kc_n_per_m: f64, bc_ns_per_m: f64, mass_kg: f64, force_setpoint_n: f64) -> Self {
+        Self {
+            kc_n_per_m,
+            bc_ns_per_m,
+            mass_kg,
+            force_setpoint_n,
             force_noise_sigma_n: 0.0,
             control_period_s: 1e-3,
+            choices: DesignChoices::default(),
         }
     }
 }
@@ -259,13 +279,16 @@ pub fn design(request: &DesignRequest) -> Result<Design, DesignError> {
     let bc = positive("bc_ns_per_m", request.bc_ns_per_m)?;
     let m = positive("mass_kg", request.mass_kg)?;
     let fd = positive("force_setpoint_n", request.force_setpoint_n)?;
-    let p1 = positive("p1", request.p1)?;
-    let p2 = positive("p2", request.p2)?;
+    let p1 = positive("design.p1", request.choices.p1)?;
+    let p2 = positive("design.p2", request.choices.p2)?;
     let period = positive("control_period_s", request.control_period_s)?;
-    if !(request.margin_m.is_finite() && request.margin_m >= 0.0) {
+    if !(request.choices.margin_m.is_finite() && request.choices.margin_m >= 0.0) {
         return Err(DesignError::InvalidInput {
-            field: "margin_m",
-            reason: format!("must be finite and non-negative, got {}", request.margin_m),
+            field: "design.margin_m",
+            reason: format!(
+                "must be finite and non-negative, got {}",
+                request.choices.margin_m
+            ),
         });
     }
     if !(request.force_noise_sigma_n.is_finite() && request.force_noise_sigma_n >= 0.0) {
@@ -277,8 +300,8 @@ pub fn design(request: &DesignRequest) -> Result<Design, DesignError> {
             ),
         });
     }
-    let g1_frac = fraction("gamma1_fraction", request.gamma1_fraction)?;
-    let g2_frac = fraction("gamma2_fraction", request.gamma2_fraction)?;
+    let g1_frac = fraction("design.gamma1_fraction", request.choices.gamma1_fraction)?;
+    let g2_frac = fraction("design.gamma2_fraction", request.choices.gamma2_fraction)?;
     let mut checks = Vec::new();
 
     // Step 1: beta, theta (4.11).
@@ -336,8 +359,8 @@ pub fn design(request: &DesignRequest) -> Result<Design, DesignError> {
         let r2 = (-a1 - root) / (2.0 * a2);
         (r1.min(r2) * m, r1.max(r2) * m)
     };
-    let kf = match request.kf {
-        Some(kf) => positive("kf", kf)?,
+    let kf = match request.choices.kf {
+        Some(kf) => positive("design.kf", kf)?,
         None => -a1 / (2.0 * a2) * m,
     };
     let k = kf / m;
@@ -383,7 +406,7 @@ pub fn design(request: &DesignRequest) -> Result<Design, DesignError> {
         ));
     }
     // gamma1 with the wanted margin (sec. 4.5.1).
-    let g1_max = f_min - request.margin_m * norm;
+    let g1_max = f_min - request.choices.margin_m * norm;
     checks.push(check(
         "(4.18) gamma1 with margin",
         "largest gamma1 for the wanted margin",
@@ -396,7 +419,7 @@ pub fn design(request: &DesignRequest) -> Result<Design, DesignError> {
             "(4.18) gamma1 with margin",
             format!(
                 "the wanted margin {} m exceeds the largest the level set allows, {margin_max} m",
-                request.margin_m
+                request.choices.margin_m
             ),
         ));
     }
@@ -411,29 +434,32 @@ pub fn design(request: &DesignRequest) -> Result<Design, DesignError> {
     ));
 
     // Step 4: position controller (4.8).
-    let kp = match request.kp_n_per_m {
-        Some(v) => positive("kp_n_per_m", v)?,
+    let kp = match request.choices.kp_n_per_m {
+        Some(v) => positive("design.kp_n_per_m", v)?,
         None => m,
     };
-    let kd = match request.kd_ns_per_m {
-        Some(v) => positive("kd_ns_per_m", v)?,
+    let kd = match request.choices.kd_ns_per_m {
+        Some(v) => positive("design.kd_ns_per_m", v)?,
         None => 2.0 * (kp * m).sqrt(),
     };
     checks.push(check("(4.8) k_p > 0", "position gain", kp, ">", 0.0));
     checks.push(check("(4.8) k_d > 0", "position damping", kd, ">", 0.0));
     let gamma2_lo = c * bc * x1f / b;
     let x1d_min = gamma2_lo * (kp + kc) / (kp * kc);
-    let x1d = match request.x1d_m {
-        Some(v) => positive("x1d_m", v)?,
+    let x1d = match request.choices.x1d_m {
+        Some(v) => positive("design.x1d_m", v)?,
         None => {
-            if !(request.x1d_factor.is_finite() && request.x1d_factor > 1.0) {
+            if !(request.choices.x1d_factor.is_finite() && request.choices.x1d_factor > 1.0) {
                 return Err(DesignError::InvalidInput {
-                    field: "x1d_factor",
-                    reason: format!("must be finite and above 1, got {}", request.x1d_factor),
+                    field: "design.x1d_factor",
+                    reason: format!(
+                        "must be finite and above 1, got {}",
+                        request.choices.x1d_factor
+                    ),
                 });
             }
             // Not beyond the point where the position controller alone would push f_c^d.
-            (request.x1d_factor * x1d_min).min(x1f * (kp + kc) / kp)
+            (request.choices.x1d_factor * x1d_min).min(x1f * (kp + kc) / kp)
         }
     };
     checks.push(check(
@@ -483,17 +509,17 @@ pub fn design(request: &DesignRequest) -> Result<Design, DesignError> {
     let impact = c * x1f / b;
 
     // Saturated controllers (sec. 4.7, Theorem 4.7.1), in the unit-mass form of the thesis.
-    let saturation = if request.saturated {
-        let u_p = match request.position_saturation_n {
-            Some(v) => positive("position_saturation_n", v)?,
+    let saturation = if request.choices.saturated {
+        let u_p = match request.choices.position_saturation_n {
+            Some(v) => positive("design.position_saturation_n", v)?,
             None => fd,
         };
-        let k_extra = match request.saturated_damping_ns_per_m {
-            Some(v) => positive("saturated_damping_ns_per_m", v)?,
+        let k_extra = match request.choices.saturated_damping_ns_per_m {
+            Some(v) => positive("design.saturated_damping_ns_per_m", v)?,
             None => u_p / impact,
         };
-        let u_f = match request.force_saturation_n {
-            Some(v) => positive("force_saturation_n", v)?,
+        let u_f = match request.choices.force_saturation_n {
+            Some(v) => positive("design.force_saturation_n", v)?,
             None => 2.0 * fd,
         };
         let (kpn, kdn, kn, kcn, bcn) = (kp / m, kd / m, k_extra / m, kc / m, bc / m);

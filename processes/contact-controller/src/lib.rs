@@ -40,14 +40,13 @@
 pub mod control;
 pub mod design;
 pub mod hand;
-pub mod node;
 pub mod sequencer;
 pub mod watchdog;
 
 pub use control::{
     FingerController, FingerGoal, FingerMeasurement, FingerOutput, Gains, Mode, Switching,
 };
-pub use design::{design, Design, DesignError, DesignRequest};
+pub use design::{design, Design, DesignChoices, DesignError, DesignRequest};
 pub use hand::{
     CommandMode, CommandStatus, HandCommand, HandConfig, HandController, HandFingerCommand,
     PlantSample,

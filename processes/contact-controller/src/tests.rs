@@ -100,11 +100,11 @@ fn verify(d: &Design) {
         "level set is not the largest one: {x1_min}"
     );
     assert!((f_min - d.level_set_force_range_n.0).abs() <= 1e-4 * r.force_setpoint_n);
-    assert!(d.gamma1_n > 0.0 && d.gamma1_n < f_min - r.margin_m * kc.hypot(bc) + 1e-9);
+    assert!(d.gamma1_n > 0.0 && d.gamma1_n < f_min - r.choices.margin_m * kc.hypot(bc) + 1e-9);
     assert!(d.gamma1_n < d.gamma2_n);
     assert!(d.gamma2_n > c * bc * d.x1f_m / b);
     assert!(d.gamma2_n < kc * d.kp_n_per_m / (d.kp_n_per_m + kc) * d.x1d_m);
-    assert!(d.margin_m >= r.margin_m * (1.0 - 1e-9));
+    assert!(d.margin_m >= r.choices.margin_m * (1.0 - 1e-9));
 }
 
 proptest! {
@@ -120,8 +120,8 @@ proptest! {
     ) {
         let mut r = DesignRequest::new(kc, bc, m, fd);
         let free = design(&r).expect("default design");
-        r.margin_m = margin_share * free.margin_max_m;
-        r.saturated = saturated;
+        r.choices.margin_m = margin_share * free.margin_max_m;
+        r.choices.saturated = saturated;
         match design(&r) {
             Ok(d) => verify(&d),
             // The saturated conditions of Theorem 4.7.1 do not hold for every environment; the
@@ -136,7 +136,7 @@ proptest! {
 fn impossible_requests_name_the_constraint() {
     let free = design(&thesis(10.0)).expect("design");
     let mut r = thesis(10.0);
-    r.margin_m = 1.01 * free.margin_max_m;
+    r.choices.margin_m = 1.01 * free.margin_max_m;
     match design(&r) {
         Err(DesignError::Infeasible { constraint, detail }) => {
             assert_eq!(constraint, "(4.18) gamma1 with margin");
@@ -145,9 +145,9 @@ fn impossible_requests_name_the_constraint() {
         other => panic!("{other:?}"),
     }
     let mut r = thesis(10.0);
-    r.p2 = 0.4; // p1/p2 = 2.5 still > 2 + (b_c/k_c)^2, feasible
+    r.choices.p2 = 0.4; // p1/p2 = 2.5 still > 2 + (b_c/k_c)^2, feasible
     assert!(design(&r).is_ok());
-    r.p2 = 0.6; // p1/p2 < 2: the level set reaches zero force
+    r.choices.p2 = 0.6; // p1/p2 < 2: the level set reaches zero force
     assert!(matches!(
         design(&r),
         Err(DesignError::Infeasible {
@@ -156,7 +156,7 @@ fn impossible_requests_name_the_constraint() {
         })
     ));
     let mut r = thesis(10.0);
-    r.kf = Some(free.kf_interval.1 * 1.5);
+    r.choices.kf = Some(free.kf_interval.1 * 1.5);
     assert!(matches!(
         design(&r),
         Err(DesignError::Infeasible {
@@ -165,7 +165,7 @@ fn impossible_requests_name_the_constraint() {
         })
     ));
     let mut r = thesis(10.0);
-    r.x1d_m = Some(0.5 * free.x1d_m / 2.0);
+    r.choices.x1d_m = Some(0.5 * free.x1d_m / 2.0);
     assert!(matches!(
         design(&r),
         Err(DesignError::Infeasible {
@@ -174,7 +174,7 @@ fn impossible_requests_name_the_constraint() {
         })
     ));
     let mut r = thesis(10.0);
-    r.p2 = 2.0;
+    r.choices.p2 = 2.0;
     assert!(matches!(
         design(&r),
         Err(DesignError::Infeasible {

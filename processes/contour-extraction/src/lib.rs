@@ -33,8 +33,9 @@
 //! runs through pixel centres, so a filled convex blob of N pixels with a simple border of B
 //! points has area N - B/2 - 1 (Pick's theorem), not N.
 
+use dexpipe_world::InvalidSetting;
+
 mod moments;
-pub mod node;
 mod threshold;
 
 pub use moments::{polygon_moments, Moments};
@@ -60,25 +61,46 @@ pub enum BorderKind {
     Hole,
 }
 
-/// How the object of interest is chosen among the outer contours.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// How the object of interest is chosen among the outer contours (`selection = "largest"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Selection {
     /// The outer contour of largest area (thesis sec. 3.5, Fig. 3.12).
     #[default]
     Largest,
     /// The outer contour whose centroid is nearest to the last selected centroid; the largest
     /// when nothing was selected before (or after [`ContourExtractor::reset`]).
+    #[serde(rename = "nearest")]
     NearestToLast,
 }
 
-/// Extractor settings.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The extractor's configuration: also the process's settings,
+/// `[processes.contour-extraction.settings]` (every key optional).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct ExtractorConfig {
+    /// `"otsu"` (per frame) or `{ fixed = t }` (low class `0..=t`, `t` in 0..=254).
     pub threshold: ThresholdMode,
+    /// `"bright_object"` or `"dark_object"`.
     pub polarity: Polarity,
+    /// `"largest"` or `"nearest"`.
     pub selection: Selection,
     /// Outer contours enclosing less than this are never selected (noise specks), in px^2.
     pub min_object_area_px2: f64,
+}
+
+impl ExtractorConfig {
+    /// Checks every key.
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
+        InvalidSetting::non_negative("min_object_area_px2", self.min_object_area_px2)?;
+        if self.threshold == ThresholdMode::Fixed(255) {
+            return Err(InvalidSetting::new(
+                "threshold.fixed",
+                "255 leaves nothing in the high class; use 0..=254",
+            ));
+        }
+        Ok(())
+    }
 }
 
 impl Default for ExtractorConfig {
@@ -107,8 +129,8 @@ pub enum ExtractError {
         height: usize,
         stride: usize,
     },
-    #[error("min_object_area_px2 must be finite and >= 0, got {0}")]
-    MinArea(f64),
+    #[error("invalid configuration: {0}")]
+    Config(#[from] InvalidSetting),
 }
 
 /// One border found in a frame.
@@ -227,9 +249,7 @@ pub struct ContourExtractor {
 impl ContourExtractor {
     /// An extractor with the given settings; buffers are sized by the first frame.
     pub fn new(config: ExtractorConfig) -> Result<Self, ExtractError> {
-        if !(config.min_object_area_px2.is_finite() && config.min_object_area_px2 >= 0.0) {
-            return Err(ExtractError::MinArea(config.min_object_area_px2));
-        }
+        config.validate()?;
         Ok(ContourExtractor {
             config,
             labels: Vec::new(),

@@ -4,7 +4,8 @@
 ///
 /// A threshold `t` splits the grey levels into a low class `0..=t` and a high class
 /// `t+1..=255` (the same split as Otsu's method and OpenCV's `THRESH_BINARY`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Polarity {
     /// The object is brighter than the background: foreground is `value > t`. This is the
     /// default, and what camera-ingest's renderer produces with its default options.
@@ -15,7 +16,8 @@ pub enum Polarity {
 }
 
 /// How the threshold is chosen for each frame.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum ThresholdMode {
     /// Otsu's method on the frame's histogram (maximum between-class variance).
     #[default]

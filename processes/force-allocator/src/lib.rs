@@ -32,7 +32,6 @@
 mod active_set;
 mod dual_gradient;
 mod grasp;
-pub mod node;
 mod phase_one;
 mod problem;
 
@@ -72,8 +71,9 @@ pub enum AllocError {
     Numerical(String),
 }
 
-/// The solution method.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// The solution method (`method = "active_set"` or `"dual_gradient"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Method {
     /// Dual active-set method (Goldfarb-Idnani): exact, the default.
     #[default]

@@ -31,7 +31,6 @@
 mod boundary;
 mod closure;
 mod grids;
-pub mod node;
 mod regrasp;
 
 pub use boundary::{plane_from_image, Boundary, MAX_BOUNDARY_POINTS};

@@ -7,8 +7,8 @@ use crate::geometry::{
 use crate::rrp::RrpCoord;
 use crate::TrackError;
 
-/// Most fingers a grasp has (the capacity of `grasp/tracked`).
-pub const MAX_FINGERS: usize = ipc_types::MAX_CONTACTS;
+/// Most fingers a grasp has (the capacity of `grasp/tracked`; the node asserts that they agree).
+pub const MAX_FINGERS: usize = 4;
 
 /// Type of grasp (thesis sec. 3.3.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]

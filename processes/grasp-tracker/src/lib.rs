@@ -40,7 +40,6 @@ pub mod analysis;
 pub mod geometry;
 mod grasp;
 pub mod homography;
-pub mod node;
 pub mod rrp;
 mod synthesis;
 #[cfg(test)]

@@ -3,15 +3,7 @@
 
 use crate::PlantError;
 
-/// How the contact surface reacts (thesis eq. 4.4 and a physical variant).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ContactKind {
-    /// Thesis eq. 4.4: f_c = k_c x1 + b_c x2 whenever x1 >= 0, which may be negative (the
-    /// surface "pulls" while the finger leaves it fast).
-    KelvinVoigt,
-    /// The same spring and damper, but the surface cannot pull: f_c = max(0, k_c x1 + b_c x2).
-    Unilateral,
-}
+pub use dexpipe_world::ContactKind;
 
 /// The viscoelastic contact of one finger.
 #[derive(Debug, Clone, Copy, PartialEq)]

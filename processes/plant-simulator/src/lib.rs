@@ -23,8 +23,6 @@ mod finger;
 mod noise;
 mod paths;
 
-pub mod node;
-
 pub use finger::{ContactKind, ContactModel, FingerConfig, FingerTruth};
 pub use noise::GaussianNoise;
 pub use paths::{CameraKeyframe, CameraPath, ObjectKeyframe, ObjectPath, Transform};
@@ -51,10 +49,14 @@ pub enum PlantError {
     },
 }
 
-/// Standard deviations of the measurement noise (0 = exact).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Standard deviations of the measurement noise (0 = exact); also the plant's settings
+/// table `[noise]`, whose force noise is `[hand]`'s (`force_sigma_n` is filled from it, never
+/// read from the table).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct NoiseConfig {
     /// On the measured contact force, N.
+    #[serde(skip)]
     pub force_sigma_n: f64,
     /// On the measured position, m.
     pub position_sigma_m: f64,

@@ -172,14 +172,17 @@ pub struct ObjectKeyframe {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ObjectPath {
     position_m: [f64; 3],
+    yaw_rad: f64,
     axis: [f64; 3],
     keyframes: Vec<ObjectKeyframe>,
 }
 
 impl ObjectPath {
-    /// A path about `axis` (any non-zero vector, normalised here) through `position_m`.
+    /// A path about `axis` (any non-zero vector, normalised here, in the frame of the object
+    /// turned by `yaw_rad` about the world's z axis) through `position_m`.
     pub fn new(
         position_m: [f64; 3],
+        yaw_rad: f64,
         axis: [f64; 3],
         keyframes: Vec<ObjectKeyframe>,
     ) -> Result<Self, PlantError> {
@@ -192,6 +195,7 @@ impl ObjectPath {
             });
         }
         if !(position_m.iter().all(|v| v.is_finite())
+            && yaw_rad.is_finite()
             && keyframes.iter().all(|k| k.angle_rad.is_finite()))
         {
             return Err(PlantError::InvalidConfig {
@@ -201,6 +205,7 @@ impl ObjectPath {
         }
         Ok(Self {
             position_m,
+            yaw_rad,
             axis: [axis[0] / norm, axis[1] / norm, axis[2] / norm],
             keyframes,
         })
@@ -210,6 +215,7 @@ impl ObjectPath {
     pub fn fixed() -> Self {
         Self {
             position_m: [0.0; 3],
+            yaw_rad: 0.0,
             axis: [1.0, 0.0, 0.0],
             keyframes: vec![ObjectKeyframe {
                 time_s: 0.0,
@@ -224,7 +230,8 @@ impl ObjectPath {
         a.angle_rad + (b.angle_rad - a.angle_rad) * s
     }
 
-    /// `world_from_object` at `time_s` (Rodrigues' rotation about the axis).
+    /// `world_from_object` at `time_s`: the yaw about the world's z axis, then Rodrigues'
+    /// rotation about the axis.
     pub fn world_from_object(&self, time_s: f64) -> Transform {
         let (s, c) = self.angle_rad(time_s).sin_cos();
         let [x, y, z] = self.axis;
@@ -234,9 +241,13 @@ impl ObjectPath {
             [t * x * y + s * z, t * y * y + c, t * y * z - s * x],
             [t * x * z - s * y, t * y * z + s * x, t * z * z + c],
         ];
+        let (sy, cy) = self.yaw_rad.sin_cos();
+        let yaw = [[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]];
         let mut m = [[0.0; 4]; 4];
         for i in 0..3 {
-            m[i][..3].copy_from_slice(&r[i]);
+            for j in 0..3 {
+                m[i][j] = (0..3).map(|k| yaw[i][k] * r[k][j]).sum();
+            }
             m[i][3] = self.position_m[i];
         }
         m[3][3] = 1.0;

@@ -262,6 +262,7 @@ fn camera_approach_and_object_turn() {
 
     let object = ObjectPath::new(
         [0.0; 3],
+        0.0,
         [1.0, 0.0, 0.0],
         vec![
             ObjectKeyframe {
@@ -279,6 +280,20 @@ fn camera_approach_and_object_turn() {
     // y axis of the object turns onto world z.
     assert!((r[2][1] - 1.0).abs() < 1e-12 && r[1][1].abs() < 1e-12);
     assert_eq!(object.angle_rad(0.5), 0.0);
+    // The world's yaw turns the object in its plane: its x axis onto the world's y.
+    let yawed = ObjectPath::new(
+        [0.1, 0.0, 0.0],
+        std::f64::consts::FRAC_PI_2,
+        [1.0, 0.0, 0.0],
+        vec![ObjectKeyframe {
+            time_s: 0.0,
+            angle_rad: 0.0,
+        }],
+    )
+    .expect("path");
+    let m = yawed.world_from_object(0.0);
+    assert!((m[1][0] - 1.0).abs() < 1e-12 && m[0][0].abs() < 1e-12);
+    assert_eq!(m[0][3], 0.1);
 
     let mut cfg = PlantConfig::single_finger(finger(ContactKind::Unilateral, -1.0, 0.0));
     cfg.camera_path = path;

@@ -27,9 +27,10 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Duration;
 
-use ipc_types::child::InvalidSetting;
+use dexpipe_world::InvalidSetting;
 use ipc_types::*;
-use rerun::RecordingStream;
+use re_sdk::RecordingStream;
+use re_sdk_types::archetypes;
 
 /// Settings of the tap (`[processes.rerun-tap.settings]`).
 #[derive(Debug, Clone, serde::Deserialize)]
@@ -57,22 +58,29 @@ impl Default for TapSettings {
 
 impl TapSettings {
     /// Checks the values.
-    pub fn validate(&self) -> Result<(), TapError> {
+    pub fn validate(&self) -> Result<(), InvalidSetting> {
         if !(self.image_rate_hz.is_finite() && self.image_rate_hz >= 0.0) {
-            return Err(
-                InvalidSetting::new("image_rate_hz", "expected a non-negative number").into(),
-            );
+            return Err(InvalidSetting::new(
+                "image_rate_hz",
+                "expected a non-negative number",
+            ));
         }
         if !(self.file_batch_s.is_finite() && self.file_batch_s > 0.0 && self.file_batch_s <= 60.0)
         {
-            return Err(InvalidSetting::new("file_batch_s", "expected seconds in (0, 60]").into());
+            return Err(InvalidSetting::new(
+                "file_batch_s",
+                "expected seconds in (0, 60]",
+            ));
         }
         if self.application_id.is_empty() {
-            return Err(InvalidSetting::new("application_id", "expected a name").into());
+            return Err(InvalidSetting::new("application_id", "expected a name"));
         }
         Ok(())
     }
 }
+
+/// The process name: its node name and its heartbeat service `health/rerun-tap`.
+pub const PROCESS_NAME: &str = "rerun-tap";
 
 /// Where the recording goes.
 #[derive(Debug, Clone)]
@@ -81,6 +89,28 @@ pub enum Sink {
     File(PathBuf),
     /// A live viewer at this gRPC URL (e.g. `rerun+http://127.0.0.1:9876/proxy`).
     Viewer(String),
+}
+
+/// The tap's own command-line arguments: exactly one sink.
+#[derive(Debug, Clone, clap::Args)]
+#[group(required = true, multiple = false)]
+pub struct SinkArgs {
+    /// Write an .rrd recording to FILE.
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
+    /// Stream to a live viewer (default URL of `rerun`'s viewer when given without a value).
+    #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = "rerun+http://127.0.0.1:9876/proxy")]
+    pub connect: Option<String>,
+}
+
+impl SinkArgs {
+    /// The sink the arguments name (clap guarantees exactly one).
+    pub fn sink(&self) -> Sink {
+        match (&self.record, &self.connect) {
+            (Some(file), _) => Sink::File(file.clone()),
+            (None, url) => Sink::Viewer(url.clone().unwrap_or_default()),
+        }
+    }
 }
 
 /// Why the tap failed.
@@ -100,7 +130,7 @@ pub enum TapError {
 /// A message the tap knows how to log.
 pub trait Tapped: Message {
     /// Logs the message; the time cursor is already at the message's stamp and seq.
-    fn log_to(&self, tap: &mut TapState) -> Result<(), rerun::RecordingStreamError>;
+    fn log_to(&self, tap: &mut TapState) -> Result<(), re_sdk::RecordingStreamError>;
 }
 
 /// What the tap remembers between messages (for text logs on change, image rate).
@@ -117,11 +147,11 @@ impl TapState {
         source: &str,
         text: String,
         level: &str,
-    ) -> Result<(), rerun::RecordingStreamError> {
+    ) -> Result<(), re_sdk::RecordingStreamError> {
         if self.last_text.get(source) != Some(&text) {
             self.rec.log(
                 format!("log/{source}"),
-                &rerun::TextLog::new(text.as_str()).with_level(level),
+                &archetypes::TextLog::new(text.as_str()).with_level(level),
             )?;
             self.last_text.insert(source.to_string(), text);
         }
@@ -132,8 +162,8 @@ impl TapState {
         &self,
         path: &str,
         values: impl IntoIterator<Item = f64>,
-    ) -> Result<(), rerun::RecordingStreamError> {
-        self.rec.log(path, &rerun::Scalars::new(values))
+    ) -> Result<(), re_sdk::RecordingStreamError> {
+        self.rec.log(path, &archetypes::Scalars::new(values))
     }
 }
 
@@ -143,15 +173,17 @@ fn set_time(rec: &RecordingStream, header: &MsgHeader) {
 }
 
 impl Tapped for Contour {
-    fn log_to(&self, tap: &mut TapState) -> Result<(), rerun::RecordingStreamError> {
+    fn log_to(&self, tap: &mut TapState) -> Result<(), re_sdk::RecordingStreamError> {
         let strip: Vec<[f32; 2]> = self
             .points()
             .iter()
             .chain(self.points().first())
             .copied()
             .collect();
-        tap.rec
-            .log("camera/image/contour", &rerun::LineStrips2D::new([strip]))?;
+        tap.rec.log(
+            "camera/image/contour",
+            &archetypes::LineStrips2D::new([strip]),
+        )?;
         tap.scalars("vision/area_px2", [self.area_px2])?;
         tap.scalars("vision/principal_axis_rad", [self.principal_axis_rad])?;
         let status = ContourStatus::from_wire(self.status).map_or("?", |s| s.name());
@@ -160,14 +192,14 @@ impl Tapped for Contour {
 }
 
 impl Tapped for TrackedGrasp {
-    fn log_to(&self, tap: &mut TapState) -> Result<(), rerun::RecordingStreamError> {
+    fn log_to(&self, tap: &mut TapState) -> Result<(), re_sdk::RecordingStreamError> {
         let n = (self.num_points as usize).min(MAX_CONTACTS);
         let points = self.image_points_px[..n]
             .iter()
             .map(|p| [p[0] as f32, p[1] as f32]);
         tap.rec.log(
             "camera/image/grasp",
-            &rerun::Points2D::new(points).with_radii([4.0]),
+            &archetypes::Points2D::new(points).with_radii([4.0]),
         )?;
         let status = TrackStatus::from_wire(self.status).map_or("?", |s| s.name());
         let method = TrackMethod::from_wire(self.method).map_or("?", |s| s.name());
@@ -181,20 +213,20 @@ impl Tapped for TrackedGrasp {
 }
 
 impl Tapped for GraspPlan {
-    fn log_to(&self, tap: &mut TapState) -> Result<(), rerun::RecordingStreamError> {
+    fn log_to(&self, tap: &mut TapState) -> Result<(), re_sdk::RecordingStreamError> {
         let n = (self.num_contacts as usize).min(MAX_CONTACTS);
         let points = self.contacts[..n]
             .iter()
             .map(|c| [c.position_m[0] as f32, c.position_m[1] as f32]);
         tap.rec
-            .log("object/contacts", &rerun::Points2D::new(points))?;
+            .log("object/contacts", &archetypes::Points2D::new(points))?;
         let nb = (self.num_boundary as usize).min(MAX_BOUNDARY_POINTS);
         if nb > 0 {
             // The object, and each finger's path over the regrasp sequence (thesis Fig. 1.5).
             let boundary = &self.boundary_m[..nb];
             let outline: Vec<[f32; 2]> = boundary.iter().chain(boundary.first()).copied().collect();
             tap.rec
-                .log("object/boundary", &rerun::LineStrips2D::new([outline]))?;
+                .log("object/boundary", &archetypes::LineStrips2D::new([outline]))?;
             let steps = &self.steps[..(self.num_steps as usize).min(MAX_REGRASP_STEPS)];
             let at = |i: u32| boundary.get(i as usize).copied().unwrap_or([0.0, 0.0]);
             let paths: Vec<Vec<[f32; 2]>> = (0..3)
@@ -206,7 +238,7 @@ impl Tapped for GraspPlan {
                 })
                 .collect();
             tap.rec
-                .log("object/regrasp_path", &rerun::LineStrips2D::new(paths))?;
+                .log("object/regrasp_path", &archetypes::LineStrips2D::new(paths))?;
             // The grid I_k of the fixed contact (thesis Fig. 1.4b): white where force closure.
             let mut grid = Vec::with_capacity(nb * nb);
             for i in 0..nb {
@@ -216,7 +248,7 @@ impl Tapped for GraspPlan {
             }
             tap.rec.log(
                 "grasp/grid",
-                &rerun::Image::from_l8(grid, [nb as u32, nb as u32]),
+                &archetypes::Image::from_l8(grid, [nb as u32, nb as u32]),
             )?;
         }
         tap.scalars("grasp/plan/step", [self.current_step as f64])?;
@@ -238,7 +270,7 @@ impl Tapped for GraspPlan {
 }
 
 impl Tapped for ForceSetpoint {
-    fn log_to(&self, tap: &mut TapState) -> Result<(), rerun::RecordingStreamError> {
+    fn log_to(&self, tap: &mut TapState) -> Result<(), re_sdk::RecordingStreamError> {
         let n = (self.num_contacts as usize).min(MAX_CONTACTS);
         tap.scalars(
             "force/contacts_n",
@@ -258,7 +290,7 @@ impl Tapped for ForceSetpoint {
 }
 
 impl Tapped for ControlCommand {
-    fn log_to(&self, tap: &mut TapState) -> Result<(), rerun::RecordingStreamError> {
+    fn log_to(&self, tap: &mut TapState) -> Result<(), re_sdk::RecordingStreamError> {
         let n = (self.num_fingers as usize).min(MAX_FINGERS);
         tap.scalars(
             "control/actuator_force_n",
@@ -281,7 +313,7 @@ impl Tapped for ControlCommand {
 }
 
 impl Tapped for PlantState {
-    fn log_to(&self, tap: &mut TapState) -> Result<(), rerun::RecordingStreamError> {
+    fn log_to(&self, tap: &mut TapState) -> Result<(), re_sdk::RecordingStreamError> {
         let fingers = &self.fingers[..(self.num_fingers as usize).min(MAX_FINGERS)];
         tap.scalars("plant/position_m", fingers.iter().map(|f| f.position_m))?;
         tap.scalars(
@@ -302,7 +334,7 @@ impl Tapped for PlantState {
 }
 
 impl Tapped for Health {
-    fn log_to(&self, tap: &mut TapState) -> Result<(), rerun::RecordingStreamError> {
+    fn log_to(&self, tap: &mut TapState) -> Result<(), re_sdk::RecordingStreamError> {
         let p = self.process_name().to_string();
         for (name, value) in [
             ("msgs_in", self.msgs_in as f64),
@@ -388,14 +420,14 @@ impl<'t> Tap<'t> {
         sink: &Sink,
     ) -> Result<Self, TapError> {
         settings.validate()?;
-        let application_id = rerun::ApplicationId::try_new(settings.application_id.clone())
+        let application_id = re_sdk::ApplicationId::try_new(settings.application_id.clone())
             .map_err(|err| InvalidSetting::new("application_id", err.to_string()))?;
-        let builder = rerun::RecordingStreamBuilder::new(application_id);
+        let builder = re_sdk::RecordingStreamBuilder::new(application_id);
         let rec = match sink {
             Sink::File(path) => builder
-                .batcher_config(rerun::log::ChunkBatcherConfig {
+                .batcher_config(re_sdk::log::ChunkBatcherConfig {
                     flush_tick: Duration::from_secs_f64(settings.file_batch_s),
-                    ..rerun::log::ChunkBatcherConfig::DEFAULT
+                    ..re_sdk::log::ChunkBatcherConfig::DEFAULT
                 })
                 .save(path),
             Sink::Viewer(url) => builder.connect_grpc_opts(url.as_str()),
@@ -492,7 +524,7 @@ impl<'t> Tap<'t> {
             }
             self.state
                 .rec
-                .log("camera/image", &rerun::Image::from_l8(pixels, [w, h]))
+                .log("camera/image", &archetypes::Image::from_l8(pixels, [w, h]))
                 .map_err(|err| TapError::Rerun(err.to_string()))?;
             *self
                 .counts
@@ -521,4 +553,52 @@ impl<'t> Tap<'t> {
             .flush_with_timeout(timeout)
             .map_err(|err| TapError::Rerun(err.to_string()))
     }
+}
+
+/// How often the tap drains its subscribers: it is a recorder, so it batches (10 ms keeps the
+/// 1 kHz streams' 256-deep buffers far from overflowing) instead of waking per message.
+const DRAIN_PERIOD: Duration = Duration::from_millis(10);
+/// How often heartbeat services that appeared are subscribed to.
+const DISCOVERY_PERIOD: Duration = Duration::from_secs(1);
+/// Longest the final flush may take (well inside the supervisor's grace period).
+const FLUSH_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// The process loop: records every stream into `sink` until SIGINT or SIGTERM, then drains
+/// what is waiting and flushes the recording.
+pub fn run(settings: TapSettings, sink: &Sink, transport: &Transport) -> Result<(), TapError> {
+    let mut heartbeat = transport.heartbeat()?;
+    let mut tap = Tap::new(transport, settings, sink)?;
+    tap.discover_health()?;
+    let waiter = Waiter::new()?;
+    let drain = waiter.every(DRAIN_PERIOD)?;
+    let beat = waiter.every(HEARTBEAT_PERIOD)?;
+    let discover = waiter.every(DISCOVERY_PERIOD)?;
+    let mut woken = Woken::default();
+    heartbeat.set_state(ProcessState::Running, &format!("recording to {sink:?}"));
+    heartbeat.beat()?;
+    while waiter.wait(DISCOVERY_PERIOD, &mut woken)?.is_ok() {
+        if woken.fired(&drain) {
+            let started = std::time::Instant::now();
+            tap.drain()?;
+            transport
+                .counters()
+                .set_last_cycle_ns(started.elapsed().as_nanos() as u64);
+        }
+        if woken.fired(&discover) {
+            tap.discover_health()?;
+        }
+        if woken.fired(&beat) {
+            heartbeat.beat()?;
+        }
+    }
+    heartbeat.last_beat("flushing the recording");
+    tap.drain()?;
+    tap.flush(FLUSH_TIMEOUT)?;
+    let counts = tap.counts();
+    log::info!(
+        "recorded {:?}; {} frames skipped by the image rate",
+        counts.per_stream,
+        counts.frames_skipped
+    );
+    Ok(())
 }

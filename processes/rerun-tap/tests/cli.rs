@@ -17,7 +17,10 @@ fn check_rejects_bad_settings_naming_the_key() {
         "rerun-tap",
         &["--record", "unused.rrd"],
         &[
-            ("image_rate_hz = -1.0\n", "image_rate_hz"),
+            (
+                "image_rate_hz = -1.0\n",
+                "processes.rerun-tap.settings.image_rate_hz",
+            ),
             ("application_id = \"\"\n", "application_id"),
             ("file_batch_s = 0.0\n", "file_batch_s"),
         ],

@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::{Arc, Mutex};
 
+use dexpipe_world::Model;
+
 use crate::config::ProcessSpec;
 use crate::console::Console;
 
@@ -76,15 +78,21 @@ pub struct LaunchContext {
     pub record: Option<PathBuf>,
 }
 
-/// Writes the process's settings table to `<log_dir>/<name>.settings.toml`.
-pub fn write_settings(spec: &ProcessSpec, log_dir: &Path) -> std::io::Result<Option<PathBuf>> {
-    let Some(settings) = &spec.section.settings else {
-        return Ok(None);
-    };
+/// Writes the child's settings file `<log_dir>/<name>.settings.toml`: the process's own
+/// settings table with the run's `[world]` and `[hand]` beside it (see
+/// `ipc_types::child::load_settings`).
+pub fn write_settings(
+    spec: &ProcessSpec,
+    model: &Model,
+    log_dir: &Path,
+) -> std::io::Result<PathBuf> {
+    let mut table = spec.section.settings.clone().unwrap_or_default();
+    let model = toml::Table::try_from(model).map_err(std::io::Error::other)?;
+    table.extend(model);
     let path = log_dir.join(format!("{}.settings.toml", spec.name));
-    let text = toml::to_string(settings).map_err(std::io::Error::other)?;
+    let text = toml::to_string(&table).map_err(std::io::Error::other)?;
     std::fs::write(&path, text)?;
-    Ok(Some(path))
+    Ok(path)
 }
 
 /// The command line of a child (without spawning it).

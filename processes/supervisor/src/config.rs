@@ -4,6 +4,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+use dexpipe_world::{Hand, Model, World};
 use serde::Deserialize;
 
 /// The default pipeline, embedded so that `dexpipe run` works on a fresh machine.
@@ -56,6 +57,9 @@ pub enum ConfigError {
         searched: String,
     },
 }
+
+/// The tables of the shared physical model, which no process table may hold.
+pub const MODEL_TABLES: [&str; 2] = ["world", "hand"];
 
 /// When a child is restarted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -179,6 +183,12 @@ fn default_restart() -> RestartPolicy {
 #[serde(deny_unknown_fields)]
 struct FileSchema {
     pipeline: PipelineSection,
+    /// `[world]`, declared once for every process.
+    #[serde(default)]
+    world: World,
+    /// `[hand]`, declared once for every process.
+    #[serde(default)]
+    hand: Hand,
     #[serde(default)]
     processes: BTreeMap<String, ProcessSection>,
 }
@@ -201,6 +211,8 @@ pub struct PipelineConfig {
     pub source_name: String,
     /// The `[pipeline]` table.
     pub pipeline: PipelineSection,
+    /// `[world]` and `[hand]`: written into every child's settings file.
+    pub model: Model,
     /// The processes in start order (every process after its dependencies).
     pub processes: Vec<ProcessSpec>,
 }
@@ -249,6 +261,10 @@ impl PipelineConfig {
         Ok(Self {
             source_name: file.to_string(),
             pipeline: schema.pipeline,
+            model: Model {
+                world: schema.world,
+                hand: schema.hand,
+            },
             processes,
         })
     }
@@ -260,6 +276,25 @@ fn check_values(schema: &FileSchema, file: &str) -> Result<(), ConfigError> {
         key,
         message: message.to_string(),
     };
+    schema.world.validate().map_err(|e| err(e.key, &e.reason))?;
+    schema.hand.validate().map_err(|e| err(e.key, &e.reason))?;
+    for (name, section) in &schema.processes {
+        for table in MODEL_TABLES {
+            if section
+                .settings
+                .as_ref()
+                .is_some_and(|s| s.contains_key(table))
+            {
+                return Err(err(
+                    format!("processes.{name}.settings.{table}"),
+                    &format!(
+                        "[{table}] is declared once, at the top of the file, for every process; \
+                         a process table may not repeat it"
+                    ),
+                ));
+            }
+        }
+    }
     let p = &schema.pipeline;
     let positive = [
         ("pipeline.grace_period_s", p.grace_period_s),

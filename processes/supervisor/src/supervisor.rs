@@ -36,7 +36,7 @@ pub struct RunOptions {
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
     /// A process's settings were rejected by its own `--check`.
-    #[error("{file}: key `processes.{process}.settings`: {message}")]
+    #[error("{file}: {process} refused its settings: {message}")]
     Settings {
         file: String,
         process: String,
@@ -185,8 +185,9 @@ fn check_settings(
 ) -> Result<Vec<Option<PathBuf>>, RunError> {
     let mut settings_files = Vec::with_capacity(config.processes.len());
     for spec in &config.processes {
-        let settings =
-            child::write_settings(spec, &ctx.log_dir).map_err(|source| RunError::Io {
+        let settings = child::write_settings(spec, &config.model, &ctx.log_dir)
+            .map(Some)
+            .map_err(|source| RunError::Io {
                 path: ctx.log_dir.display().to_string(),
                 source,
             })?;

@@ -25,11 +25,10 @@ struct Settings {
 }
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let settings: Settings = match &args.settings {
-        Some(path) => toml::from_str(&std::fs::read_to_string(path)?)
-            .with_context(|| format!("{}: invalid test-sink settings", path.display()))?,
-        None => Settings::default(),
-    };
+    let (settings, _model) =
+        child::load_settings("test-sink", args.settings.as_deref(), |_: &Settings, _| {
+            Ok(())
+        })?;
     if args.check {
         return Ok(());
     }

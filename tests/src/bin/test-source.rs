@@ -6,9 +6,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use anyhow::Context as _;
 use clap::Parser;
 use dexpipe_tests::Sequence;
+use dexpipe_world::InvalidSetting;
 use ipc_types::*;
 
 #[derive(Parser)]
@@ -49,12 +49,11 @@ const WIDTH: u32 = 320;
 const HEIGHT: u32 = 240;
 
 fn run(args: Args) -> anyhow::Result<()> {
-    let settings: Settings = match &args.settings {
-        Some(path) => toml::from_str(&std::fs::read_to_string(path)?)
-            .with_context(|| format!("{}: invalid test-source settings", path.display()))?,
-        None => Settings::default(),
-    };
-    anyhow::ensure!(settings.rate_hz > 0.0, "rate_hz: expected a positive rate");
+    let (settings, _model) = child::load_settings(
+        "test-source",
+        args.settings.as_deref(),
+        |s: &Settings, _| InvalidSetting::positive("rate_hz", s.rate_hz),
+    )?;
     if args.check {
         return Ok(());
     }

@@ -1,7 +1,8 @@
 //! `dexpipe-tool allocate`: minimum-norm contact forces (force-allocator, thesis ch. 2).
 //!
 //! Input: `{ grasp_map: 6 rows of 3n | contacts: [{position_m, normal, tangent1?, tangent2?}],
-//! mu, faces, wrench, method?: "default" | "dual-gradient", tolerance?, max_iterations? }`.
+//! mu, faces, wrench, method?: "active_set" | "dual_gradient", tolerance?, max_iterations? }`
+//! (`method` spelt as the allocator's settings spell it).
 //! `wrench` is `w_ext` of eq. 2.5 (the forces satisfy `G f = -w_ext`). A contact given with 2D
 //! `position_m` and `normal` is a planar contact (`tangent1` in the plane, `tangent2 = +z`);
 //! with 3D vectors it needs both tangents.
@@ -35,7 +36,7 @@ struct Problem {
     faces: usize,
     wrench: [f64; 6],
     #[serde(default)]
-    method: MethodInput,
+    method: Method,
     #[serde(default)]
     tolerance: Option<f64>,
     #[serde(default)]
@@ -51,14 +52,6 @@ struct ContactInput {
     tangent1: Option<Vec<f64>>,
     #[serde(default)]
     tangent2: Option<Vec<f64>>,
-}
-
-#[derive(Deserialize, Default, Clone, Copy)]
-#[serde(rename_all = "kebab-case")]
-enum MethodInput {
-    #[default]
-    Default,
-    DualGradient,
 }
 
 fn vec3(values: &[f64], field: &str) -> Result<[f64; 3], ToolError> {
@@ -136,10 +129,7 @@ pub fn run(args: Args) -> Result<serde_json::Value, ToolError> {
     if !problem.wrench.iter().all(|v| v.is_finite()) {
         return Err(ToolError::input("wrench", "six finite numbers"));
     }
-    let (method, name) = match problem.method {
-        MethodInput::Default => (Method::ActiveSet, "default"),
-        MethodInput::DualGradient => (Method::DualGradient, "dual-gradient"),
-    };
+    let method = problem.method;
     let defaults = Options::default();
     let options = Options {
         tolerance: problem.tolerance.unwrap_or(defaults.tolerance),
@@ -173,6 +163,6 @@ pub fn run(args: Args) -> Result<serde_json::Value, ToolError> {
         "iterations": solution.iterations,
         "solve_ns": solve_ns,
         "grasp_map_rank": solution.grasp_map_rank,
-        "method": name,
+        "method": method,
     }))
 }

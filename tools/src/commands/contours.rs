@@ -19,24 +19,16 @@ use contour_extraction::{
 use dexpipe_tools::ToolError;
 use serde_json::json;
 
-#[derive(Clone, Copy, clap::ValueEnum)]
-pub enum PolarityArg {
-    /// The object is brighter than the background (foreground: value > threshold).
-    Bright,
-    /// The object is darker than the background (foreground: value <= threshold).
-    Dark,
-}
-
 #[derive(clap::Args)]
 pub struct Args {
     /// The image file (`-` or absent: the image bytes on stdin).
     pub input: Option<PathBuf>,
-    /// `otsu`, or a fixed grey level 0..=255 (low class 0..=t, high class t+1..=255).
+    /// `otsu`, or a fixed grey level 0..=254 (low class 0..=t, high class t+1..=255).
     #[arg(long, default_value = "otsu")]
     pub threshold: String,
-    /// Which side of the threshold the object is.
-    #[arg(long, value_enum, default_value = "bright")]
-    pub polarity: PolarityArg,
+    /// Which side of the threshold the object is: `bright_object` or `dark_object`.
+    #[arg(long, default_value = "bright_object", value_parser = dexpipe_tools::parse_setting::<Polarity>)]
+    pub polarity: Polarity,
     /// Smallest area of an outer contour that can be selected, in px^2.
     #[arg(long, default_value_t = 16.0)]
     pub min_area: f64,
@@ -85,10 +77,7 @@ pub fn run(args: Args) -> Result<serde_json::Value, ToolError> {
     let (width, height) = (grey.width() as usize, grey.height() as usize);
     let config = ExtractorConfig {
         threshold,
-        polarity: match args.polarity {
-            PolarityArg::Bright => Polarity::BrightObject,
-            PolarityArg::Dark => Polarity::DarkObject,
-        },
+        polarity: args.polarity,
         selection: Selection::Largest,
         min_object_area_px2: args.min_area,
     };
@@ -136,7 +125,7 @@ mod tests {
         Args {
             input: Some(input),
             threshold: "otsu".into(),
-            polarity: PolarityArg::Bright,
+            polarity: Polarity::BrightObject,
             min_area: 16.0,
         }
     }
@@ -174,7 +163,7 @@ mod tests {
         assert_eq!(c[2]["kind"], "hole");
         assert_eq!(c[2]["parent"], 1);
         let mut dark = args(path.clone());
-        dark.polarity = PolarityArg::Dark;
+        dark.polarity = Polarity::DarkObject;
         dark.threshold = "100".into();
         let out = run(dark).unwrap();
         assert_eq!(out["threshold"], 100);

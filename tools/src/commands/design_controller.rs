@@ -1,10 +1,13 @@
 //! `design-controller`: Theorem 4.5.1 (thesis ch. 4) as a JSON command: contact stiffness and
-//! damping, mass, force set-point and the free choices -> every controller parameter with the
-//! theorem's constraints checked.
+//! damping, mass, force set-point and the free choices (`design`, the controller's settings
+//! table of the same name) -> every controller parameter with the theorem's constraints
+//! checked.
 
 use std::path::PathBuf;
 
-use contact_controller::design::{design, ConstraintCheck, Design, DesignError, DesignRequest};
+use contact_controller::design::{
+    design, ConstraintCheck, Design, DesignChoices, DesignError, DesignRequest,
+};
 use serde::Deserialize;
 use serde_json::{json, Value};
 
@@ -17,96 +20,47 @@ pub struct Args {
     pub input: Option<PathBuf>,
 }
 
-/// The free choices of the design; every field is optional.
-#[derive(Debug, Clone, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ControllerOptions {
-    /// p1 of P_o.
-    pub p1: Option<f64>,
-    /// p2 of P_o (0 < p2 < p1).
-    pub p2: Option<f64>,
-    /// Wanted margin of robustness, m (phase-plane distance).
-    pub margin_m: Option<f64>,
-    /// Force gain k_f.
-    pub kf: Option<f64>,
-    /// Position gain, N/m.
-    pub kp_n_per_m: Option<f64>,
-    /// Position damping, N s/m.
-    pub kd_ns_per_m: Option<f64>,
-    /// Position set-point, m.
-    pub x1d_m: Option<f64>,
-    /// x1d as a multiple of its lower bound (when x1d_m is absent).
-    pub x1d_factor: Option<f64>,
-    /// Position of gamma1 in its interval, (0, 1).
-    pub gamma1_fraction: Option<f64>,
-    /// Position of gamma2 in its interval, (0, 1).
-    pub gamma2_fraction: Option<f64>,
-    /// Saturation level u_P, N.
-    pub position_saturation_n: Option<f64>,
-    /// Extra damping k of the saturated position controller, N s/m.
-    pub saturated_damping_ns_per_m: Option<f64>,
-    /// Saturation level u_F, N.
-    pub force_saturation_n: Option<f64>,
-    /// Control period, s.
-    pub control_period_s: Option<f64>,
-}
-
-/// The JSON problem.
+/// The JSON problem: the contact, the finger, the task, and the free choices as the
+/// controller's settings table `design` takes them (every key optional).
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct Problem {
-    kc_n_per_m: f64,
-    bc_ns_per_m: f64,
-    mass_kg: f64,
-    force_setpoint_n: f64,
+pub struct Problem {
+    /// Contact stiffness k_c, N/m.
+    pub kc_n_per_m: f64,
+    /// Contact damping b_c, N s/m.
+    pub bc_ns_per_m: f64,
+    /// Finger mass, kg.
+    pub mass_kg: f64,
+    /// Force set-point f_c^d, N.
+    pub force_setpoint_n: f64,
+    /// Force measurement noise, N.
     #[serde(default)]
-    saturated: bool,
+    pub force_noise_sigma_n: f64,
+    /// Control period, s.
+    #[serde(default = "default_period")]
+    pub control_period_s: f64,
+    /// The free choices.
     #[serde(default)]
-    force_noise_sigma_n: f64,
-    p1: Option<f64>,
-    p2: Option<f64>,
-    margin_m: Option<f64>,
-    kf: Option<f64>,
-    kp_n_per_m: Option<f64>,
-    kd_ns_per_m: Option<f64>,
-    x1d_m: Option<f64>,
-    x1d_factor: Option<f64>,
-    gamma1_fraction: Option<f64>,
-    gamma2_fraction: Option<f64>,
-    position_saturation_n: Option<f64>,
-    saturated_damping_ns_per_m: Option<f64>,
-    force_saturation_n: Option<f64>,
-    control_period_s: Option<f64>,
+    pub design: DesignChoices,
 }
 
-/// Builds the library request from the required quantities and the options.
-pub fn request(
-    kc_n_per_m: f64,
-    bc_ns_per_m: f64,
-    mass_kg: f64,
-    force_setpoint_n: f64,
-    saturated: bool,
-    force_noise_sigma_n: f64,
-    o: &ControllerOptions,
-) -> DesignRequest {
-    let mut r = DesignRequest::new(kc_n_per_m, bc_ns_per_m, mass_kg, force_setpoint_n);
-    r.saturated = saturated;
-    r.force_noise_sigma_n = force_noise_sigma_n;
-    r.p1 = o.p1.unwrap_or(r.p1);
-    r.p2 = o.p2.unwrap_or(r.p2);
-    r.margin_m = o.margin_m.unwrap_or(r.margin_m);
-    r.kf = o.kf;
-    r.kp_n_per_m = o.kp_n_per_m;
-    r.kd_ns_per_m = o.kd_ns_per_m;
-    r.x1d_m = o.x1d_m;
-    r.x1d_factor = o.x1d_factor.unwrap_or(r.x1d_factor);
-    r.gamma1_fraction = o.gamma1_fraction.unwrap_or(r.gamma1_fraction);
-    r.gamma2_fraction = o.gamma2_fraction.unwrap_or(r.gamma2_fraction);
-    r.position_saturation_n = o.position_saturation_n;
-    r.saturated_damping_ns_per_m = o.saturated_damping_ns_per_m;
-    r.force_saturation_n = o.force_saturation_n;
-    r.control_period_s = o.control_period_s.unwrap_or(r.control_period_s);
-    r
+fn default_period() -> f64 {
+    1e-3
+}
+
+impl Problem {
+    /// The library's request.
+    pub fn request(&self) -> DesignRequest {
+        DesignRequest {
+            kc_n_per_m: self.kc_n_per_m,
+            bc_ns_per_m: self.bc_ns_per_m,
+            mass_kg: self.mass_kg,
+            force_setpoint_n: self.force_setpoint_n,
+            force_noise_sigma_n: self.force_noise_sigma_n,
+            control_period_s: self.control_period_s,
+            choices: self.design,
+        }
+    }
 }
 
 /// Runs the design, mapping its errors: a bad input names its field (exit 2), an infeasible
@@ -153,8 +107,8 @@ pub fn design_json(d: &Design) -> Value {
         "level_set_force_range_n": [d.level_set_force_range_n.0, d.level_set_force_range_n.1],
         "beta_rad": d.beta_rad,
         "theta_rad": d.theta_rad,
-        "p1": d.request.p1,
-        "p2": d.request.p2,
+        "p1": d.request.choices.p1,
+        "p2": d.request.choices.p2,
         "a": a,
         "b": b,
         "c": c,
@@ -173,32 +127,7 @@ pub fn design_json(d: &Design) -> Value {
 /// Runs the command.
 pub fn run(args: Args) -> Result<Value, ToolError> {
     let p: Problem = read_problem(args.input.as_ref())?;
-    let options = ControllerOptions {
-        p1: p.p1,
-        p2: p.p2,
-        margin_m: p.margin_m,
-        kf: p.kf,
-        kp_n_per_m: p.kp_n_per_m,
-        kd_ns_per_m: p.kd_ns_per_m,
-        x1d_m: p.x1d_m,
-        x1d_factor: p.x1d_factor,
-        gamma1_fraction: p.gamma1_fraction,
-        gamma2_fraction: p.gamma2_fraction,
-        position_saturation_n: p.position_saturation_n,
-        saturated_damping_ns_per_m: p.saturated_damping_ns_per_m,
-        force_saturation_n: p.force_saturation_n,
-        control_period_s: p.control_period_s,
-    };
-    let r = request(
-        p.kc_n_per_m,
-        p.bc_ns_per_m,
-        p.mass_kg,
-        p.force_setpoint_n,
-        p.saturated,
-        p.force_noise_sigma_n,
-        &options,
-    );
-    Ok(design_json(&run_design(&r, "")?))
+    Ok(design_json(&run_design(&p.request(), "")?))
 }
 
 #[cfg(test)]
@@ -208,20 +137,7 @@ mod tests {
 
     fn answer(text: &str) -> Result<Value, ToolError> {
         let p: Problem = parse_json(text)?;
-        let o = ControllerOptions {
-            margin_m: p.margin_m,
-            ..ControllerOptions::default()
-        };
-        let r = request(
-            p.kc_n_per_m,
-            p.bc_ns_per_m,
-            p.mass_kg,
-            p.force_setpoint_n,
-            p.saturated,
-            p.force_noise_sigma_n,
-            &o,
-        );
-        Ok(design_json(&run_design(&r, "")?))
+        Ok(design_json(&run_design(&p.request(), "")?))
     }
 
     #[test]
@@ -237,7 +153,7 @@ mod tests {
 
     #[test]
     fn impossible_margin_and_bad_field() {
-        let err = answer(r#"{"kc_n_per_m": 1e4, "bc_ns_per_m": 300, "mass_kg": 1000, "force_setpoint_n": 5, "margin_m": 0.01}"#)
+        let err = answer(r#"{"kc_n_per_m": 1e4, "bc_ns_per_m": 300, "mass_kg": 1000, "force_setpoint_n": 5, "design": {"margin_m": 0.01}}"#)
             .expect_err("margin too large");
         assert_eq!(err.exit_code(), 1);
         assert!(

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use contact_controller::control::{
     FingerController, FingerGoal, FingerMeasurement, Gains, Mode, Switching,
 };
-use contact_controller::design::Design;
+use contact_controller::design::{Design, DesignChoices, DesignRequest};
 use plant_simulator::{
     ContactKind, ContactModel, FingerCommand, FingerConfig, FingerMode, NoiseConfig, Plant,
     PlantConfig,
@@ -15,7 +15,7 @@ use plant_simulator::{
 use serde::Deserialize;
 use serde_json::{json, Value};
 
-use super::design_controller::{design_json, request, run_design, ControllerOptions};
+use super::design_controller::{design_json, run_design};
 use crate::{read_problem, ToolError};
 
 /// Command-line arguments.
@@ -27,26 +27,6 @@ pub struct Args {
     /// PNG file.
     #[arg(long, value_name = "FILE.png")]
     pub plot: Option<PathBuf>,
-}
-
-/// Which switching logic closes the loop.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum SwitchingName {
-    /// Force hysteresis (the thesis's hybrid controller).
-    Hysteresis,
-    /// Position-based switching (sec. 4.3, the baseline).
-    Position,
-}
-
-/// Which contact model the plant uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ContactName {
-    /// Thesis eq. 4.4.
-    KelvinVoigt,
-    /// The surface cannot pull.
-    Unilateral,
 }
 
 fn default_duration() -> f64 {
@@ -61,11 +41,8 @@ fn default_substeps() -> u32 {
 fn default_seed() -> u64 {
     1
 }
-fn default_switching() -> SwitchingName {
-    SwitchingName::Hysteresis
-}
-fn default_contact() -> ContactName {
-    ContactName::KelvinVoigt
+fn default_switching() -> Switching {
+    Switching::Hysteresis
 }
 fn default_points() -> usize {
     2000
@@ -106,18 +83,16 @@ pub struct Problem {
     /// Noise seed.
     #[serde(default = "default_seed")]
     pub seed: u64,
-    /// `hysteresis` or `position`.
+    /// `hysteresis` (the default) or `position`.
     #[serde(default = "default_switching")]
-    pub switching: SwitchingName,
-    /// Saturated controllers (sec. 4.7).
+    pub switching: Switching,
+    /// `kelvin_voigt` (the thesis, the default) or `unilateral`.
     #[serde(default)]
-    pub saturated: bool,
-    /// `kelvin-voigt` (thesis) or `unilateral`.
-    #[serde(default = "default_contact")]
-    pub contact: ContactName,
-    /// Overrides of the design's free choices (as `design-controller` takes them).
+    pub contact: ContactKind,
+    /// The design's free choices (`saturated` for sec. 4.7), as `design-controller` and the
+    /// controller's settings take them.
     #[serde(default)]
-    pub controller: ControllerOptions,
+    pub design: DesignChoices,
     /// Most trajectory samples returned.
     #[serde(default = "default_points")]
     pub trajectory_points: usize,
@@ -176,27 +151,22 @@ pub fn simulate(p: &Problem) -> Result<Outcome, ToolError> {
     if steps > 10_000_000 {
         return Err(ToolError::input("duration_s", "more than 1e7 periods"));
     }
-    let mut options = p.controller.clone();
-    options.control_period_s = Some(p.dt_s);
-    let r = request(
-        p.kc_n_per_m,
-        p.bc_ns_per_m,
-        p.mass_kg,
-        p.force_setpoint_n,
-        p.saturated,
-        p.force_noise_sigma_n,
-        &options,
-    );
+    let r = DesignRequest {
+        kc_n_per_m: p.kc_n_per_m,
+        bc_ns_per_m: p.bc_ns_per_m,
+        mass_kg: p.mass_kg,
+        force_setpoint_n: p.force_setpoint_n,
+        force_noise_sigma_n: p.force_noise_sigma_n,
+        control_period_s: p.dt_s,
+        choices: p.design,
+    };
     let design = run_design(&r, "")?;
     let mut cfg = PlantConfig::single_finger(FingerConfig {
         mass_kg: p.mass_kg,
         contact: ContactModel {
             stiffness_n_per_m: p.kc_n_per_m,
             damping_ns_per_m: p.bc_ns_per_m,
-            kind: match p.contact {
-                ContactName::KelvinVoigt => ContactKind::KelvinVoigt,
-                ContactName::Unilateral => ContactKind::Unilateral,
-            },
+            kind: p.contact,
         },
         initial_position_m: p.x0_m,
         initial_velocity_m_per_s: p.v0_m_per_s,
@@ -210,11 +180,7 @@ pub fn simulate(p: &Problem) -> Result<Outcome, ToolError> {
         seed: p.seed,
     };
     let mut plant = Plant::new(cfg).map_err(|e| ToolError::input("<root>", e.to_string()))?;
-    let switching = match p.switching {
-        SwitchingName::Hysteresis => Switching::Hysteresis,
-        SwitchingName::Position => Switching::Position,
-    };
-    let mut controller = FingerController::new(Gains::from(&design), switching);
+    let mut controller = FingerController::new(Gains::from(&design), p.switching);
     let goal = FingerGoal::Contact {
         force_setpoint_n: p.force_setpoint_n,
     };
@@ -491,7 +457,7 @@ mod tests {
     #[test]
     fn section_4_8_saturated() {
         let mut p = problem(10.0, -8.0, 6.0);
-        p.saturated = true;
+        p.design.saturated = true;
         p.duration_s = 20.0;
         let o = simulate(&p).expect("simulate");
         assert!(o.design.saturation.is_some());
@@ -512,8 +478,8 @@ mod tests {
                 p.switching = switching;
                 simulate(&p).expect("simulate")
             };
-            let h = run(SwitchingName::Hysteresis);
-            let b = run(SwitchingName::Position);
+            let h = run(Switching::Hysteresis);
+            let b = run(Switching::Position);
             table.push((
                 sigma,
                 h.mode_switches,
@@ -578,15 +544,7 @@ mod tests {
     #[test]
     fn closed_loop_stale_plant_and_nan_command() {
         let p = problem(10.0, -1.0, 0.0);
-        let r = super::super::design_controller::request(
-            p.kc_n_per_m,
-            p.bc_ns_per_m,
-            p.mass_kg,
-            p.force_setpoint_n,
-            false,
-            0.0,
-            &ControllerOptions::default(),
-        );
+        let r = DesignRequest::new(p.kc_n_per_m, p.bc_ns_per_m, p.mass_kg, p.force_setpoint_n);
         let d = run_design(&r, "").expect("design");
         let mut hand = HandController::new(HandConfig {
             fingers: vec![Gains::from(&d)],

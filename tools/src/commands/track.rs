@@ -21,35 +21,24 @@ use dexpipe_tools::ToolError;
 use grasp_tracker::{BackAndForth, Grasp, GraspTracker, Method, Point, Status, TrackerSettings};
 use serde_json::{json, Value};
 
-use super::contours::PolarityArg;
-
-#[derive(Clone, Copy, clap::ValueEnum)]
-pub enum MethodArg {
-    /// Relative coordinates in the principal frame of the moments (4 DoF).
-    Relative,
-    /// A homography from curvature-peak correspondences (6 DoF).
-    Homography,
-    /// RRP coordinates on a B-spline active contour tracked frame to frame (4 DoF).
-    Rrp,
-}
-
 #[derive(clap::Args)]
 pub struct Args {
     /// A directory of frames (in name order), or two or more image files.
     #[arg(required = true, value_name = "DIR or FILES")]
     pub inputs: Vec<PathBuf>,
     /// The translation method.
-    #[arg(long, value_enum, default_value = "relative")]
-    pub method: MethodArg,
+    /// The translation method: `relative`, `homography` or `rrp`.
+    #[arg(long, default_value = "relative", value_parser = dexpipe_tools::parse_setting::<Method>)]
+    pub method: Method,
     /// Fingers of the grasp: 2 or 3.
     #[arg(long, default_value_t = 2)]
     pub fingers: usize,
     /// Coulomb friction coefficient of the contacts.
     #[arg(long, default_value_t = 0.3)]
     pub mu: f64,
-    /// Which side of the threshold the object is.
-    #[arg(long, value_enum, default_value = "bright")]
-    pub polarity: PolarityArg,
+    /// Which side of the threshold the object is: `bright_object` or `dark_object`.
+    #[arg(long, default_value = "bright_object", value_parser = dexpipe_tools::parse_setting::<Polarity>)]
+    pub polarity: Polarity,
 }
 
 /// The frames named by the inputs, in order.
@@ -99,11 +88,7 @@ fn status_name(status: Status) -> &'static str {
 }
 
 pub fn run(args: Args) -> Result<Value, ToolError> {
-    let method = match args.method {
-        MethodArg::Relative => Method::Relative,
-        MethodArg::Homography => Method::Homography,
-        MethodArg::Rrp => Method::Rrp,
-    };
+    let method = args.method;
     if !(2..=3).contains(&args.fingers) {
         return Err(ToolError::Usage(format!(
             "--fingers must be 2 or 3, got {}",
@@ -116,10 +101,7 @@ pub fn run(args: Args) -> Result<Value, ToolError> {
         GraspTracker::new(settings.clone()).map_err(|e| ToolError::Usage(e.to_string()))?;
     let files = frames(&args.inputs)?;
     let mut extractor = ContourExtractor::new(ExtractorConfig {
-        polarity: match args.polarity {
-            PolarityArg::Bright => Polarity::BrightObject,
-            PolarityArg::Dark => Polarity::DarkObject,
-        },
+        polarity: args.polarity,
         ..ExtractorConfig::default()
     })
     .map_err(|e| ToolError::Usage(e.to_string()))?;
@@ -230,13 +212,13 @@ mod tests {
             .collect()
     }
 
-    fn args(inputs: Vec<PathBuf>, method: MethodArg, fingers: usize) -> Args {
+    fn args(inputs: Vec<PathBuf>, method: Method, fingers: usize) -> Args {
         Args {
             inputs,
             method,
             fingers,
             mu: 0.3,
-            polarity: PolarityArg::Bright,
+            polarity: Polarity::BrightObject,
         }
     }
 
@@ -247,9 +229,9 @@ mod tests {
         let files = frames(&dir, 4);
         std::fs::write(dir.join("frame_02b.png"), b"not a png").unwrap();
         for (method, fingers) in [
-            (MethodArg::Relative, 2),
-            (MethodArg::Homography, 3),
-            (MethodArg::Rrp, 2),
+            (Method::Relative, 2),
+            (Method::Homography, 3),
+            (Method::Rrp, 2),
         ] {
             let out = run(args(vec![dir.clone()], method, fingers)).unwrap();
             let frames = out["frames"].as_array().unwrap();
@@ -268,18 +250,18 @@ mod tests {
         // A pair of files in the order given.
         let pair = run(args(
             vec![files[3].clone(), files[0].clone()],
-            MethodArg::Relative,
+            Method::Relative,
             2,
         ))
         .unwrap();
         assert_eq!(pair["frames"][0]["file"], files[3].display().to_string());
         // Usage errors.
         assert!(matches!(
-            run(args(vec![files[0].clone()], MethodArg::Relative, 2)),
+            run(args(vec![files[0].clone()], Method::Relative, 2)),
             Err(ToolError::Usage(_))
         ));
         assert!(matches!(
-            run(args(files.clone(), MethodArg::Relative, 5)),
+            run(args(files.clone(), Method::Relative, 5)),
             Err(ToolError::Usage(_))
         ));
         std::fs::remove_dir_all(&dir).unwrap();

@@ -1,0 +1,652 @@
+//! The contact-controller process: the [`HandController`] on `plant/state` ->
+//! `control/command`.
+//!
+//! The loop has its own interval timer at the control period, so that it keeps publishing
+//! (safe) commands when the plant is gone: each period without a fresh `plant/state` is a
+//! `HandController::step(None, ..)`, and after `stale_limit_periods` of them the command is
+//! `Safe` (no force, fingers retract) and the heartbeat says `Fault`, until states return.
+//! With `react_to_state = true` (the default) a `plant/state` is answered as soon as it
+//! arrives rather than at the next tick, which keeps the round trip short; the tick then only
+//! steps when no state came in its period.
+//!
+//! `grasp/plan`, `grasp/tracked` and `force/setpoint` are read as their latest valid message.
+//! With `require_plan = false` and `require_tracking = false` (the defaults) a missing or
+//! not-ready plan or track does not hold the task in its approach, so that the controller and
+//! the plant run on their own (`config/contact.toml`).
+
+use std::time::{Duration, Instant};
+
+use dexpipe_world::{Hand, InvalidSetting};
+use ipc_types::{
+    AllocationStatus, CommandStatus as WireStatus, ControlCommand, ControlMode, ForceSetpoint,
+    GraspPlan, PlanStatus, PlantState, ProcessState, TaskPhase as WirePhase, TrackedGrasp,
+    Transport, TransportError, Waiter, Woken, HEARTBEAT_PERIOD,
+};
+use serde::Deserialize;
+
+use contact_controller::{
+    design, CommandMode, CommandStatus, DesignChoices, DesignError, DesignRequest,
+    FingerMeasurement, Gains, HandCommand, HandConfig, HandController, MoveKind, PlanInput,
+    PlantSample, RegraspMove, SequencerConfig, SequencerInputs, Switching, TaskPhase, TrackStatus,
+    MAX_FINGERS,
+};
+
+/// The process name: its node name and its heartbeat service `health/contact-controller`.
+pub const PROCESS_NAME: &str = "contact-controller";
+
+/// The settings of the process (`[processes.contact-controller.settings]`); every key is
+/// optional. The contact the gains are designed for, the fingers, the force sensor's noise and
+/// the control period are `[hand]`'s: the plant's own.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerSettings {
+    /// Force set-point f_c^d the gains are designed for (and the default normal force), N.
+    pub force_setpoint_n: f64,
+    /// The free choices of the design (`[processes.contact-controller.settings.design]`).
+    pub design: DesignChoices,
+    /// `"hysteresis"` (the thesis) or `"position"` (the baseline of sec. 4.3).
+    pub switching: Switching,
+    /// Periods without a fresh plant state before the safe command.
+    pub stale_limit_periods: u32,
+    /// Answer a plant state as soon as it arrives (else at the next tick).
+    pub react_to_state: bool,
+    /// Where open fingers wait (the retract point of the safe state), m.
+    pub open_position_m: f64,
+    /// Time in Hold before the regrasp sequence (or release), s.
+    pub hold_s: f64,
+    /// Duration of a slide, s.
+    pub slide_s: f64,
+    /// Time a jumping finger stays off, s.
+    pub jump_off_s: f64,
+    /// Release after the hold and the sequence; otherwise hold for good.
+    pub release: bool,
+    /// Wait for a force-closure `grasp/plan` before closing.
+    pub require_plan: bool,
+    /// Wait for a tracked grasp on `grasp/tracked` before closing.
+    pub require_tracking: bool,
+}
+
+impl Default for ControllerSettings {
+    fn default() -> Self {
+        Self {
+            force_setpoint_n: 5.0,
+            design: DesignChoices::default(),
+            switching: Switching::Hysteresis,
+            stale_limit_periods: 3,
+            react_to_state: true,
+            open_position_m: -1e-3,
+            hold_s: 1.0,
+            slide_s: 0.5,
+            jump_off_s: 0.5,
+            release: false,
+            require_plan: false,
+            require_tracking: false,
+        }
+    }
+}
+
+/// The settings key (from the top of the pipeline file for the hand's) of a design input.
+fn design_key(field: &str) -> String {
+    match field {
+        "kc_n_per_m" => "hand.contact_stiffness_n_per_m".into(),
+        "bc_ns_per_m" => "hand.contact_damping_ns_per_m".into(),
+        "mass_kg" => "hand.finger_mass_kg".into(),
+        "force_noise_sigma_n" => "hand.force_noise_sigma_n".into(),
+        "control_period_s" => "hand.control_period_s".into(),
+        other => other.into(),
+    }
+}
+
+impl ControllerSettings {
+    /// The design request of every finger of `hand`.
+    pub fn design_request(&self, hand: &Hand) -> DesignRequest {
+        DesignRequest {
+            kc_n_per_m: hand.contact_stiffness_n_per_m,
+            bc_ns_per_m: hand.contact_damping_ns_per_m,
+            mass_kg: hand.finger_mass_kg,
+            force_setpoint_n: self.force_setpoint_n,
+            force_noise_sigma_n: hand.force_noise_sigma_n,
+            control_period_s: hand.control_period_s,
+            choices: self.design,
+        }
+    }
+
+    /// The hand's configuration (runs the design).
+    pub fn hand_config(&self, hand: &Hand) -> Result<HandConfig, InvalidSetting> {
+        let err = |key: &str, reason: String| Err(InvalidSetting::new(key, reason));
+        if hand.fingers > MAX_FINGERS {
+            return err(
+                "hand.fingers",
+                format!("{} must be at most {MAX_FINGERS}", hand.fingers),
+            );
+        }
+        if self.stale_limit_periods == 0 {
+            return err("stale_limit_periods", "must be at least 1".into());
+        }
+        for (key, v) in [
+            ("open_position_m", self.open_position_m),
+            ("hold_s", self.hold_s),
+            ("slide_s", self.slide_s),
+            ("jump_off_s", self.jump_off_s),
+        ] {
+            if !v.is_finite() || (key != "open_position_m" && v < 0.0) {
+                return err(key, format!("{v} must be finite (and >= 0 for a time)"));
+            }
+        }
+        let d = design(&self.design_request(hand)).map_err(|e| match e {
+            DesignError::InvalidInput { field, reason } => {
+                InvalidSetting::new(design_key(field), reason)
+            }
+            infeasible => InvalidSetting::new("design", infeasible.to_string()),
+        })?;
+        Ok(HandConfig {
+            fingers: vec![Gains::from(&d); hand.fingers],
+            switching: self.switching,
+            stale_limit_periods: self.stale_limit_periods,
+            sequencer: SequencerConfig {
+                num_fingers: hand.fingers,
+                open_position_m: self.open_position_m,
+                default_force_n: self.force_setpoint_n,
+                hold_s: self.hold_s,
+                slide_s: self.slide_s,
+                jump_off_s: self.jump_off_s,
+                release: self.release,
+            },
+        })
+    }
+
+    /// Checks every key (including the controller design) for `hand`.
+    pub fn validate(&self, hand: &Hand) -> Result<(), InvalidSetting> {
+        let config = self.hand_config(hand)?;
+        HandController::new(config)
+            .map(|_| ())
+            .map_err(|e| InvalidSetting::new("design", e.to_string()))
+    }
+}
+
+/// The node's logic without the transport: messages in, `control/command` out.
+#[derive(Debug, Clone)]
+pub struct ControllerNode {
+    settings: ControllerSettings,
+    hand: HandController,
+    inputs: SequencerInputs,
+    /// `seq` and stamp of the newest plant state seen.
+    last_state: Option<(u64, u64)>,
+    completed_steps: u32,
+    last_command: Option<HandCommand>,
+    /// `[hand]`'s control period, s.
+    period_s: f64,
+}
+
+impl ControllerNode {
+    /// A node with validated `settings` controlling `hand`.
+    pub fn new(settings: ControllerSettings, hand: &Hand) -> Result<Self, InvalidSetting> {
+        let period_s = hand.control_period_s;
+        let hand = HandController::new(settings.hand_config(hand)?)
+            .map_err(|e| InvalidSetting::new("design", e.to_string()))?;
+        let mut node = Self {
+            period_s,
+            settings,
+            hand,
+            inputs: SequencerInputs::default(),
+            last_state: None,
+            completed_steps: 0,
+            last_command: None,
+        };
+        node.inputs.plan = node.default_plan();
+        if !node.settings.require_tracking {
+            node.inputs.tracked = TrackStatus::Synthesised;
+        }
+        Ok(node)
+    }
+
+    fn default_plan(&self) -> PlanInput {
+        PlanInput {
+            grasp_ready: !self.settings.require_plan,
+            moves: Vec::new(),
+        }
+    }
+
+    /// The hand controller.
+    pub fn hand(&self) -> &HandController {
+        &self.hand
+    }
+
+    /// The inputs the sequencer reads.
+    pub fn inputs(&self) -> &SequencerInputs {
+        &self.inputs
+    }
+
+    /// Takes a `grasp/plan`.
+    pub fn on_plan(&mut self, plan: &GraspPlan) {
+        let status = PlanStatus::from_wire(plan.status);
+        let ready = matches!(status, Some(PlanStatus::Planned | PlanStatus::Done))
+            && plan.force_closure == 1;
+        let n = (plan.num_steps as usize).min(plan.steps.len());
+        let moves = plan.steps[..n]
+            .iter()
+            .map(|s| RegraspMove {
+                finger: s.finger as usize,
+                kind: match ipc_types::MoveKind::from_wire(s.kind) {
+                    Some(ipc_types::MoveKind::Jump) => MoveKind::Jump,
+                    _ => MoveKind::Slide,
+                },
+            })
+            .collect();
+        self.inputs.plan = PlanInput {
+            grasp_ready: ready || !self.settings.require_plan,
+            moves,
+        };
+    }
+
+    /// Takes a `grasp/tracked`.
+    pub fn on_tracked(&mut self, tracked: &TrackedGrasp) {
+        let status = match ipc_types::TrackStatus::from_wire(tracked.status) {
+            Some(ipc_types::TrackStatus::Synthesised) => TrackStatus::Synthesised,
+            Some(ipc_types::TrackStatus::Translated) => TrackStatus::Translated,
+            _ => TrackStatus::Lost,
+        };
+        self.inputs.tracked = if status == TrackStatus::Lost && !self.settings.require_tracking {
+            TrackStatus::Synthesised
+        } else {
+            status
+        };
+    }
+
+    /// Takes a `force/setpoint`: the normal components of an optimal allocation.
+    pub fn on_setpoint(&mut self, setpoint: &ForceSetpoint) {
+        if AllocationStatus::from_wire(setpoint.status) != Some(AllocationStatus::Optimal) {
+            self.inputs.normal_forces_n = None;
+            return;
+        }
+        let n = (setpoint.num_contacts as usize).min(MAX_FINGERS);
+        let mut forces = [self.settings.force_setpoint_n; MAX_FINGERS];
+        for (f, c) in forces.iter_mut().zip(&setpoint.forces_n[..n]) {
+            *f = c[0];
+        }
+        self.inputs.normal_forces_n = Some(forces);
+    }
+
+    /// One control period: `state` is the plant state received in it, if any. Returns the
+    /// command to publish with the `seq` and stamp of the plant state it answers (the newest
+    /// seen; 0 before any).
+    pub fn step(&mut self, state: Option<&PlantState>) -> (ControlCommand, u64) {
+        let sample = state.map(|s| {
+            self.last_state = Some((s.header.seq, s.header.stamp_ns));
+            let n = (s.num_fingers as usize).min(MAX_FINGERS);
+            let mut fingers = [FingerMeasurement::default(); MAX_FINGERS];
+            for (out, f) in fingers.iter_mut().zip(&s.fingers[..n]) {
+                *out = FingerMeasurement {
+                    position_m: f.position_m,
+                    velocity_m_per_s: f.velocity_m_per_s,
+                    force_n: f.force_n,
+                };
+            }
+            self.inputs.approach_complete = s.approach_complete == 1;
+            PlantSample {
+                approach_complete: s.approach_complete == 1,
+                num_fingers: n,
+                fingers,
+            }
+        });
+        let before = self.hand.phase();
+        let command = self.hand.step(sample.as_ref(), &self.inputs, self.period_s);
+        match (before, command.phase) {
+            (_, TaskPhase::Regrasp { step }) => {
+                self.completed_steps = self.completed_steps.max(step as u32);
+            }
+            (TaskPhase::Regrasp { step }, _) if command.status == CommandStatus::Ok => {
+                self.completed_steps = self.completed_steps.max(step as u32 + 1);
+            }
+            _ => {}
+        }
+        self.last_command = Some(command);
+        let (seq, stamp) = self.last_state.unwrap_or((0, 0));
+        let mut msg = ControlCommand {
+            state_seq: seq,
+            phase: wire_phase(command.phase).to_wire(),
+            status: match command.status {
+                CommandStatus::Ok => WireStatus::Ok,
+                CommandStatus::Safe => WireStatus::Safe,
+            }
+            .to_wire(),
+            num_fingers: command.num_fingers as u32,
+            completed_steps: self.completed_steps,
+            ..ControlCommand::default()
+        };
+        for (out, f) in msg
+            .fingers
+            .iter_mut()
+            .zip(&command.fingers[..command.num_fingers])
+        {
+            out.actuator_force_n = f.actuator_force_n;
+            out.position_setpoint_m = f.position_setpoint_m;
+            out.force_setpoint_n = f.force_setpoint_n;
+            out.mode = match f.mode {
+                CommandMode::Off => ControlMode::Off,
+                CommandMode::Position => ControlMode::Position,
+                CommandMode::Force => ControlMode::Force,
+            }
+            .to_wire();
+        }
+        (msg, stamp)
+    }
+
+    /// The state and status text for the heartbeat: `Fault` while the command is safe.
+    pub fn health(&self) -> (ProcessState, String) {
+        let phase = wire_phase(self.hand.phase());
+        match &self.last_command {
+            None => (ProcessState::Starting, "no period run yet".into()),
+            Some(c) if c.status == CommandStatus::Safe => (
+                ProcessState::Fault,
+                format!(
+                    "safe: no fresh plant/state for {} periods (phase {phase})",
+                    self.hand.watchdog().missed_periods()
+                ),
+            ),
+            Some(c) => {
+                let modes: Vec<&str> = c.fingers[..c.num_fingers]
+                    .iter()
+                    .map(|f| match f.mode {
+                        CommandMode::Off => "off",
+                        CommandMode::Position => "position",
+                        CommandMode::Force => "force",
+                    })
+                    .collect();
+                (
+                    ProcessState::Running,
+                    format!(
+                        "phase {phase}, modes {}, {} regrasp steps done",
+                        modes.join("/"),
+                        self.completed_steps
+                    ),
+                )
+            }
+        }
+    }
+}
+
+fn wire_phase(phase: TaskPhase) -> WirePhase {
+    match phase {
+        TaskPhase::Idle => WirePhase::Idle,
+        TaskPhase::Approach => WirePhase::Approach,
+        TaskPhase::Close => WirePhase::Close,
+        TaskPhase::Hold => WirePhase::Hold,
+        TaskPhase::Regrasp { .. } => WirePhase::Regrasp,
+        TaskPhase::Release => WirePhase::Release,
+        TaskPhase::Done => WirePhase::Done,
+    }
+}
+
+/// Why the node stopped other than by a signal.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    /// The settings are unusable.
+    #[error("invalid contact-controller settings: {0}")]
+    Settings(#[from] InvalidSetting),
+    /// The transport failed.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+}
+
+/// The process loop: subscribes `plant/state`, `grasp/plan`, `grasp/tracked` and
+/// `force/setpoint`, publishes `control/command` and the heartbeat, until SIGINT or SIGTERM.
+pub fn run(
+    settings: ControllerSettings,
+    hand: &Hand,
+    transport: &Transport,
+) -> Result<(), NodeError> {
+    run_until(settings, hand, transport, None)
+}
+
+/// [`run`], ending also at `deadline` (for benchmarks and tests in one process).
+pub fn run_until(
+    settings: ControllerSettings,
+    hand: &Hand,
+    transport: &Transport,
+    deadline: Option<Instant>,
+) -> Result<(), NodeError> {
+    let period = Duration::from_secs_f64(hand.control_period_s);
+    let react = settings.react_to_state;
+    let mut node = ControllerNode::new(settings, hand)?;
+    let states = transport.subscriber::<PlantState>()?;
+    let plans = transport.subscriber::<GraspPlan>()?;
+    let tracked = transport.subscriber::<TrackedGrasp>()?;
+    let setpoints = transport.subscriber::<ForceSetpoint>()?;
+    let mut commands = transport.publisher::<ControlCommand>()?;
+    let mut heartbeat = transport.heartbeat()?;
+    let waiter = Waiter::new()?;
+    let tick = waiter.every(period)?;
+    let on_state = waiter.attach(&states)?;
+    let beat = waiter.every(HEARTBEAT_PERIOD)?;
+    let mut woken = Woken::default();
+    let mut stepped_this_period = false;
+    heartbeat.report(node.health())?;
+    while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
+        if deadline.is_some_and(|d| Instant::now() >= d) {
+            break;
+        }
+        let ticked = woken.fired(&tick);
+        let state_event = woken.fired(&on_state);
+        if !(ticked || state_event) {
+            if woken.fired(&beat) {
+                heartbeat.report(node.health())?;
+            }
+            continue;
+        }
+        // With react_to_state, answer a state on arrival; otherwise only at ticks.
+        let take_state = if react { true } else { ticked };
+        let fresh = if take_state { states.latest() } else { None };
+        let must_step = fresh.is_some() || (ticked && !stepped_this_period);
+        if must_step {
+            let started = Instant::now();
+            if let Some(p) = plans.latest() {
+                node.on_plan(&p);
+            }
+            if let Some(t) = tracked.latest() {
+                node.on_tracked(&t);
+            }
+            if let Some(s) = setpoints.latest() {
+                node.on_setpoint(&s);
+            }
+            let (msg, origin) = node.step(fresh.as_deref());
+            drop(fresh);
+            commands.publish((origin > 0).then_some(origin), |m| *m = msg)?;
+            let took = started.elapsed();
+            transport
+                .counters()
+                .set_last_cycle_ns(took.as_nanos() as u64);
+            if took > period {
+                transport.counters().cycle_overrun();
+            }
+            stepped_this_period = true;
+        }
+        if ticked {
+            // A new period starts: the next tick steps unless a state arrives first.
+            stepped_this_period = false;
+        }
+        if woken.fired(&beat) {
+            heartbeat.report(node.health())?;
+        }
+    }
+    heartbeat.last_beat("stopping on a signal");
+    Ok(())
+}
+
+#[cfg(test)]
+mod node_tests {
+    use super::*;
+
+    #[test]
+    fn defaults_validate_and_unknown_keys_are_refused() {
+        let s: ControllerSettings = toml::from_str("").expect("empty settings");
+        assert_eq!(s, ControllerSettings::default());
+        s.validate(&Hand::default()).expect("defaults are valid");
+        assert!(toml::from_str::<ControllerSettings>("stale_limit = 3").is_err());
+        // The hand's facts are not the controller's keys.
+        assert!(toml::from_str::<ControllerSettings>("stiffness_n_per_m = 1e4").is_err());
+        let s: ControllerSettings =
+            toml::from_str("switching = \"position\"\n[design]\nsaturated = true")
+                .expect("settings");
+        s.validate(&Hand::default()).expect("valid");
+    }
+
+    #[test]
+    fn bad_settings_name_their_key() {
+        let key = |text: &str| {
+            toml::from_str::<ControllerSettings>(text)
+                .expect("parse")
+                .validate(&Hand::default())
+                .expect_err("invalid")
+                .key
+        };
+        assert_eq!(key("stale_limit_periods = 0"), "stale_limit_periods");
+        assert_eq!(key("force_setpoint_n = -1.0"), "force_setpoint_n");
+        assert_eq!(key("[design]\np2 = -1.0"), "design.p2");
+        assert_eq!(key("hold_s = -1.0"), "hold_s");
+        // A design input that is the hand's is named as the hand's key.
+        let soft = Hand {
+            contact_stiffness_n_per_m: -1.0,
+            ..Hand::default()
+        };
+        assert_eq!(
+            ControllerSettings::default()
+                .validate(&soft)
+                .expect_err("invalid")
+                .key,
+            "hand.contact_stiffness_n_per_m"
+        );
+        let five = Hand {
+            fingers: 5,
+            ..Hand::default()
+        };
+        assert_eq!(
+            ControllerSettings::default()
+                .validate(&five)
+                .expect_err("invalid")
+                .key,
+            "hand.fingers"
+        );
+    }
+
+    fn state(seq: u64, position_m: f64) -> PlantState {
+        let mut s = PlantState {
+            num_fingers: 3,
+            approach_complete: 1,
+            ..PlantState::default()
+        };
+        s.header.seq = seq;
+        s.header.stamp_ns = 1000 + seq;
+        for f in &mut s.fingers[..3] {
+            f.position_m = position_m;
+        }
+        s
+    }
+
+    #[test]
+    fn answers_states_and_goes_safe_on_the_third_missed_period() {
+        let mut node =
+            ControllerNode::new(ControllerSettings::default(), &Hand::default()).expect("node");
+        let (first, _) = node.step(None);
+        assert_eq!(first.status, WireStatus::Safe.to_wire());
+        for seq in 1..=5 {
+            let (cmd, origin) = node.step(Some(&state(seq, -1e-3)));
+            assert_eq!(cmd.state_seq, seq);
+            assert_eq!(origin, 1000 + seq);
+            assert_eq!(cmd.status, WireStatus::Ok.to_wire());
+            assert_eq!(cmd.num_fingers, 3);
+        }
+        assert_eq!(node.health().0, ProcessState::Running);
+        let statuses: Vec<u32> = (0..3).map(|_| node.step(None).0.status).collect();
+        assert_eq!(
+            statuses,
+            [
+                WireStatus::Ok.to_wire(),
+                WireStatus::Ok.to_wire(),
+                WireStatus::Safe.to_wire()
+            ]
+        );
+        let (safe, _) = node.step(None);
+        assert_eq!(safe.state_seq, 5);
+        assert!(safe.fingers[..3]
+            .iter()
+            .all(|f| f.actuator_force_n == 0.0 && f.mode == ControlMode::Off.to_wire()));
+        assert_eq!(node.health().0, ProcessState::Fault);
+        let (back, _) = node.step(Some(&state(6, -1e-3)));
+        assert_eq!(back.status, WireStatus::Ok.to_wire());
+        assert_eq!(back.state_seq, 6);
+    }
+
+    #[test]
+    fn plan_and_tracking_gate_the_close_only_when_required() {
+        let settings = ControllerSettings {
+            require_plan: true,
+            require_tracking: true,
+            ..ControllerSettings::default()
+        };
+        let mut node = ControllerNode::new(settings, &Hand::default()).expect("node");
+        for seq in 1..=10 {
+            node.step(Some(&state(seq, -1e-3)));
+        }
+        assert_eq!(node.hand().phase(), TaskPhase::Approach);
+        let mut plan = GraspPlan {
+            status: PlanStatus::Planned.to_wire(),
+            force_closure: 1,
+            num_steps: 1,
+            ..empty_plan()
+        };
+        plan.steps[0].kind = ipc_types::MoveKind::Jump.to_wire();
+        plan.steps[0].finger = 2;
+        node.on_plan(&plan);
+        assert_eq!(node.inputs().plan.moves[0].kind, MoveKind::Jump);
+        node.step(Some(&state(11, -1e-3)));
+        assert_eq!(node.hand().phase(), TaskPhase::Approach, "no track yet");
+        node.on_tracked(&TrackedGrasp {
+            status: ipc_types::TrackStatus::Translated.to_wire(),
+            ..TrackedGrasp::default()
+        });
+        node.step(Some(&state(12, -1e-3)));
+        assert_eq!(node.hand().phase(), TaskPhase::Close);
+        // Without the requirements the default run closes at once.
+        let mut free =
+            ControllerNode::new(ControllerSettings::default(), &Hand::default()).expect("node");
+        free.step(Some(&state(1, -1e-3)));
+        free.step(Some(&state(2, -1e-3)));
+        assert_eq!(free.hand().phase(), TaskPhase::Close);
+    }
+
+    fn empty_plan() -> GraspPlan {
+        GraspPlan {
+            header: ipc_types::MsgHeader::default(),
+            contour_seq: 0,
+            status: 0,
+            num_contacts: 0,
+            contacts: [ipc_types::PlanContact::default(); ipc_types::MAX_CONTACTS],
+            force_closure: 0,
+            num_steps: 0,
+            current_step: 0,
+            mu: 0.0,
+            quality: 0.0,
+            steps: [ipc_types::RegraspStep::default(); ipc_types::MAX_REGRASP_STEPS],
+            ..<GraspPlan as ipc_types::Message>::zeroed()
+        }
+    }
+
+    #[test]
+    fn an_optimal_allocation_sets_the_normal_forces() {
+        let mut node =
+            ControllerNode::new(ControllerSettings::default(), &Hand::default()).expect("node");
+        let mut sp = ForceSetpoint {
+            status: AllocationStatus::Optimal.to_wire(),
+            num_contacts: 2,
+            ..ForceSetpoint::default()
+        };
+        sp.forces_n[0] = [3.0, 0.1, 0.0];
+        sp.forces_n[1] = [4.0, 0.0, 0.2];
+        node.on_setpoint(&sp);
+        assert_eq!(node.inputs().normal_forces_n, Some([3.0, 4.0, 5.0, 5.0]));
+        sp.status = AllocationStatus::Infeasible.to_wire();
+        node.on_setpoint(&sp);
+        assert_eq!(node.inputs().normal_forces_n, None);
+    }
+}

@@ -1,0 +1,26 @@
+//! The `force-allocator` binary keeps the child-process contract the supervisor relies on. (This test
+//! is also what makes `cargo test --workspace` build the binary for the pipeline tests.)
+
+#[test]
+fn the_binary_keeps_the_child_contract() {
+    dexpipe_tests::assert_child_contract(
+        env!("CARGO_BIN_EXE_force-allocator"),
+        "force-allocator",
+        &[],
+    );
+}
+
+#[test]
+fn check_rejects_bad_settings_naming_the_key() {
+    dexpipe_tests::assert_check_rejects(
+        env!("CARGO_BIN_EXE_force-allocator"),
+        "force-allocator",
+        &[],
+        &[
+            ("faces = 1\n", "faces"),
+            ("method = \"newton\"\n", "method"),
+            ("rate_hz = -5.0\n", "rate_hz"),
+            ("[world.object]\nmass_kg = 0.0\n", "world.object.mass_kg"),
+        ],
+    );
+}

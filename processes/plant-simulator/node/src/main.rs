@@ -1,0 +1,15 @@
+//! `plant-simulator`: the simulated hand and arm on `control/command` and `plant/state` (see
+//! `plant_simulator::node`).
+
+use std::process::ExitCode;
+
+use plant_simulator_node::{self as node, PlantSettings, PROCESS_NAME};
+
+fn main() -> ExitCode {
+    ipc_types::child::main(
+        PROCESS_NAME,
+        "Simulate the hand: finger dynamics with Kelvin-Voigt contact, noisy sensing, the camera approach and the object, on plant/state (thesis ch. 4).",
+        |settings: &PlantSettings, model| settings.validate(model),
+        |settings: PlantSettings, model, transport| node::run(settings, &model, transport),
+    )
+}

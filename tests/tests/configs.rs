@@ -1,0 +1,90 @@
+//! Every shipped `config/*.toml` is a promise: each one is run here as a user runs it (`dexpipe
+//! run FILE`, its whole duration, recording on), under a prefix of its own, and must succeed,
+//! write a recording that verifies and leave nothing in shared memory. Each file also declares
+//! the physical world once: no process table may repeat `[world]` or `[hand]`.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Duration;
+
+use dexpipe_tests::{leftovers, rerun_cli, serial, unique_prefix, Scratch, Supervisor};
+
+fn configs() -> Vec<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .expect("config directory")
+        .map(|e| e.expect("entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 3, "config/*.toml: {files:?}");
+    files
+}
+
+#[test]
+fn no_process_table_repeats_the_world_or_the_hand() {
+    for file in configs() {
+        let text = std::fs::read_to_string(&file).expect("read");
+        let doc: toml::Table = text.parse().expect("TOML");
+        let processes = doc
+            .get("processes")
+            .and_then(|p| p.as_table())
+            .expect("[processes]");
+        for (name, table) in processes {
+            let settings = table.get("settings").and_then(|s| s.as_table());
+            for key in ["world", "hand"] {
+                assert!(
+                    !table.as_table().is_some_and(|t| t.contains_key(key))
+                        && !settings.is_some_and(|s| s.contains_key(key)),
+                    "{}: processes.{name} repeats [{key}]",
+                    file.display()
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn every_shipped_config_runs_to_success_as_a_user_runs_it() {
+    let _serial = serial();
+    let rerun = rerun_cli().expect(
+        "the rerun CLI is needed to verify recordings: pip install rerun-sdk==0.36.3 (.ci/run installs it)",
+    );
+    for file in configs() {
+        let name = file.file_stem().and_then(|s| s.to_str()).expect("name");
+        let scratch = Scratch::new(&format!("config_{name}"));
+        let prefix = unique_prefix(name);
+        let rrd = scratch.path.join(format!("{name}.rrd"));
+        let logs = scratch.path.join("logs");
+        let mut sup = Supervisor::start(&[
+            "run",
+            file.to_str().expect("path"),
+            "--prefix",
+            &prefix,
+            "--log-dir",
+            logs.to_str().expect("path"),
+            "--record",
+            rrd.to_str().expect("path"),
+        ]);
+        // The longest shipped run is 15 s; starting on a busy 2-core machine takes a while.
+        let code = sup.wait_exit(Duration::from_secs(120));
+        assert_eq!(code, 0, "{}:\n{}", file.display(), sup.output());
+        let verify = Command::new(&rerun)
+            .args(["rrd", "verify"])
+            .arg(&rrd)
+            .output()
+            .expect("rerun rrd verify");
+        assert!(
+            verify.status.success(),
+            "{}: the recording does not verify: {}",
+            file.display(),
+            String::from_utf8_lossy(&verify.stderr)
+        );
+        assert!(
+            leftovers(&prefix).is_empty(),
+            "{}: left {:?}",
+            file.display(),
+            leftovers(&prefix)
+        );
+    }
+}
