@@ -26,8 +26,8 @@
 //! `2 d'A_d d`), eq. 2.53 (`h* = -½ A'λ*`, not `A_d'`).
 //!
 //! [`Allocator`] keeps the warm-start state between calls, for the process that re-solves at
-//! the control rate. Everything is deterministic and free of clocks and IO, except [`node`]:
-//! the process's adapter to IPC (it times the solves), tested without IPC.
+//! the control rate. Everything is deterministic and free of clocks and IO; the process's adapter
+//! to IPC (which times the solves) is the separate crate `force-allocator-node`.
 
 mod active_set;
 mod dual_gradient;

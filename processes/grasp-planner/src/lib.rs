@@ -12,8 +12,10 @@
 //! - [`RegraspPlanner`]: the implicit regrasp graph and the shortest sequence of slides and jumps
 //!   (sec. 1.4, Proposition 1.4.1), initial grasp synthesis by the Ferrari-Canny quality
 //!   ([`epsilon_quality`]); [`PlanExecutor`] follows a plan as the controller reports progress.
-//! - [`node`]: the process's IPC adapter ([`node::PlannerNode`], testable without IPC, and the
-//!   [`node::run`] loop of the `grasp-planner` binary).
+//!
+//! The process's IPC adapter (`PlannerNode`, testable without IPC, and the `run` loop of the
+//! `grasp-planner` binary) is the separate crate `grasp-planner-node`: this library knows
+//! nothing of IPC.
 //!
 //! Indices are 0-based: the thesis's point `i` is index `i - 1`.
 //!
@@ -26,7 +28,7 @@
 //! triples on their distinct contacts).
 //!
 //! The algorithms are deterministic and free of clocks, IO and global state; units are SI. Only
-//! [`node::run`] touches the transport and the clock.
+//! the process crate (`grasp-planner-node`) touches the transport and the clock.
 
 mod boundary;
 mod closure;

@@ -23,8 +23,9 @@
 //!   views discard the grasp.
 //! - [`GraspTracker`]: Algorithm 2 over all of it; [`BackAndForth`]: the errors `e_av`,
 //!   `e_max` of sec. 3.5.
-//! - [`node`]: the `grasp-tracker` process (`vision/contour` and `grasp/plan` in,
-//!   `grasp/tracked` out).
+//!
+//! The `grasp-tracker` process (`vision/contour` and `grasp/plan` in, `grasp/tracked` out) is
+//! the separate crate `grasp-tracker-node`.
 //!
 //! Notes on the thesis. Relative distances are normalised by `sqrt(area)`, not by the area
 //! (see [`RelativeCoords`]). The thesis gives relative coordinates for two-finger grasps only;
@@ -33,7 +34,7 @@
 //! leave open, comes from the third-order moment (or, for a shape symmetric about its minor
 //! axis, from the previous view).
 //!
-//! Everything but [`node::run`] is deterministic and free of clocks and IO; coordinates are
+//! Everything but the process is deterministic and free of clocks and IO; coordinates are
 //! pixels, x right, y down.
 
 pub mod analysis;

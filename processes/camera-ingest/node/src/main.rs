@@ -1,5 +1,5 @@
 //! `camera-ingest`: publishes `camera/frame`, rendered by the synthetic camera straight into
-//! shared memory or read from a directory of image files (see `camera_ingest::node`).
+//! shared memory or read from a directory of image files (see `camera_ingest_node`).
 
 use std::process::ExitCode;
 

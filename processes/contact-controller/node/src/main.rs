@@ -1,5 +1,5 @@
 //! `contact-controller`: the hybrid force/position controller of every finger and the task
-//! sequencer on `plant/state` -> `control/command` (see `contact_controller::node`).
+//! sequencer on `plant/state` -> `control/command` (see `contact_controller_node`).
 
 use std::process::ExitCode;
 

@@ -1,5 +1,5 @@
 //! `contour-extraction`: thresholds every `camera/frame` in place and publishes the selected
-//! object's outer contour on `vision/contour` (see `contour_extraction::node`).
+//! object's outer contour on `vision/contour` (see `contour_extraction_node`).
 
 use std::process::ExitCode;
 

@@ -1,6 +1,6 @@
 //! `force-allocator`: the minimum-norm contact forces that balance gravity (in the object frame)
 //! plus a configured wrench, published on `force/setpoint` at the control rate and whenever the
-//! grasp changes (see `force_allocator::node`).
+//! grasp changes (see `force_allocator_node`).
 
 use std::process::ExitCode;
 

@@ -1,5 +1,5 @@
 //! `grasp-planner`: plans the initial three-finger grasp and the regrasp sequence on the first
-//! contour of the object and publishes it on `grasp/plan` (see `grasp_planner::node`).
+//! contour of the object and publishes it on `grasp/plan` (see `grasp_planner_node`).
 
 use std::process::ExitCode;
 

@@ -1,5 +1,5 @@
 //! `grasp-tracker`: tracks a grasp on the object's contour from view to view and publishes it
-//! on `grasp/tracked` for every contour (see `grasp_tracker::node`).
+//! on `grasp/tracked` for every contour (see `grasp_tracker_node`).
 
 use std::process::ExitCode;
 

@@ -5,10 +5,11 @@
 //! rejects, e.g. a wrong finger count, is counted in `rejected_commands` and the last valid
 //! command stays applied), advances the simulation by one period and publishes `plant/state`.
 //!
-//! Pacing: with `realtime = true` a [`Waiter`] interval of `period_s / speedup` drives the loop
-//! (`speedup = 1` is real time, `speedup = 10` runs simulated time ten times faster). With
-//! `realtime = false` the plant runs in lockstep with the controller: it steps as soon as the
-//! command answering its last state arrives, and after `period_s` of wall time without one.
+//! Pacing: with `realtime = true` a [`Waiter`] interval of `hand.control_period_s / speedup`
+//! drives the loop (`speedup = 1` is real time, `speedup = 10` runs simulated time ten times
+//! faster). With `realtime = false` the plant runs in lockstep with the controller: it steps as
+//! soon as the command answering its last state arrives, and after one control period of wall
+//! time without one.
 //! A period whose work takes longer than its wall-clock budget counts as a cycle overrun.
 
 use std::time::{Duration, Instant};

@@ -1,5 +1,5 @@
 //! `plant-simulator`: the simulated hand and arm on `control/command` and `plant/state` (see
-//! `plant_simulator::node`).
+//! `plant_simulator_node`).
 
 use std::process::ExitCode;
 
