@@ -20,6 +20,7 @@
 //! it is given, so the process decides the pacing (real time, or faster for tests).
 
 mod finger;
+pub mod grasp;
 mod noise;
 mod paths;
 

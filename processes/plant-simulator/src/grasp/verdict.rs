@@ -1,0 +1,248 @@
+//! The plant's verdict on a grasp, from the object's motion relative to the hand, never from
+//! a force sum.
+//!
+//! The hand is fixed in the world, so the object's pose in the hand frame differs from its
+//! world pose by a constant and the verdict compares world poses. When the grasp is
+//! established, the object's pose (centroid and orientation) becomes the reference. From then
+//! on, each control period:
+//! - Dropped (final): no contact pushes on the object any more, or it moved or turned past the
+//!   drop limits (default 20 mm, 20 deg);
+//! - Slipping: it moved or turned past the hold tolerance (default 1 mm, 1 deg), or some
+//!   contact is sliding (at the friction cap) at the end of the period;
+//! - Held otherwise.
+//!
+//! Before that it is Free (never grasped). The first time the verdict is not Held is the first
+//! slip time; the largest displacement and rotation since the reference are kept.
+
+use super::error::{positive, GraspError};
+use super::pose::{norm, sub, wrap_angle, Vec2};
+
+/// What the plant says of the grasp.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// Never grasped.
+    Free,
+    /// Held: within the hold tolerance and no contact sliding.
+    Held,
+    /// Moved past the hold tolerance, or a contact slides.
+    Slipping,
+    /// No contact holds it, or it moved past the drop limit. Final.
+    Dropped,
+}
+
+/// Thresholds of the verdict.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VerdictConfig {
+    /// Largest centroid displacement that still counts as held, m.
+    pub hold_tolerance_m: f64,
+    /// Largest rotation that still counts as held, rad.
+    pub hold_tolerance_rad: f64,
+    /// Displacement past which the object counts as dropped, m.
+    pub drop_limit_m: f64,
+    /// Rotation past which the object counts as dropped, rad.
+    pub drop_limit_rad: f64,
+}
+
+impl Default for VerdictConfig {
+    fn default() -> Self {
+        Self {
+            hold_tolerance_m: 1e-3,
+            hold_tolerance_rad: 1f64.to_radians(),
+            drop_limit_m: 20e-3,
+            drop_limit_rad: 20f64.to_radians(),
+        }
+    }
+}
+
+impl VerdictConfig {
+    pub(crate) fn validate(&self) -> Result<(), GraspError> {
+        positive("verdict.hold_tolerance_m", self.hold_tolerance_m)?;
+        positive("verdict.hold_tolerance_rad", self.hold_tolerance_rad)?;
+        positive("verdict.drop_limit_m", self.drop_limit_m)?;
+        positive("verdict.drop_limit_rad", self.drop_limit_rad)?;
+        if self.drop_limit_m < self.hold_tolerance_m
+            || self.drop_limit_rad < self.hold_tolerance_rad
+        {
+            return Err(super::error::invalid(
+                "verdict",
+                "drop limits must not be below the hold tolerances",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// What the monitor sees of the plant at the end of a control period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotionSample {
+    /// Simulated time, s.
+    pub time_s: f64,
+    /// Object centroid, world, m.
+    pub centroid_world_m: Vec2,
+    /// Object orientation, rad.
+    pub theta_rad: f64,
+    /// Contacts pushing on the object (normal force > 0).
+    pub loaded_contacts: usize,
+    /// Contacts at the friction cap.
+    pub sliding_contacts: usize,
+}
+
+/// Keeps the verdict of one grasp.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GraspMonitor {
+    config: VerdictConfig,
+    reference: Option<(Vec2, f64)>,
+    established_s: Option<f64>,
+    verdict: Verdict,
+    max_displacement_m: f64,
+    max_rotation_rad: f64,
+    first_slip_s: Option<f64>,
+}
+
+impl GraspMonitor {
+    /// A monitor with nothing grasped yet.
+    pub fn new(config: VerdictConfig) -> Self {
+        Self {
+            config,
+            reference: None,
+            established_s: None,
+            verdict: Verdict::Free,
+            max_displacement_m: 0.0,
+            max_rotation_rad: 0.0,
+            first_slip_s: None,
+        }
+    }
+
+    /// The grasp is established now: `sample`'s pose becomes the reference and the record
+    /// starts afresh (the verdict is Held until the next update says otherwise).
+    pub fn establish(&mut self, sample: &MotionSample) {
+        self.reference = Some((sample.centroid_world_m, sample.theta_rad));
+        self.established_s = Some(sample.time_s);
+        self.verdict = Verdict::Held;
+        self.max_displacement_m = 0.0;
+        self.max_rotation_rad = 0.0;
+        self.first_slip_s = None;
+    }
+
+    /// Judges `sample` and returns the verdict.
+    pub fn update(&mut self, sample: &MotionSample) -> Verdict {
+        let Some((c0, theta0)) = self.reference else {
+            return self.verdict;
+        };
+        let displacement_m = norm(sub(sample.centroid_world_m, c0));
+        let rotation_rad = wrap_angle(sample.theta_rad - theta0).abs();
+        self.max_displacement_m = self.max_displacement_m.max(displacement_m);
+        self.max_rotation_rad = self.max_rotation_rad.max(rotation_rad);
+        let c = &self.config;
+        self.verdict = if self.verdict == Verdict::Dropped
+            || sample.loaded_contacts == 0
+            || displacement_m > c.drop_limit_m
+            || rotation_rad > c.drop_limit_rad
+        {
+            Verdict::Dropped
+        } else if displacement_m > c.hold_tolerance_m
+            || rotation_rad > c.hold_tolerance_rad
+            || sample.sliding_contacts > 0
+        {
+            Verdict::Slipping
+        } else {
+            Verdict::Held
+        };
+        if self.verdict != Verdict::Held && self.first_slip_s.is_none() {
+            self.first_slip_s = Some(sample.time_s);
+        }
+        self.verdict
+    }
+
+    /// The verdict now.
+    pub fn verdict(&self) -> Verdict {
+        self.verdict
+    }
+
+    /// When the grasp was established, s.
+    pub fn established_s(&self) -> Option<f64> {
+        self.established_s
+    }
+
+    /// Largest centroid displacement since the grasp was established, m.
+    pub fn max_displacement_m(&self) -> f64 {
+        self.max_displacement_m
+    }
+
+    /// Largest rotation since the grasp was established, rad.
+    pub fn max_rotation_rad(&self) -> f64 {
+        self.max_rotation_rad
+    }
+
+    /// The first time the verdict was not Held, s.
+    pub fn first_slip_s(&self) -> Option<f64> {
+        self.first_slip_s
+    }
+
+    /// The thresholds.
+    pub fn config(&self) -> &VerdictConfig {
+        &self.config
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(t: f64, y: f64, theta: f64, loaded: usize, sliding: usize) -> MotionSample {
+        MotionSample {
+            time_s: t,
+            centroid_world_m: [0.0, y],
+            theta_rad: theta,
+            loaded_contacts: loaded,
+            sliding_contacts: sliding,
+        }
+    }
+
+    #[test]
+    fn free_until_established_then_judged_by_motion() {
+        let mut m = GraspMonitor::new(VerdictConfig::default());
+        assert_eq!(m.update(&sample(0.0, 0.0, 0.0, 3, 0)), Verdict::Free);
+        m.establish(&sample(0.1, 0.0, 0.0, 3, 0));
+        assert_eq!(m.update(&sample(0.2, -0.5e-3, 0.0, 3, 0)), Verdict::Held);
+        assert_eq!(m.first_slip_s(), None);
+        assert_eq!(
+            m.update(&sample(0.3, -0.5e-3, 0.0, 3, 1)),
+            Verdict::Slipping,
+            "a contact slides"
+        );
+        assert_eq!(m.first_slip_s(), Some(0.3));
+        assert_eq!(
+            m.update(&sample(0.4, -0.5e-3, 0.0, 3, 0)),
+            Verdict::Held,
+            "stuck again"
+        );
+        assert_eq!(
+            m.update(&sample(0.5, -2e-3, 0.0, 3, 0)),
+            Verdict::Slipping,
+            "moved"
+        );
+        assert_eq!(
+            m.update(&sample(0.6, -2e-3, 0.03, 3, 0)),
+            Verdict::Slipping,
+            "turned"
+        );
+        assert_eq!(m.update(&sample(0.7, -21e-3, 0.0, 3, 0)), Verdict::Dropped);
+        assert_eq!(
+            m.update(&sample(0.8, 0.0, 0.0, 3, 0)),
+            Verdict::Dropped,
+            "final"
+        );
+        assert!((m.max_displacement_m() - 21e-3).abs() < 1e-15);
+        assert!((m.max_rotation_rad() - 0.03).abs() < 1e-15);
+        assert_eq!(m.first_slip_s(), Some(0.3));
+    }
+
+    #[test]
+    fn no_loaded_contact_is_a_drop() {
+        let mut m = GraspMonitor::new(VerdictConfig::default());
+        m.establish(&sample(0.0, 0.0, 0.0, 2, 0));
+        assert_eq!(m.update(&sample(0.001, 0.0, 0.0, 0, 0)), Verdict::Dropped);
+        assert_eq!(m.first_slip_s(), Some(0.001));
+    }
+}
