@@ -48,3 +48,5 @@ pub use simulate::{
 pub use verdict::{GraspMonitor, MotionSample, Verdict, VerdictConfig};
 pub use wrench::{WrenchKeyframe, WrenchSchedule};
 
+#[cfg(test)]
+mod tests;
