@@ -13,6 +13,7 @@
 use super::body::RigidObject;
 use super::error::{invalid, non_negative, positive, GraspError};
 use super::friction::TangentialModel;
+use super::polygon::AxisHint;
 use super::pose::{cross, dot, finite, norm, sub, Pose2, Rot2, Vec2};
 use crate::{ContactKind, ContactModel};
 
@@ -187,6 +188,8 @@ pub(crate) struct FingerState {
     pub(crate) anchor_m: Option<Vec2>,
     /// Total slip of the contact so far (distance the anchor was moved), m.
     pub(crate) slip_m: f64,
+    /// Where the axis crossed the boundary last time.
+    pub(crate) hint: AxisHint,
 }
 
 impl FingerState {
@@ -204,6 +207,7 @@ impl FingerState {
             transit: None,
             anchor_m: None,
             slip_m: 0.0,
+            hint: AxisHint::default(),
         }
     }
 

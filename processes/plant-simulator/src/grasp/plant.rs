@@ -34,6 +34,7 @@ use super::error::{invalid, non_negative, positive, GraspError};
 use super::finger::{ClosingAxis, FingerParams, FingerState, PreShape, PreShapeMotion};
 use super::friction::regularised_coulomb;
 use super::mass::MassProperties;
+use super::polygon::AxisHint;
 use super::pose::{add, cross, dot, finite, scale, sub, Pose2, Rot2, Twist2, Vec2};
 use super::verdict::{GraspMonitor, MotionSample, Verdict, VerdictConfig};
 use super::wrench::WrenchSchedule;
@@ -196,6 +197,8 @@ struct ContactEval {
     anchor_m: Option<Vec2>,
     /// Slip of this evaluation, m.
     slip_m: f64,
+    /// Where the axis crossed the boundary.
+    hint: AxisHint,
 }
 
 /// The physical grasp plant.
@@ -423,7 +426,9 @@ impl GraspPlant {
     fn refresh(&mut self) {
         let rot = Rot2::new(self.object.theta_rad);
         for i in 0..self.fingers.len() {
-            self.now[i] = Some(self.evaluate(i, &rot));
+            let e = self.evaluate(i, &rot);
+            self.fingers[i].hint = e.hint;
+            self.now[i] = Some(e);
         }
     }
 
@@ -462,6 +467,7 @@ impl GraspPlant {
             torque_nm: 0.0,
             anchor_m: None,
             slip_m: 0.0,
+            hint: AxisHint::default(),
         };
         if f.transit.is_some() {
             return none;
@@ -471,8 +477,11 @@ impl GraspPlant {
         let d = f.axis.direction_world;
         let o_body = rot.apply_inverse(sub(f.axis.origin_world_m, c));
         let d_body = rot.apply_inverse(d);
-        let Some(hit) = object.polygon.pressed_entry(o_body, d_body, f.position_m) else {
-            return none;
+        let (hit, hint) = object
+            .polygon
+            .pressed_entry_hinted(o_body, d_body, f.position_m, f.hint);
+        let Some(hit) = hit else {
+            return ContactEval { hint, ..none };
         };
         let x = add(f.axis.origin_world_m, scale(d, hit.lambda_m));
         let n = rot.apply(object.polygon.inward_normal(hit.edge));
@@ -518,6 +527,7 @@ impl GraspPlant {
             torque_nm: cross(sub(x, c), force_n),
             anchor_m: Some(rot.apply_inverse(sub(anchor_world, c))),
             slip_m: (friction.stretch_m - stretch_m).abs(),
+            hint,
         }
     }
 }

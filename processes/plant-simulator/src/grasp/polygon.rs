@@ -8,6 +8,11 @@
 //! its penetration along the axis. This is right for concave shapes as well, as long as the
 //! tip does not pierce through a part thinner than its penetration. The rest of the finger's
 //! body is not tested against the object.
+//!
+//! On a convex polygon a line has at most one entry and one exit, so once they are known
+//! ([`AxisHint`]) the next query, with the object a sub-step further, only checks that the
+//! same two edges are still crossed, and scans the whole boundary only when they are not:
+//! the answer is the same, bit for bit, and the cost no longer grows with the vertex count.
 
 use super::error::GraspError;
 use super::pose::{cross, dot, norm, perp, sub, Vec2};
@@ -30,6 +35,12 @@ pub(crate) struct BoundaryPoint {
     pub(crate) edge: usize,
 }
 
+/// The edges where a line last entered and left a convex polygon.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub(crate) struct AxisHint {
+    edges: Option<(usize, usize)>,
+}
+
 /// A simple polygon, counter-clockwise, in a frame at its centroid.
 #[derive(Debug, Clone)]
 pub(crate) struct Polygon {
@@ -39,6 +50,8 @@ pub(crate) struct Polygon {
     tangents: Vec<Vec2>,
     /// Largest distance of a vertex from the centroid, m.
     radius_m: f64,
+    /// Every turn is to the left (collinear allowed) and they add up to one revolution.
+    convex: bool,
 }
 
 impl Polygon {
@@ -68,7 +81,7 @@ impl Polygon {
             vertices.reverse();
         }
         vertices.push(vertices[0]);
-        let tangents = vertices
+        let tangents: Vec<Vec2> = vertices
             .windows(2)
             .map(|w| {
                 let e = sub(w[1], w[0]);
@@ -77,10 +90,12 @@ impl Polygon {
             })
             .collect();
         let radius_m = vertices.iter().map(|v| norm(*v)).fold(0.0, f64::max);
+        let convex = is_convex(&tangents);
         Ok(Self {
             vertices,
             tangents,
             radius_m,
+            convex,
         })
     }
 
@@ -131,6 +146,61 @@ impl Polygon {
         (entry.lambda_m > exit).then_some(entry)
     }
 
+    /// [`Self::pressed_entry`], with the edges found last time for this axis as a hint (used on
+    /// convex polygons only); returns the hint for next time.
+    pub(crate) fn pressed_entry_hinted(
+        &self,
+        o: Vec2,
+        d: Vec2,
+        s: f64,
+        hint: AxisHint,
+    ) -> (Option<Crossing>, AxisHint) {
+        if !self.convex {
+            return (self.pressed_entry(o, d, s), AxisHint::default());
+        }
+        let c0 = cross(d, o);
+        let v = &self.vertices;
+        let side = |k: usize| cross(d, v[k]) - c0;
+        let still_crossed = |(entry, exit): (usize, usize)| {
+            side(entry) > 0.0 && side(entry + 1) <= 0.0 && side(exit) <= 0.0 && side(exit + 1) > 0.0
+        };
+        let edges = match hint.edges {
+            Some(edges) if still_crossed(edges) => edges,
+            _ => match self.convex_crossings(c0, d) {
+                Some(edges) => edges,
+                None => return (None, AxisHint::default()),
+            },
+        };
+        let (ke, kx) = edges;
+        let entry = crossing_lambda(v[ke], v[ke + 1], o, d, side(ke), side(ke + 1));
+        let exit = crossing_lambda(v[kx], v[kx + 1], o, d, side(kx), side(kx + 1));
+        // The general rule with one entry and one exit: the last crossing up to s is an entry.
+        let inside = entry <= s && !(exit <= s && exit >= entry);
+        let hit = inside.then_some(Crossing {
+            lambda_m: entry,
+            edge: ke,
+        });
+        (hit, AxisHint { edges: Some(edges) })
+    }
+
+    /// The entry and exit edges of a line on a convex polygon, `c0 = cross(d, o)`.
+    fn convex_crossings(&self, c0: f64, d: Vec2) -> Option<(usize, usize)> {
+        let (mut entry, mut exit) = (None, None);
+        let mut positive_prev = cross(d, self.vertices[0]) > c0;
+        for (k, w) in self.vertices.windows(2).enumerate() {
+            let positive = cross(d, w[1]) > c0;
+            if positive_prev != positive {
+                if positive_prev {
+                    entry = Some(k);
+                } else {
+                    exit = Some(k);
+                }
+            }
+            positive_prev = positive;
+        }
+        entry.zip(exit)
+    }
+
     /// The entry of the line `o + lambda d` (`d` unit) nearest to `lambda_m`, if it enters.
     pub(crate) fn nearest_entry(&self, o: Vec2, d: Vec2, lambda_m: f64) -> Option<Crossing> {
         let c0 = cross(d, o);
@@ -172,6 +242,22 @@ impl Polygon {
         }
         best
     }
+}
+
+/// Whether the closed polygon with these unit edge tangents turns left (or goes straight) at
+/// every vertex and once around in all.
+fn is_convex(tangents: &[Vec2]) -> bool {
+    let n = tangents.len();
+    let mut turning = 0.0;
+    for k in 0..n {
+        let (a, b) = (tangents[k], tangents[(k + 1) % n]);
+        let turn = cross(a, b).atan2(dot(a, b));
+        if turn < -1e-12 {
+            return false;
+        }
+        turning += turn;
+    }
+    (turning - 2.0 * std::f64::consts::PI).abs() < 1e-6
 }
 
 /// The parameter where the line `o + lambda d` crosses the edge `a -> b`, given the signed
@@ -231,6 +317,44 @@ mod tests {
         assert!((u.pressed_entry(o, d, 1.5).expect("left arm").lambda_m - 1.0).abs() < 1e-12);
         assert_eq!(u.pressed_entry(o, d, 2.5), None, "in the gap");
         assert!((u.pressed_entry(o, d, 3.5).expect("right arm").lambda_m - 3.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_hinted_query_answers_like_the_full_scan() {
+        let n = 64;
+        let ellipse: Vec<Vec2> = (0..n)
+            .map(|k| {
+                let t = 2.0 * std::f64::consts::PI * (k as f64 + 0.5) / n as f64;
+                [0.02 * t.cos(), 0.06 * t.sin()]
+            })
+            .collect();
+        let p = Polygon::new(&ellipse, [0.0, 0.0]).expect("ellipse");
+        assert!(p.convex);
+        let mut hint = AxisHint::default();
+        let mut full_scans = 0;
+        // An axis sweeping across the ellipse and its tip moving in and out.
+        for i in 0..2000 {
+            let x = i as f64;
+            let o = [-0.05, -0.07 + 7e-5 * x];
+            let d = [(1e-4 * x).cos(), (1e-4 * x).sin()];
+            let s = 0.03 + 0.02 * (1e-2 * x).sin();
+            let before = hint;
+            let (hit, next) = p.pressed_entry_hinted(o, d, s, hint);
+            assert_eq!(hit, p.pressed_entry(o, d, s), "at step {i}");
+            if next != before {
+                full_scans += 1;
+            }
+            hint = next;
+        }
+        assert!(full_scans < 100, "{full_scans} full scans");
+        // A concave shape is always scanned in full.
+        let u = Polygon::new(
+            &[[0.0, 0.0], [3.0, 0.0], [3.0, 1.0], [2.0, 0.2], [1.0, 1.0]],
+            [0.0, 0.0],
+        )
+        .expect("u");
+        assert!(!u.convex);
+        assert!(square().convex);
     }
 
     #[test]
