@@ -6,8 +6,8 @@
 //! the object with semi-implicit Euler (the object's in the freely falling frame, so gravity
 //! is integrated exactly; see [`super::body`]):
 //! 1. The finger's axis is mapped into the object frame and intersected with the polygon at
-//!    the object's current pose ([`super::polygon`]): a moving object moves its contacts.
-//! 2. Normal force: the finger's [`ContactModel`] on the penetration along the axis and its
+//!    the object's current pose (module `polygon`): a moving object moves its contacts.
+//! 2. Normal force: the finger's [`crate::ContactModel`] on the penetration along the axis and its
 //!    rate, `s' - (v_p . n) / (d . n)` with `v_p` the velocity of the object's material point
 //!    at the contact (`d . n` is taken at least 0.5: axes more than 60 deg off the normal are
 //!    far outside any friction cone anyway). It acts along the edge's inward normal.
