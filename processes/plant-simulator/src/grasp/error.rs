@@ -19,7 +19,9 @@ pub enum GraspError {
         reason: &'static str,
     },
     /// A contact point lies farther from the object's boundary than allowed.
-    #[error("contact {contact}: point is {distance_m} m off the object's boundary (at most {limit_m} m)")]
+    #[error(
+        "contact {contact}: point is {distance_m} m off the object's boundary (at most {limit_m} m)"
+    )]
     PointOffBoundary {
         /// Index of the contact.
         contact: usize,

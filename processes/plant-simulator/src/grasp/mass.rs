@@ -3,8 +3,8 @@
 //!
 //! With the vertices `p_i` (either orientation) and `c_i = p_i x p_{i+1}`, Green's theorem
 //! gives the signed area `A = 1/2 sum c_i`, the centroid `1/(6A) sum (p_i + p_{i+1}) c_i`, and
-//! the second moments of area about the origin `Iyy = 1/12 sum (x_i^2 + x_i x_{i+1} + x_{i+1}^2) c_i`
-//! and `Ixx` likewise in y. The polar moment about the centroid is `J = Ixx + Iyy - A |c|^2`;
+//! the second moments of area about the origin
+//! `Iyy = 1/12 sum (x_i^2 + x_i x_{i+1} + x_{i+1}^2) c_i` and `Ixx` likewise in y. The polar moment about the centroid is `J = Ixx + Iyy - A |c|^2`;
 //! the mass moment is `m J / A` (the orientation's sign cancels in the ratio). The sums run on
 //! vertices shifted by the first one, which keeps them accurate far from the origin.
 //! The polygon is assumed simple (not self-intersecting); that is not checked.
