@@ -32,6 +32,8 @@ enum Command {
     DesignController(commands::design_controller::Args),
     /// One finger's closed loop, hybrid contact controller on the simulated plant (thesis ch. 4).
     SimulateContact(commands::simulate_contact::Args),
+    /// A force-controlled planar grasp on the physical plant: held, slipping or dropped (thesis ch. 4 on the object of ch. 1).
+    SimulateGrasp(commands::simulate_grasp::Args),
     /// Track a grasp along an image sequence: synthesis, translation, analysis, e_av and e_max (thesis ch. 3).
     Track(commands::track::Args),
 }
@@ -47,6 +49,7 @@ impl Command {
             Command::Contours(args) => contours::run(args),
             Command::DesignController(args) => design_controller::run(args),
             Command::SimulateContact(args) => simulate_contact::run(args),
+            Command::SimulateGrasp(args) => simulate_grasp::run(args),
             Command::Track(args) => track::run(args),
         }
     }

@@ -6,4 +6,5 @@ pub mod design_controller;
 pub mod force_closure;
 pub mod regrasp;
 pub mod simulate_contact;
+pub mod simulate_grasp;
 pub mod track;
