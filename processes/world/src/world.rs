@@ -105,8 +105,10 @@ mod tests {
         let mut w = World::default();
         w.object.mass_kg = 0.0;
         assert_eq!(w.validate().unwrap_err().key, "world.object.mass_kg");
-        let mut w = World::default();
-        w.gravity_m_per_s2 = [0.0, -9.81, 1.0];
+        let w = World {
+            gravity_m_per_s2: [0.0, -9.81, 1.0],
+            ..World::default()
+        };
         assert_eq!(w.validate().unwrap_err().key, "world.gravity_m_per_s2");
         for mu in [f64::NAN, -0.1] {
             let mut w = World::default();
