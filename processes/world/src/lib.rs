@@ -10,10 +10,14 @@
 //! - [`Model`]: the two together, as a process receives them.
 //! - [`InvalidSetting`]: the one "key and why" error of every settings check, here because the
 //!   algorithm libraries check their own configurations and know nothing of IPC.
+//! - [`geometry`]: the one geometry vocabulary ([`geometry::Homography`],
+//!   [`geometry::Transform`], the 2-D point helpers), here because every algorithm library
+//!   builds or applies the maps that the wire carries as rows.
 //!
 //! This crate is not a process: it lives beside them because each process reads it. It has
 //! no IO and depends on serde and thiserror alone.
 
+pub mod geometry;
 mod hand;
 mod invalid;
 mod shape;
