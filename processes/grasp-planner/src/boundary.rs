@@ -4,6 +4,8 @@
 
 use std::f64::consts::PI;
 
+use dexpipe_world::geometry::Homography;
+
 use crate::closure::Contact;
 use crate::PlannerError;
 
@@ -291,42 +293,17 @@ impl Boundary {
 }
 
 /// Maps image points (pixels) to the object plane through the inverse of the homography
-/// `image_from_plane` (row-major 3 x 3, `x_image ~ H x_plane`).
+/// `image_from_plane` (`x_image ~ H x_plane`). An error when the homography has no inverse or
+/// a point maps to infinity.
 pub fn plane_from_image(
-    image_from_plane: &[[f64; 3]; 3],
+    image_from_plane: &Homography,
     pixels: &[[f64; 2]],
 ) -> Result<Vec<[f64; 2]>, PlannerError> {
-    let h = image_from_plane;
-    if !h.iter().flatten().all(|v| v.is_finite()) {
-        return Err(PlannerError::InvalidHomography("not finite".to_string()));
-    }
-    // Inverse by the adjugate.
-    let cof =
-        |r0: usize, r1: usize, c0: usize, c1: usize| h[r0][c0] * h[r1][c1] - h[r0][c1] * h[r1][c0];
-    let adj = [
-        [cof(1, 2, 1, 2), -cof(0, 2, 1, 2), cof(0, 1, 1, 2)],
-        [-cof(1, 2, 0, 2), cof(0, 2, 0, 2), -cof(0, 1, 0, 2)],
-        [cof(1, 2, 0, 1), -cof(0, 2, 0, 1), cof(0, 1, 0, 1)],
-    ];
-    let det = h[0][0] * adj[0][0] + h[0][1] * adj[1][0] + h[0][2] * adj[2][0];
-    let scale = h.iter().flatten().map(|v| v.abs()).fold(0.0, f64::max);
-    if det.is_nan() || det.abs() <= 1e-12 * scale * scale * scale {
-        return Err(PlannerError::InvalidHomography("singular".to_string()));
-    }
-    let mut out = Vec::with_capacity(pixels.len());
-    for (i, p) in pixels.iter().enumerate() {
-        let v = [p[0], p[1], 1.0];
-        let x: [f64; 3] =
-            std::array::from_fn(|r| adj[r][0] * v[0] + adj[r][1] * v[1] + adj[r][2] * v[2]);
-        let q = [x[0] / x[2], x[1] / x[2]];
-        if !(q[0].is_finite() && q[1].is_finite()) {
-            return Err(PlannerError::InvalidHomography(format!(
-                "image point {i} maps to infinity"
-            )));
-        }
-        out.push(q);
-    }
-    Ok(out)
+    let plane_from_image = image_from_plane.inverse()?;
+    Ok(pixels
+        .iter()
+        .map(|&p| plane_from_image.apply(p))
+        .collect::<Result<_, _>>()?)
 }
 
 fn check_count(n: usize) -> Result<(), PlannerError> {
@@ -510,7 +487,7 @@ mod tests {
     #[test]
     fn homography_maps_image_to_plane() {
         // image = [[500, 0, 320], [0, 500, 240], [0, 0, 1]] * plane (1 m -> 500 px).
-        let h = [[500.0, 0.0, 320.0], [0.0, 500.0, 240.0], [0.0, 0.0, 1.0]];
+        let h = Homography::from_rows([[500.0, 0.0, 320.0], [0.0, 500.0, 240.0], [0.0, 0.0, 1.0]]);
         let q = plane_from_image(&h, &[[320.0, 240.0], [820.0, 740.0]]).expect("map");
         assert!(q[0][0].abs() < 1e-12 && q[0][1].abs() < 1e-12);
         assert!((q[1][0] - 1.0).abs() < 1e-12 && (q[1][1] - 1.0).abs() < 1e-12);
@@ -522,10 +499,10 @@ mod tests {
             h[1][0] * plane[0] + h[1][1] * plane[1] + h[1][2],
             h[2][0] * plane[0] + h[2][1] * plane[1] + h[2][2],
         ];
-        let q = plane_from_image(&h, &[[x[0] / x[2], x[1] / x[2]]]).expect("map");
+        let q = plane_from_image(&Homography::from_rows(h), &[[x[0] / x[2], x[1] / x[2]]])
+            .expect("map");
         assert!((q[0][0] - 0.3).abs() < 1e-12 && (q[0][1] + 0.7).abs() < 1e-12);
-        assert!(
-            plane_from_image(&[[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 0.0, 1.0]], &[]).is_err()
-        );
+        let singular = Homography::from_rows([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 0.0, 1.0]]);
+        assert!(plane_from_image(&singular, &[]).is_err());
     }
 }

@@ -52,9 +52,10 @@ pub enum PlannerError {
     /// The boundary samples or the curve they come from are unusable.
     #[error("invalid boundary: {0}")]
     InvalidBoundary(String),
-    /// The homography cannot map image points to the plane.
+    /// The homography cannot map image points to the plane (it has no inverse, or a point
+    /// maps to infinity).
     #[error("invalid image_from_plane homography: {0}")]
-    InvalidHomography(String),
+    InvalidHomography(#[from] dexpipe_world::geometry::GeometryError),
     /// The boundary is too large for the grids.
     #[error("{points} boundary points; the grids allow at most {max}")]
     TooManyPoints {

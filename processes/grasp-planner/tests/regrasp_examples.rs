@@ -306,7 +306,8 @@ fn contour_boundary_from_pixels_through_a_homography_plans() {
             pixels.push(px);
         }
     }
-    let plane = grasp_planner::plane_from_image(&h, &pixels).expect("map");
+    let image_from_plane = dexpipe_world::geometry::Homography::from_rows(h);
+    let plane = grasp_planner::plane_from_image(&image_from_plane, &pixels).expect("map");
     let b = Boundary::from_contour(&plane, 40, None).expect("boundary");
     assert!((b.radius_m() - 0.3).abs() < 0.01);
     let p = RegraspPlanner::new(b, 0.3).expect("planner");

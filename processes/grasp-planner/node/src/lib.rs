@@ -17,6 +17,7 @@
 
 use std::time::{Duration, Instant};
 
+use dexpipe_world::geometry::Homography;
 use dexpipe_world::{InvalidSetting, World};
 use ipc_types::{
     Contour, ContourStatus, ControlCommand, GraspPlan, MsgHeader, PlanContact, ProcessState,
@@ -259,7 +260,9 @@ impl PlannerNode {
         origin_stamp_ns: u64,
     ) -> Result<(), String> {
         let plane = match image_from_plane {
-            Some(h) => plane_from_image(h, points_px).map_err(|e| e.to_string())?,
+            Some(h) => {
+                plane_from_image(&Homography::from(*h), points_px).map_err(|e| e.to_string())?
+            }
             None => {
                 let scale = self.settings.metres_per_pixel;
                 points_px

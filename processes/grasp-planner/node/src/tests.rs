@@ -89,7 +89,7 @@ fn reference_planner(c: &Contour, settings: &PlannerSettings) -> RegraspPlanner 
         .iter()
         .map(|p| [f64::from(p[0]), f64::from(p[1])])
         .collect();
-    let plane = plane_from_image(&c.image_from_plane, &px).expect("map");
+    let plane = plane_from_image(&Homography::from(c.image_from_plane), &px).expect("map");
     let boundary =
         Boundary::from_contour(&plane, settings.boundary_points, None).expect("boundary");
     RegraspPlanner::new(boundary, World::default().object.friction_coefficient).expect("planner")

@@ -5,6 +5,7 @@ use std::f64::consts::PI;
 
 use dexpipe_tests::NodeRun;
 
+use dexpipe_world::geometry::Homography;
 use grasp_planner::{plane_from_image, Boundary, MoveCosts, PlanStatus, RegraspPlanner};
 use ipc_types::{
     monotonic_now_ns, CommandStatus, Contour, ContourStatus, ControlCommand, GraspPlan,
@@ -46,7 +47,7 @@ fn reference(pixels: &[[f32; 2]], h: &[[f64; 3]; 3]) -> ([usize; 3], [usize; 3],
         .iter()
         .map(|p| [f64::from(p[0]), f64::from(p[1])])
         .collect();
-    let plane = plane_from_image(h, &px).expect("map");
+    let plane = plane_from_image(&Homography::from(*h), &px).expect("map");
     let boundary = Boundary::from_contour(&plane, N, None).expect("boundary");
     let planner = RegraspPlanner::new(boundary, MU).expect("planner");
     let start = planner.synthesize_grasp().expect("grasp").contacts;

@@ -14,6 +14,7 @@
 
 use std::time::Instant;
 
+use dexpipe_world::geometry::Homography;
 use dexpipe_world::{InvalidSetting, Model};
 use ipc_types::{
     Contour, ContourStatus, GraspPlan, ProcessState, TrackMethod, TrackStatus, TrackedGrasp,
@@ -228,8 +229,8 @@ impl TrackerNode {
             out.num_points = n as u32;
             out.image_points_px[..n].copy_from_slice(&points[..n]);
             if contour.has_image_from_plane == 1 {
-                if let Ok(plane) =
-                    grasp_planner::plane_from_image(&contour.image_from_plane, &points[..n])
+                let image_from_plane = Homography::from(contour.image_from_plane);
+                if let Ok(plane) = grasp_planner::plane_from_image(&image_from_plane, &points[..n])
                 {
                     out.plane_points_m[..n].copy_from_slice(&plane);
                     out.has_plane_points = 1;
