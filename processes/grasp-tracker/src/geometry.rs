@@ -4,37 +4,16 @@
 //! A contour is a closed polyline (`&[Point]`, the last point joins the first), in either
 //! orientation; every function here is written for both.
 
+use dexpipe_world::geometry::Point2;
+
 use crate::TrackError;
 
-/// A point in the image, px (x right, y down).
-pub type Point = [f64; 2];
-
-pub(crate) fn sub(a: Point, b: Point) -> Point {
-    [a[0] - b[0], a[1] - b[1]]
-}
-
-pub(crate) fn add_scaled(a: Point, d: Point, t: f64) -> Point {
-    [a[0] + t * d[0], a[1] + t * d[1]]
-}
-
-pub(crate) fn dot(a: Point, b: Point) -> f64 {
-    a[0] * b[0] + a[1] * b[1]
-}
-
-pub(crate) fn cross(a: Point, b: Point) -> f64 {
-    a[0] * b[1] - a[1] * b[0]
-}
-
-pub(crate) fn norm(a: Point) -> f64 {
-    // Not `hypot`: its overflow care costs several times a square root, and pixel
-    // coordinates are far from overflowing.
-    dot(a, a).sqrt()
-}
+/// A point in the image, px (x right, y down): the vocabulary's [`Point2`].
+pub type Point = Point2;
 
 /// Distance between two points, px.
-pub fn distance_px(a: Point, b: Point) -> f64 {
-    norm(sub(a, b))
-}
+pub use dexpipe_world::geometry::point::distance as distance_px;
+pub(crate) use dexpipe_world::geometry::point::{add_scaled, cross, dot, norm, sub};
 
 /// The smallest angle between two directions given as angles, rad in [0, pi].
 pub(crate) fn angle_between_rad(a: f64, b: f64) -> f64 {

@@ -7,7 +7,7 @@ use crate::geometry::{
     ContourPosition, Point,
 };
 use crate::grasp::{Frame, Grasp, GraspDescription, RelativeCoords, MAX_FINGERS};
-use crate::homography::{apply as apply_homography, HomographyEstimator, HomographySettings};
+use crate::homography::{HomographyEstimator, HomographySettings};
 use crate::rrp::{point_of, rrp_of, ActiveContour, RrpCoord, RrpSettings, Similarity};
 use crate::synthesis::{SynthesisSettings, Synthesiser};
 use crate::TrackError;
@@ -414,7 +414,7 @@ impl GraspTracker {
                     .estimate(&r.contour, contour)
                     .map_err(|err| TrackError::Translation(format!("homography: {err}")))?;
                 for (slot, &p) in self.raw.iter_mut().zip(r.grasp.points_px()) {
-                    *slot = apply_homography(&estimate.image2_from_image1, p).ok_or_else(|| {
+                    *slot = estimate.image2_from_image1.apply(p).map_err(|_| {
                         TrackError::Translation("homography: a grasp point maps to infinity".into())
                     })?;
                 }

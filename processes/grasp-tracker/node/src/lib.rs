@@ -260,15 +260,11 @@ impl TrackerNode {
         if contour.has_image_from_plane != 1 {
             return None;
         }
-        let h = contour.image_from_plane;
+        let image_from_plane = Homography::from(contour.image_from_plane);
         let mut points = [[0.0; 2]; MAX_CONTACTS];
         let n = self.fingers.min(MAX_CONTACTS);
-        for (slot, [x, y, _]) in points.iter_mut().zip(&contacts[..n]) {
-            let v: [f64; 3] = std::array::from_fn(|r| h[r][0] * x + h[r][1] * y + h[r][2]);
-            if v[2].is_nan() || v[2].abs() <= 1e-12 {
-                return None;
-            }
-            *slot = [v[0] / v[2], v[1] / v[2]];
+        for (slot, &[x, y, _]) in points.iter_mut().zip(&contacts[..n]) {
+            *slot = image_from_plane.apply([x, y]).ok()?;
         }
         let grasp = Grasp::new(&points[..n], GraspKind::Squeezing).ok()?;
         match self.tracker.start_from(&self.points, &grasp) {

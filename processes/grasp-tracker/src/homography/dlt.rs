@@ -2,8 +2,10 @@
 //! module doc; thesis section 3.4.3, "Computation of the Homography", eq.
 //! 3.2): exact four-point solve with `h33 = 1`, normalised DLT beyond four,
 //! both in Hartley-normalised coordinates, with degenerate configurations
-//! rejected; and the mapping of a point by a homography.
+//! rejected. The solve is nalgebra linear algebra; what leaves this file is
+//! the vocabulary's [`Homography`], which also maps the points.
 
+use dexpipe_world::geometry::Homography;
 use nalgebra::{Matrix3, SMatrix, SVector};
 
 use super::{HomographyError, Point, MAX_PEAKS, MIN_PEAKS};
@@ -18,18 +20,9 @@ const SVD_MAX_ITERATIONS: usize = 1000;
 /// Relative threshold below which a singular value counts as zero.
 const RANK_TOLERANCE: f64 = 1e-10;
 
-/// Maps `p` with homography `h`; `None` when the homogeneous coordinate is
-/// about 0 (point on the vanishing line) or the result is not finite.
-pub fn apply(h: &Matrix3<f64>, p: Point) -> Option<Point> {
-    let [x, y] = p;
-    let w = h.m31 * x + h.m32 * y + h.m33;
-    let magnitude = (h.m31 * x).abs() + (h.m32 * y).abs() + h.m33.abs();
-    if !(w.is_finite() && w.abs() > 1e-12 * magnitude && w != 0.0) {
-        return None;
-    }
-    let u = (h.m11 * x + h.m12 * y + h.m13) / w;
-    let v = (h.m21 * x + h.m22 * y + h.m23) / w;
-    (u.is_finite() && v.is_finite()).then_some([u, v])
+/// The vocabulary's homography of a matrix of the solve (same entries, row-major).
+pub(super) fn homography_of(m: &Matrix3<f64>) -> Homography {
+    Homography::from_rows(std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)])))
 }
 
 /// Similarity `T` moving a point set's centroid to the origin and its mean
@@ -140,7 +133,7 @@ fn is_nearly_collinear_set(points: &[Point]) -> bool {
 pub fn homography_from_correspondences(
     points1: &[Point],
     points2: &[Point],
-) -> Result<Matrix3<f64>, HomographyError> {
+) -> Result<Homography, HomographyError> {
     if points1.len() != points2.len() {
         return Err(HomographyError::LengthMismatch {
             len1: points1.len(),
@@ -207,10 +200,11 @@ pub fn homography_from_correspondences(
             "singular homography",
         ));
     }
+    let h = homography_of(&h);
     let mut sign = 0.0;
     for p in points1 {
-        let w = h.m31 * p[0] + h.m32 * p[1] + h.m33;
-        if apply(&h, *p).is_none() || (sign != 0.0 && w.signum() != sign) {
+        let w = h.apply_homogeneous([p[0], p[1], 1.0])[2];
+        if h.apply(*p).is_err() || (sign != 0.0 && w.signum() != sign) {
             return Err(HomographyError::DegenerateConfiguration(
                 "points on both sides of the vanishing line",
             ));
@@ -330,13 +324,24 @@ mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
 
+    /// The Frobenius norm of `a - b`.
+    fn distance(a: &Homography, b: &Homography) -> f64 {
+        let (a, b) = (a.rows(), b.rows());
+        a.iter()
+            .flatten()
+            .zip(b.iter().flatten())
+            .map(|(x, y)| (x - y).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    }
+
     #[test]
     fn four_point_solve_is_exact() {
-        let h = Matrix3::new(1.1, 0.05, 12.0, -0.03, 0.95, -7.0, 2e-4, -1e-4, 1.0);
+        let h = Homography::from_rows([[1.1, 0.05, 12.0], [-0.03, 0.95, -7.0], [2e-4, -1e-4, 1.0]]);
         let p1 = [[10.0, 20.0], [300.0, 25.0], [280.0, 200.0], [30.0, 220.0]];
-        let p2: Vec<Point> = p1.iter().map(|p| apply(&h, *p).unwrap()).collect();
+        let p2: Vec<Point> = p1.iter().map(|p| h.apply(*p).unwrap()).collect();
         let e = homography_from_correspondences(&p1, &p2).unwrap();
-        assert!((e - h).norm() < 1e-9, "{e}");
+        assert!(distance(&e, &h) < 1e-9, "{e:?}");
         // DLT with 6 points.
         let p1 = [
             [10.0, 20.0],
@@ -346,9 +351,19 @@ mod tests {
             [150.0, 90.0],
             [60.0, 170.0],
         ];
-        let p2: Vec<Point> = p1.iter().map(|p| apply(&h, *p).unwrap()).collect();
+        let p2: Vec<Point> = p1.iter().map(|p| h.apply(*p).unwrap()).collect();
         let e = homography_from_correspondences(&p1, &p2).unwrap();
-        assert!((e - h).norm() < 1e-9, "{e}");
+        assert!(distance(&e, &h) < 1e-9, "{e:?}");
+    }
+
+    #[test]
+    fn a_matrix_of_the_solve_becomes_the_same_homography() {
+        let m = Matrix3::new(1.1, 0.05, 12.0, -0.03, 0.95, -7.0, 2e-4, -1e-4, 1.0);
+        let h = homography_of(&m);
+        assert_eq!(h.rows()[0], [1.1, 0.05, 12.0]);
+        assert_eq!(h.rows()[2], [2e-4, -1e-4, 1.0]);
+        let v = m * nalgebra::Vector3::new(3.0, 4.0, 1.0);
+        assert_eq!(h.apply_homogeneous([3.0, 4.0, 1.0]), [v.x, v.y, v.z]);
     }
 
     #[test]
@@ -385,13 +400,5 @@ mod tests {
         // with points on both sides of the vanishing line, or fine: must not panic.
         let bow = [[0.0, 0.0], [10.0, 10.0], [10.0, 0.0], [0.0, 10.0]];
         let _ = homography_from_correspondences(&good, &bow);
-    }
-
-    #[test]
-    fn apply_rejects_points_at_infinity() {
-        let h = Matrix3::new(1., 0., 0., 0., 1., 0., 1e-2, 0., 1.);
-        assert_eq!(apply(&h, [-100.0, 5.0]), None);
-        assert_eq!(apply(&h, [f64::NAN, 5.0]), None);
-        assert_eq!(apply(&Matrix3::identity(), [3.0, 4.0]), Some([3.0, 4.0]));
     }
 }

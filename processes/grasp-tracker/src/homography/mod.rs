@@ -69,11 +69,11 @@ mod curvature;
 mod dlt;
 mod matching;
 
-use nalgebra::Matrix3;
+use dexpipe_world::geometry::Homography;
 
 use arc_length::{prepare_contour, resample, sample_to_point};
 use curvature::{curvature, find_peaks};
-pub use dlt::{apply, homography_from_correspondences, COLLINEARITY_TOLERANCE};
+pub use dlt::{homography_from_correspondences, COLLINEARITY_TOLERANCE};
 use matching::{
     best_cyclic_offset, cyclic, match_cost, strongest_local_max, tent_fit_max, v_fit_min,
 };
@@ -290,7 +290,7 @@ fn fraction_to_samples(fraction: f64, samples: usize) -> usize {
 pub struct Estimate {
     /// Homography mapping image-1 pixels to image-2 pixels, scaled so that
     /// `h33 = 1` (or to unit Frobenius norm when `h33` is about 0).
-    pub image2_from_image1: Matrix3<f64>,
+    pub image2_from_image1: Homography,
     /// Number of correspondences used (the first `correspondences` entries of
     /// `points1_px` / `points2_px` are valid).
     pub correspondences: usize,
@@ -552,9 +552,9 @@ impl HomographyEstimator {
         let h = homography_from_correspondences(p1, p2)?;
         let mut sum_sq = 0.0;
         for (a, c) in p1.iter().zip(p2) {
-            let m = apply(&h, *a).ok_or(HomographyError::DegenerateConfiguration(
-                "correspondence maps to infinity",
-            ))?;
+            let m = h.apply(*a).map_err(|_| {
+                HomographyError::DegenerateConfiguration("correspondence maps to infinity")
+            })?;
             sum_sq += (m[0] - c[0]).powi(2) + (m[1] - c[1]).powi(2);
         }
         Ok(Estimate {
@@ -579,13 +579,16 @@ mod tests {
     )]
     use super::*;
     use crate::test_shapes::rasterise;
+    use dlt::homography_of;
+    use nalgebra::Matrix3;
 
     fn l_polygon(unit_px: f64, ox: f64, oy: f64) -> Vec<Point> {
         crate::test_shapes::l_shape(unit_px, 0.0, [ox, oy])
     }
 
     fn map_all(h: &Matrix3<f64>, pts: &[Point]) -> Vec<Point> {
-        pts.iter().map(|p| apply(h, *p).unwrap()).collect()
+        let h = homography_of(h);
+        pts.iter().map(|p| h.apply(*p).unwrap()).collect()
     }
 
     /// Dense (1 px) unrounded samples of the polygon border.
@@ -604,17 +607,14 @@ mod tests {
 
     /// Mean and max transfer error (px) of `h_est` against `h_true` on the
     /// dense border of `polygon1`.
-    fn transfer_error(
-        h_est: &Matrix3<f64>,
-        h_true: &Matrix3<f64>,
-        polygon1: &[Point],
-    ) -> (f64, f64) {
+    fn transfer_error(h_est: &Homography, h_true: &Matrix3<f64>, polygon1: &[Point]) -> (f64, f64) {
         let pts = dense_border(polygon1);
+        let h_true = homography_of(h_true);
         let mut sum = 0.0;
         let mut max: f64 = 0.0;
         for p in &pts {
-            let a = apply(h_est, *p).unwrap();
-            let b = apply(h_true, *p).unwrap();
+            let a = h_est.apply(*p).unwrap();
+            let b = h_true.apply(*p).unwrap();
             let e = (a[0] - b[0]).hypot(a[1] - b[1]);
             sum += e;
             max = max.max(e);
@@ -1060,7 +1060,7 @@ mod tests {
                     let e = est
                         .estimate(std::hint::black_box(&c1), std::hint::black_box(&c2))
                         .unwrap();
-                    acc += e.image2_from_image1.m13;
+                    acc += e.image2_from_image1.rows()[0][2];
                 }
                 per_us.push(start.elapsed().as_secs_f64() / iterations as f64 * 1e6);
             }

@@ -4,7 +4,9 @@
 
 use nalgebra::DMatrix;
 
-use super::{lerp, norm2, sub, validate_points, Point, RrpError, Similarity, MIN_CONTOUR_POINTS};
+use dexpipe_world::geometry::point::{lerp, norm_squared, sub};
+
+use super::{validate_points, Point, RrpError, Similarity, MIN_CONTOUR_POINTS};
 
 /// Uniform cubic B-spline basis at local parameter `t` in `[0, 1]`.
 #[inline]
@@ -103,7 +105,7 @@ impl ClosedBSpline {
         cum.push(0.0);
         for (i, p) in contour.iter().enumerate() {
             let q = contour[(i + 1) % n_pts];
-            length += norm2(sub(q, *p)).sqrt();
+            length += norm_squared(sub(q, *p)).sqrt();
             cum.push(length);
         }
         if !length.is_finite() || length <= 1.0e-9 {
@@ -200,7 +202,7 @@ impl ClosedBSpline {
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
-    use crate::rrp::test_support::dist;
+    use dexpipe_world::geometry::point::distance;
     use std::f64::consts::PI;
 
     #[test]
@@ -217,18 +219,18 @@ mod tests {
         s.sample_into(100, &mut out);
         assert_eq!(out.len(), 100);
         for p in &out {
-            let r = dist(*p, [100.0, 80.0]);
+            let r = distance(*p, [100.0, 80.0]);
             assert!((r - 50.0).abs() < 0.05, "radius {r}");
         }
-        assert!(dist(s.eval(0.0), s.eval(1.0)) < 1e-9);
-        assert!(dist(s.eval(0.25), s.eval(-0.75)) < 1e-9);
+        assert!(distance(s.eval(0.0), s.eval(1.0)) < 1e-9);
+        assert!(distance(s.eval(0.25), s.eval(-0.75)) < 1e-9);
         // Uniform arc-length parameterisation: a quarter of the parameter is a quarter turn.
-        assert!(dist(s.eval(0.25), [100.0, 130.0]) < 0.5);
-        assert!(dist(s.eval(f64::NAN), s.eval(0.0)) < 1e-12);
+        assert!(distance(s.eval(0.25), [100.0, 130.0]) < 0.5);
+        assert!(distance(s.eval(f64::NAN), s.eval(0.0)) < 1e-12);
         // Derivative matches a finite difference.
         let h = 1e-6;
         let fd = sub(s.eval(0.3 + h), s.eval(0.3 - h));
         let d = s.derivative(0.3);
-        assert!(dist([fd[0] / (2.0 * h), fd[1] / (2.0 * h)], d) < 1e-3);
+        assert!(distance([fd[0] / (2.0 * h), fd[1] / (2.0 * h)], d) < 1e-3);
     }
 }

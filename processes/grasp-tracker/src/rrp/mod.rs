@@ -24,6 +24,7 @@ mod spatial_index;
 #[cfg(test)]
 mod test_support;
 
+use dexpipe_world::geometry::point::{dot, is_finite, lerp, norm_squared, sub};
 use nalgebra::{Matrix4, Vector4};
 use thiserror::Error;
 
@@ -93,35 +94,6 @@ pub enum RrpError {
     },
 }
 
-// ---------------------------------------------------------------------------------------
-// Small vector helpers.
-// ---------------------------------------------------------------------------------------
-
-#[inline]
-fn sub(a: Point, b: Point) -> Point {
-    [a[0] - b[0], a[1] - b[1]]
-}
-
-#[inline]
-fn dot(a: Point, b: Point) -> f64 {
-    a[0] * b[0] + a[1] * b[1]
-}
-
-#[inline]
-fn norm2(a: Point) -> f64 {
-    dot(a, a)
-}
-
-#[inline]
-fn lerp(a: Point, b: Point, t: f64) -> Point {
-    [a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]
-}
-
-#[inline]
-fn is_finite_point(p: Point) -> bool {
-    p[0].is_finite() && p[1].is_finite()
-}
-
 /// Checks count, finiteness and range of a point set.
 fn validate_points(points: &[Point], min: usize) -> Result<(), RrpError> {
     if points.len() < min {
@@ -131,7 +103,7 @@ fn validate_points(points: &[Point], min: usize) -> Result<(), RrpError> {
         });
     }
     for p in points {
-        if !is_finite_point(*p) {
+        if !is_finite(*p) {
             return Err(RrpError::NonFinite);
         }
         if p[0].abs() > MAX_COORD_PX || p[1].abs() > MAX_COORD_PX {
@@ -272,20 +244,20 @@ pub struct RrpCoord {
 /// are not finite.
 pub fn rrp_of(point: Point, reference_points: &[Point]) -> Option<RrpCoord> {
     let n = reference_points.len();
-    if n < 2 || !is_finite_point(point) {
+    if n < 2 || !is_finite(point) {
         return None;
     }
     let mut best: Option<(usize, f64, f64)> = None;
     for (i, a) in reference_points.iter().enumerate() {
         let b = reference_points.get((i + 1) % n)?;
         let d = sub(*b, *a);
-        let l2 = norm2(d);
+        let l2 = norm_squared(d);
         let t = if l2 > 0.0 {
             (dot(sub(point, *a), d) / l2).clamp(0.0, 1.0)
         } else {
             0.0
         };
-        let d2 = norm2(sub(point, lerp(*a, *b, t)));
+        let d2 = norm_squared(sub(point, lerp(*a, *b, t)));
         if d2.is_finite() && best.is_none_or(|(_, _, bd)| d2 < bd) {
             best = Some((i, t, d2));
         }
@@ -357,7 +329,7 @@ impl ActiveContour {
         centroid = [centroid[0] / m as f64, centroid[1] / m as f64];
         let radius = (samples
             .iter()
-            .map(|p| norm2(sub(*p, centroid)))
+            .map(|p| norm_squared(sub(*p, centroid)))
             .sum::<f64>()
             / m as f64)
             .sqrt();
@@ -371,11 +343,14 @@ impl ActiveContour {
                 [d[0] / radius, d[1] / radius]
             })
             .collect();
-        let max_unit_radius = unit.iter().map(|u| norm2(*u).sqrt()).fold(0.0, f64::max);
+        let max_unit_radius = unit
+            .iter()
+            .map(|u| norm_squared(*u).sqrt())
+            .fold(0.0, f64::max);
         let normals = (0..m)
             .map(|j| {
                 let d = spline.derivative(j as f64 / m as f64);
-                let l = norm2(d).sqrt();
+                let l = norm_squared(d).sqrt();
                 if l > 1.0e-12 {
                     [-d[1] / l, d[0] / l]
                 } else {
@@ -464,7 +439,7 @@ impl ActiveContour {
             let seed = Hit {
                 point_px: *m,
                 dist2_px2: if warm {
-                    norm2(sub(*c, *m))
+                    norm_squared(sub(*c, *m))
                 } else {
                     f64::INFINITY
                 },
@@ -664,8 +639,9 @@ impl ActiveContour {
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
-    use super::test_support::{dist, ellipse, l_shape, pose_err, raster, CENTER};
+    use super::test_support::{ellipse, l_shape, pose_err, raster, CENTER};
     use super::*;
+    use dexpipe_world::geometry::point::distance;
 
     /// `p -> c + t + s R(theta) (p - c)`.
     fn about_center(scale: f64, rot_deg: f64, t: Point) -> Similarity {
@@ -709,7 +685,7 @@ mod tests {
             max_pose = max_pose.max(pose_err(&fit.pose, &truth, &c0));
             for (g, c) in grasp.iter().zip(&coords) {
                 let p = point_of(*c, tracker.reference_points()).unwrap();
-                let e = dist(p, truth.apply(*g));
+                let e = distance(p, truth.apply(*g));
                 sum += e;
                 count += 1;
                 max = max.max(e);
@@ -907,11 +883,11 @@ mod tests {
         let c = rrp_of([-1.0, 7.0], &sq).unwrap();
         assert_eq!(c.reference, 3);
         assert!((c.interp - 0.3).abs() < 1e-12);
-        assert!(dist(point_of(c, &sq).unwrap(), [0.0, 7.0]) < 1e-12);
+        assert!(distance(point_of(c, &sq).unwrap(), [0.0, 7.0]) < 1e-12);
         // Closest to a vertex at the end of a segment: reported as the next one, interp 0.
         let c = rrp_of([11.0, -1.0], &sq).unwrap();
         assert!(c.interp < 1.0);
-        assert!(dist(point_of(c, &sq).unwrap(), [10.0, 0.0]) < 1e-12);
+        assert!(distance(point_of(c, &sq).unwrap(), [10.0, 0.0]) < 1e-12);
     }
 
     /// Timing of `track` for a ~300-point contour:
@@ -952,8 +928,8 @@ mod tests {
                     .map(|i| {
                         let (a, b) = (c[i], c[(i + 1) % n]);
                         let d = sub(b, a);
-                        let t = (dot(sub(*q, a), d) / norm2(d)).clamp(0.0, 1.0);
-                        norm2(sub(*q, lerp(a, b, t)))
+                        let t = (dot(sub(*q, a), d) / norm_squared(d)).clamp(0.0, 1.0);
+                        norm_squared(sub(*q, lerp(a, b, t)))
                     })
                     .fold(f64::INFINITY, f64::min);
             }

@@ -3,7 +3,9 @@
 //! normal, changes of scale), with composition, inverse and the closed-form weighted
 //! least-squares fit.
 
-use super::{dot, is_finite_point, norm2, sub, validate_points, Point, RrpError};
+use dexpipe_world::geometry::point::{dot, is_finite, norm_squared, sub};
+
+use super::{validate_points, Point, RrpError};
 
 /// Smallest scale a [`Similarity`] may have.
 pub const MIN_SCALE: f64 = 1.0e-9;
@@ -50,7 +52,7 @@ impl Similarity {
 
     /// Builds `p -> [a x - b y + tx, b x + a y + ty]` (linear part `a + i b`).
     pub fn from_linear(a: f64, b: f64, translation_px: Point) -> Result<Self, RrpError> {
-        if !a.is_finite() || !b.is_finite() || !is_finite_point(translation_px) {
+        if !a.is_finite() || !b.is_finite() || !is_finite(translation_px) {
             return Err(RrpError::NonFinite);
         }
         let s = a.hypot(b);
@@ -123,7 +125,7 @@ impl Similarity {
     pub fn max_difference_px(&self, other: &Similarity, center_px: Point, radius_px: f64) -> f64 {
         let dz = [self.a - other.a, self.b - other.b];
         let dc = sub(self.apply(center_px), other.apply(center_px));
-        norm2(dz).sqrt() * radius_px.abs() + norm2(dc).sqrt()
+        norm_squared(dz).sqrt() * radius_px.abs() + norm_squared(dc).sqrt()
     }
 
     /// Closed-form weighted least-squares similarity mapping `src` onto `dst`
@@ -184,7 +186,7 @@ impl Similarity {
             let w = weight(i);
             let u = sub(*p, cs);
             let v = sub(*q, cd);
-            var += w * norm2(u);
+            var += w * norm_squared(u);
             num_a += w * dot(u, v);
             num_b += w * (u[0] * v[1] - u[1] * v[0]);
         }
@@ -207,7 +209,8 @@ impl Similarity {
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
-    use crate::rrp::test_support::{dist, pose_err};
+    use crate::rrp::test_support::pose_err;
+    use dexpipe_world::geometry::point::distance;
 
     #[test]
     fn similarity_fit_compose_inverse() {
@@ -218,7 +221,7 @@ mod tests {
         let dst: Vec<Point> = src.iter().map(|p| t.apply(*p)).collect();
         let f = Similarity::fit(&src, &dst, None).unwrap();
         assert!((f.scale() - 1.3).abs() < 1e-12 && (f.rotation_rad() - 0.7).abs() < 1e-12);
-        assert!(dist(f.translation_px(), [12.0, -5.0]) < 1e-9);
+        assert!(distance(f.translation_px(), [12.0, -5.0]) < 1e-9);
         // Weights: an outlier with zero weight does not matter.
         let mut dst2 = dst.clone();
         dst2[3] = [1000.0, 1000.0];
@@ -230,7 +233,7 @@ mod tests {
         assert!(pose_err(&id, &Similarity::IDENTITY, &src) < 1e-9);
         let u = Similarity::new(0.5, -1.0, [3.0, 4.0]).unwrap();
         let p = [7.0, -2.0];
-        assert!(dist(t.compose(&u).unwrap().apply(p), t.apply(u.apply(p))) < 1e-12);
+        assert!(distance(t.compose(&u).unwrap().apply(p), t.apply(u.apply(p))) < 1e-12);
         assert!(Similarity::fit(&[[1.0, 1.0]; 4], &dst[..4], None).is_err());
         assert!(Similarity::fit(&src, &dst[..4], None).is_err());
         assert!(Similarity::fit(&src, &dst, Some(&[0.0; 10])).is_err());

@@ -2,7 +2,9 @@
 //! contour (with its arc length) that the active contour's matching step asks for every
 //! reference point.
 
-use super::{dot, norm2, sub, Point};
+use dexpipe_world::geometry::point::{dot, norm_squared, sub};
+
+use super::Point;
 
 #[derive(Debug, Clone, Copy, Default)]
 struct Segment {
@@ -58,7 +60,7 @@ impl SegmentGrid {
         let next = contour.iter().cycle().skip(1);
         for (a, b) in contour.iter().zip(next) {
             let d = sub(*b, *a);
-            let l2 = norm2(d);
+            let l2 = norm_squared(d);
             let len = l2.sqrt();
             self.segments.push(Segment {
                 start_px: *a,
@@ -173,7 +175,7 @@ impl SegmentGrid {
                 seg.start_px[0] + t * seg.dir_px[0],
                 seg.start_px[1] + t * seg.dir_px[1],
             ];
-            let d2 = norm2(sub(q, p));
+            let d2 = norm_squared(sub(q, p));
             if d2 < best.dist2_px2 {
                 *best = Hit {
                     point_px: p,
@@ -257,7 +259,8 @@ impl SegmentGrid {
 mod tests {
     use super::*;
     use crate::rrp::test_support::{ellipse, l_shape, raster};
-    use crate::rrp::{lerp, Similarity};
+    use crate::rrp::Similarity;
+    use dexpipe_world::geometry::point::lerp;
 
     /// Grid closest point equals brute force (pixel contour, coarse polygon with long
     /// segments, random zigzag), also for queries outside the grid.
@@ -296,12 +299,12 @@ mod tests {
                     .map(|i| {
                         let (a, b) = (c[i], c[(i + 1) % n]);
                         let d = sub(b, a);
-                        let t = (dot(sub(q, a), d) / norm2(d)).clamp(0.0, 1.0);
-                        norm2(sub(q, lerp(a, b, t)))
+                        let t = (dot(sub(q, a), d) / norm_squared(d)).clamp(0.0, 1.0);
+                        norm_squared(sub(q, lerp(a, b, t)))
                     })
                     .fold(f64::INFINITY, f64::min);
                 assert!((hit.dist2_px2 - brute).abs() < 1e-9, "{q:?}");
-                assert!((norm2(sub(q, hit.point_px)) - brute).abs() < 1e-9);
+                assert!((norm_squared(sub(q, hit.point_px)) - brute).abs() < 1e-9);
             }
         }
     }

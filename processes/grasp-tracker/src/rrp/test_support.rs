@@ -3,13 +3,11 @@
 
 use std::f64::consts::PI;
 
-use super::{norm2, sub, Point, Similarity};
+use dexpipe_world::geometry::point::distance;
+
+use super::{Point, Similarity};
 
 pub(super) const CENTER: Point = [320.0, 240.0];
-
-pub(super) fn dist(a: Point, b: Point) -> f64 {
-    norm2(sub(a, b)).sqrt()
-}
 
 /// L polygon (unit 18 px), centroid at CENTER.
 pub(super) fn l_shape() -> Vec<Point> {
@@ -45,6 +43,6 @@ pub(super) fn raster(boundary: &[Point], pose: &Similarity) -> Vec<Point> {
 /// Largest distance between two poses over the given points.
 pub(super) fn pose_err(a: &Similarity, b: &Similarity, pts: &[Point]) -> f64 {
     pts.iter()
-        .map(|p| dist(a.apply(*p), b.apply(*p)))
+        .map(|p| distance(a.apply(*p), b.apply(*p)))
         .fold(0.0, f64::max)
 }
