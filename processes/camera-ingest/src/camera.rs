@@ -1,8 +1,9 @@
 //! The pinhole camera: intrinsics, pose, projection and the object-plane homography.
 
+use dexpipe_world::geometry::Homography;
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
-use crate::CameraError;
+use crate::{transform_from_isometry, CameraError};
 
 /// Smallest supported frame, in px.
 pub const MIN_FRAME_SIZE_PX: (u32, u32) = (320, 240);
@@ -83,11 +84,14 @@ impl Intrinsics {
         )
     }
 
-    /// The calibration matrix K.
-    pub fn k(&self) -> Matrix3<f64> {
-        Matrix3::new(
-            self.fx_px, 0.0, self.cx_px, 0.0, self.fy_px, self.cy_px, 0.0, 0.0, 1.0,
-        )
+    /// The calibration matrix K: the homography from normalised camera coordinates
+    /// `[x / z, y / z, 1]` to pixels.
+    pub fn k(&self) -> Homography {
+        Homography::from_rows([
+            [self.fx_px, 0.0, self.cx_px],
+            [0.0, self.fy_px, self.cy_px],
+            [0.0, 0.0, 1.0],
+        ])
     }
 }
 
@@ -113,16 +117,11 @@ pub fn project(
 /// [R | t]` and r1, r2 are the first two columns of R (thesis eq. 3.1-3.2 for the plane-to-image
 /// case). Not normalised: λ is the point's depth in the camera frame, in m, so λ > 0 exactly for
 /// points in front of the camera.
-pub fn image_from_plane(
-    intrinsics: &Intrinsics,
-    world_from_camera: &Isometry3<f64>,
-) -> Matrix3<f64> {
-    let camera_from_world = world_from_camera.inverse();
-    let r = camera_from_world.rotation.to_rotation_matrix();
-    let t = camera_from_world.translation.vector;
-    let m = r.matrix();
-    let rt = Matrix3::from_columns(&[m.column(0).into_owned(), m.column(1).into_owned(), t]);
-    intrinsics.k() * rt
+pub fn image_from_plane(intrinsics: &Intrinsics, world_from_camera: &Isometry3<f64>) -> Homography {
+    let camera_from_world = transform_from_isometry(&world_from_camera.inverse());
+    intrinsics
+        .k()
+        .compose(&camera_from_world.plane_z0_homography())
 }
 
 /// A camera pose looking from `eye_m` at `target_m` (world frame, m), rolled by `roll_rad` about

@@ -12,6 +12,9 @@
 //!   anti-aliasing, an illumination gradient, seeded Gaussian noise ([`RenderOptions`]). The
 //!   camera pose comes from the plant (eye-in-hand) or a scripted path
 //!   ([`CameraPoseSource`], [`ScriptedPath`]). [`FrameGeometry`] is what `FrameHeader` carries.
+//!   Inside, the pinhole model works with nalgebra; what leaves the crate is the geometry
+//!   vocabulary of `dexpipe_world::geometry`: the homography as a `Homography`, the pose as a
+//!   `Transform` ([`transform_from_isometry`], [`isometry_from_transform`]).
 //! - **files**: [`FileSource`], a directory of PNG/JPEG frames in name order, optionally
 //!   looping; unreadable files are reported and skipped.
 //!
@@ -25,6 +28,7 @@
 mod camera;
 mod file_source;
 mod path;
+mod pose;
 mod render;
 mod shape;
 
@@ -34,6 +38,7 @@ pub use camera::{
 pub use dexpipe_world::Polygon;
 pub use file_source::{FileSource, FRAME_EXTENSIONS};
 pub use path::{CameraPoseSource, ScriptedPath, Waypoint};
+pub use pose::{isometry_from_transform, transform_from_isometry};
 pub use render::{FrameGeometry, FrameLayout, PlanarPose, RenderOptions, Renderer, Scene};
 pub use shape::{Mask, ObjectShape};
 

@@ -1,7 +1,8 @@
 //! The synthetic source's renderer: the planar object seen by the pinhole camera, drawn by
 //! scanline polygon fill straight into a caller-provided frame buffer.
 
-use nalgebra::{Isometry3, Matrix3, Vector3};
+use dexpipe_world::geometry::Homography;
+use nalgebra::Isometry3;
 
 use crate::camera::{image_from_plane, Intrinsics};
 use crate::shape::{Mask, ObjectShape};
@@ -17,10 +18,11 @@ pub struct PlanarPose {
 }
 
 impl PlanarPose {
-    /// The 3x3 homogeneous transform from object-plane to world-plane coordinates.
-    pub fn matrix(&self) -> Matrix3<f64> {
+    /// The map from object-plane to world-plane coordinates (a rigid motion of the plane),
+    /// as a homography.
+    pub fn homography(&self) -> Homography {
         let (s, c) = self.yaw_rad.sin_cos();
-        Matrix3::new(c, -s, self.x_m, s, c, self.y_m, 0.0, 0.0, 1.0)
+        Homography::from_rows([[c, -s, self.x_m], [s, c, self.y_m], [0.0, 0.0, 1.0]])
     }
 }
 
@@ -82,7 +84,7 @@ pub struct FrameGeometry {
     pub intrinsics: Intrinsics,
     pub world_from_camera: Isometry3<f64>,
     /// Object plane (world z = 0) to image, see [`image_from_plane`].
-    pub image_from_plane: Matrix3<f64>,
+    pub image_from_plane: Homography,
 }
 
 /// Nearest depth rendered, in m: polygon parts closer than this are clipped.
@@ -212,19 +214,19 @@ impl Renderer {
             ));
         }
         let h_plane = image_from_plane(&self.intrinsics, world_from_camera);
-        let h_object = h_plane * obj.matrix();
+        let h_object = h_plane.compose(&obj.homography());
         let mut noise = Noise::new(self.options.seed, frame_seq, self.options.noise_sigma_grey);
         match &scene.shape {
             ObjectShape::Polygon(poly) => {
                 self.prepare_polygon(poly.vertices_m(), &h_object);
                 self.fill_polygon(out, layout, &mut noise);
             }
-            ObjectShape::Mask(mask) => match h_object.try_inverse() {
-                Some(object_from_image) => {
+            ObjectShape::Mask(mask) => match h_object.inverse() {
+                Ok(object_from_image) => {
                     self.fill_mask(mask, &object_from_image, out, layout, &mut noise);
                 }
                 // A degenerate view (the camera in the plane): the plane is seen edge-on.
-                None => {
+                Err(_) => {
                     self.edges.clear();
                     self.fill_polygon(out, layout, &mut noise);
                 }
@@ -239,14 +241,11 @@ impl Renderer {
 
     /// Projects, clips at the near depth (in homogeneous coordinates, before the division) and
     /// builds the edge list sorted by top.
-    fn prepare_polygon(&mut self, vertices_m: &[[f64; 2]], h: &Matrix3<f64>) {
+    fn prepare_polygon(&mut self, vertices_m: &[[f64; 2]], h: &Homography) {
         self.clipped.clear();
         self.edges.clear();
         let n = vertices_m.len();
-        let proj = |v: &[f64; 2]| {
-            let q = h * Vector3::new(v[0], v[1], 1.0);
-            [q.x, q.y, q.z]
-        };
+        let proj = |v: &[f64; 2]| h.apply_homogeneous([v[0], v[1], 1.0]);
         for i in 0..n {
             let (Some(a), Some(b)) = (vertices_m.get(i), vertices_m.get((i + 1) % n)) else {
                 continue;
@@ -361,7 +360,7 @@ impl Renderer {
     fn fill_mask(
         &mut self,
         mask: &Mask,
-        object_from_image: &Matrix3<f64>,
+        object_from_image: &Homography,
         out: &mut [u8],
         layout: FrameLayout,
         noise: &mut Noise,
@@ -376,7 +375,8 @@ impl Renderer {
                 (k as f64 + 0.5) / n as f64 - 0.5
             }
         };
-        let col_u = object_from_image.column(0).into_owned();
+        let rows = object_from_image.rows();
+        let col_u = [rows[0][0], rows[1][0], rows[2][0]];
         let inv_samples = 1.0 / (n * n) as f32;
         for v in 0..h {
             let start = v * layout.stride;
@@ -386,11 +386,15 @@ impl Renderer {
             for (u, cov) in self.coverage.iter_mut().enumerate().take(w) {
                 let mut hits = 0u32;
                 for sy in 0..n {
-                    let base = object_from_image
-                        * Vector3::new(u as f64 + offsets(0), v as f64 + offsets(sy), 1.0);
+                    let base = object_from_image.apply_homogeneous([
+                        u as f64 + offsets(0),
+                        v as f64 + offsets(sy),
+                        1.0,
+                    ]);
                     for sx in 0..n {
-                        let q = base + col_u * (offsets(sx) - offsets(0));
-                        if q.z > 0.0 && mask.contains(q.x / q.z, q.y / q.z) {
+                        let d = offsets(sx) - offsets(0);
+                        let q: [f64; 3] = std::array::from_fn(|i| base[i] + col_u[i] * d);
+                        if q[2] > 0.0 && mask.contains(q[0] / q[2], q[1] / q[2]) {
                             hits += 1;
                         }
                     }

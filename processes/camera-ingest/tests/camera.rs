@@ -79,11 +79,11 @@ proptest! {
         let k = intrinsics(640, 480);
         let pose = look_at([ex, ey, ez], [tx, ty, 0.0], roll).unwrap();
         let h = image_from_plane(&k, &pose);
-        let q = h * Vector3::new(x, y, 1.0);
+        let q = h.apply_homogeneous([x, y, 1.0]);
         let depth = pose.inverse_transform_point(&Point3::new(x, y, 0.0)).z;
-        prop_assert!((q.z - depth).abs() < 1e-12);
+        prop_assert!((q[2] - depth).abs() < 1e-12);
         if let Some([u, v]) = project(&k, &pose, &Point3::new(x, y, 0.0)) {
-            prop_assert!((q.x / q.z - u).abs() < 1e-6 && (q.y / q.z - v).abs() < 1e-6);
+            prop_assert!((q[0] / q[2] - u).abs() < 1e-6 && (q[1] / q[2] - v).abs() < 1e-6);
         }
     }
 }
@@ -107,13 +107,15 @@ fn non_antialiased_fill_is_exactly_the_pixels_whose_centre_is_inside() {
     let ObjectShape::Polygon(poly) = &scene.shape else {
         unreachable!()
     };
-    let h = geometry.image_from_plane * scene.plane_from_object.matrix();
+    let h = geometry
+        .image_from_plane
+        .compose(&scene.plane_from_object.homography());
     let projected: Vec<[f64; 2]> = poly
         .vertices_m()
         .iter()
         .map(|v| {
-            let q = h * Vector3::new(v[0], v[1], 1.0);
-            [q.x / q.z, q.y / q.z]
+            let q = h.apply_homogeneous([v[0], v[1], 1.0]);
+            [q[0] / q[2], q[1] / q[2]]
         })
         .collect();
     let mut object_pixels = 0;

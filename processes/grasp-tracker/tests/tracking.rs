@@ -7,8 +7,9 @@
 
 use camera_ingest::{look_at, Intrinsics, ObjectShape, RenderOptions, Renderer, Scene};
 use contour_extraction::{ContourExtractor, ExtractorConfig, ObjectStatus};
+use dexpipe_world::geometry::Homography;
 use grasp_tracker::{BackAndForth, GraspTracker, Method, Point, Status, TrackerSettings};
-use nalgebra::{Isometry3, Matrix3, Vector3};
+use nalgebra::Isometry3;
 
 const W: u32 = 640;
 const H: u32 = 480;
@@ -16,7 +17,7 @@ const H: u32 = 480;
 /// One rendered view: the object's contour and the plane-to-image homography.
 struct View {
     contour: Vec<Point>,
-    image_from_plane: Matrix3<f64>,
+    image_from_plane: Homography,
 }
 
 /// Renders `poses`, the object replaced by `swap` from view `swap_at` on, and a dark bar over
@@ -88,17 +89,15 @@ fn occlude_left(frame: &mut [u8], contour: &[Point], fraction: f64) {
     }
 }
 
-fn apply(h: &Matrix3<f64>, p: Point) -> Point {
-    let v = h * Vector3::new(p[0], p[1], 1.0);
-    [v.x / v.z, v.y / v.z]
-}
-
 /// The true positions of the first view's grasp points in view `k`.
 fn truth(views: &[View], points: &[Point], k: usize) -> Vec<Point> {
-    let plane_from_image = views[0].image_from_plane.try_inverse().unwrap();
+    let plane_from_image = views[0].image_from_plane.inverse().unwrap();
     points
         .iter()
-        .map(|&p| apply(&views[k].image_from_plane, apply(&plane_from_image, p)))
+        .map(|&p| {
+            let plane = plane_from_image.apply(p).unwrap();
+            views[k].image_from_plane.apply(plane).unwrap()
+        })
         .collect()
 }
 

@@ -22,15 +22,15 @@ use std::time::{Duration, Instant};
 
 use dexpipe_world::{InvalidSetting, World};
 use ipc_types::{
-    FrameHeader, FramePublisher, PixelFormat, PlantState, ProcessState, Transform, Transport,
-    TransportError, Waiter, Woken, HEARTBEAT_PERIOD,
+    FrameHeader, FramePublisher, PixelFormat, PlantState, ProcessState, Transport, TransportError,
+    Waiter, Woken, HEARTBEAT_PERIOD,
 };
-use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use nalgebra::Isometry3;
 
 use camera_ingest::{
-    image_from_plane, CameraError, CameraPoseSource, FileSource, FrameLayout, Intrinsics,
-    ObjectShape, PlanarPose, RenderOptions, Renderer, Scene, ScriptedPath, MAX_FRAME_SIZE_PX,
-    MIN_FRAME_SIZE_PX,
+    image_from_plane, isometry_from_transform, transform_from_isometry, CameraError,
+    CameraPoseSource, FileSource, FrameLayout, Intrinsics, ObjectShape, PlanarPose, RenderOptions,
+    Renderer, Scene, ScriptedPath, MAX_FRAME_SIZE_PX, MIN_FRAME_SIZE_PX,
 };
 
 /// The process name: its node name and its heartbeat service `health/camera-ingest`.
@@ -306,31 +306,6 @@ pub struct WrittenSlice {
     pub len: usize,
 }
 
-/// A [`Transform`] (row-major 4x4) from an isometry.
-pub fn transform_from_isometry(iso: &Isometry3<f64>) -> Transform {
-    let m = iso.to_homogeneous();
-    std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]))
-}
-
-/// The isometry of a rigid [`Transform`] (its rotation block re-orthonormalised); `None` when
-/// it is not finite.
-pub fn isometry_from_transform(t: &Transform) -> Option<Isometry3<f64>> {
-    if !t.iter().flatten().all(|v| v.is_finite()) {
-        return None;
-    }
-    let r = Matrix3::from_fn(|i, j| t[i][j]);
-    let rotation = Rotation3::from_matrix(&r);
-    let translation = Translation3::from(Vector3::new(t[0][3], t[1][3], t[2][3]));
-    Some(Isometry3::from_parts(
-        translation,
-        UnitQuaternion::from_rotation_matrix(&rotation),
-    ))
-}
-
-fn matrix3_rows(m: &Matrix3<f64>) -> ipc_types::Matrix3 {
-    std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]))
-}
-
 /// The synthetic source: renders the scene into the loaned frame.
 #[derive(Debug)]
 pub struct SyntheticCamera {
@@ -397,8 +372,8 @@ impl SyntheticCamera {
             },
             has_world_from_camera: 1,
             has_image_from_plane: 1,
-            world_from_camera: transform_from_isometry(world_from_camera),
-            image_from_plane: matrix3_rows(&image_from_plane(i, world_from_camera)),
+            world_from_camera: transform_from_isometry(world_from_camera).into(),
+            image_from_plane: image_from_plane(i, world_from_camera).into(),
             ..FrameHeader::default()
         }
     }
@@ -635,7 +610,7 @@ pub fn run(
         if let (Some(on_state), Some(states)) = (&on_state, &states) {
             if woken.fired(on_state) {
                 if let Some(state) = states.latest() {
-                    plant_pose = isometry_from_transform(&state.world_from_camera);
+                    plant_pose = isometry_from_transform(&state.world_from_camera.into());
                 }
             }
         }
@@ -751,19 +726,6 @@ mod tests {
     }
 
     #[test]
-    fn transforms_round_trip() {
-        let iso = camera_ingest::look_at([0.1, -0.05, 0.6], [0.0, 0.0, 0.0], 0.3).unwrap();
-        let t = transform_from_isometry(&iso);
-        assert_eq!(t[3], [0.0, 0.0, 0.0, 1.0]);
-        let back = isometry_from_transform(&t).unwrap();
-        let d = back.to_homogeneous() - iso.to_homogeneous();
-        assert!(d.abs().max() < 1e-12, "{d}");
-        let mut nan = t;
-        nan[0][0] = f64::NAN;
-        assert!(isometry_from_transform(&nan).is_none());
-    }
-
-    #[test]
     fn the_header_carries_the_geometry_of_the_scripted_pose() {
         let s: CameraSettings = toml::from_str("camera_pose = \"scripted\"").unwrap();
         let camera = SyntheticCamera::new(&s, &World::default()).unwrap();
@@ -777,9 +739,9 @@ mod tests {
         assert_eq!((h.has_world_from_camera, h.has_image_from_plane), (1, 1));
         let hp = image_from_plane(&s.synthetic_intrinsics().unwrap(), &pose);
         // The object origin projects where the homography says.
-        let p = hp * Vector3::new(0.0, 0.0, 1.0);
+        let p = hp.apply_homogeneous([0.0, 0.0, 1.0]);
         let q = h.image_from_plane;
-        assert!((q[0][2] - p.x).abs() < 1e-12 && (q[2][2] - p.z).abs() < 1e-12);
+        assert!((q[0][2] - p[0]).abs() < 1e-12 && (q[2][2] - p[2]).abs() < 1e-12);
         assert!((h.intrinsics.cx_px - 319.5).abs() < 1e-12);
     }
 }

@@ -229,10 +229,8 @@ fn eye_in_hand_frames_wait_for_and_follow_the_plant_pose() {
         assert!(frames_in.receive().is_none(), "a frame without a pose");
         let pose = camera_ingest::look_at([0.02, 0.01, 0.4], [0.0, 0.0, 0.0], 0.2).unwrap();
         // The pose travels in plant/state as a row-major transform.
-        let plant = camera_ingest_node::isometry_from_transform(
-            &camera_ingest_node::transform_from_isometry(&pose),
-        )
-        .unwrap();
+        let wire: ipc_types::Transform = camera_ingest::transform_from_isometry(&pose).into();
+        let plant = camera_ingest::isometry_from_transform(&wire.into()).unwrap();
         assert_eq!(
             camera.publish(&mut frames_out, Some(&plant)).unwrap(),
             Some(1)
@@ -241,7 +239,7 @@ fn eye_in_hand_frames_wait_for_and_follow_the_plant_pose() {
         let h = frame.header();
         assert_eq!(h.header.seq, 1);
         assert_eq!(h.has_world_from_camera, 1);
-        let expected = camera_ingest_node::transform_from_isometry(&pose);
+        let expected: ipc_types::Transform = camera_ingest::transform_from_isometry(&pose).into();
         for (a, b) in h
             .world_from_camera
             .iter()
