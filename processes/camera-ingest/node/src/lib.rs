@@ -3,18 +3,24 @@
 //! Two sources, chosen by `source` in [`CameraSettings`]:
 //! - [`SyntheticCamera`] renders the object seen from the camera pose (eye-in-hand: the latest
 //!   `plant/state`'s `world_from_camera`; or the library's scripted approach, evaluated at
-//!   `frame index / rate_hz` so that a run is deterministic) **inside** the frame publisher's
-//!   closure, straight into the loaned shared-memory slice: no intermediate frame, no copy.
-//! - [`FileCamera`] publishes a directory of PNG/JPEG frames in name order; an unreadable file
-//!   is logged (`log::error!`, naming it) and skipped, never a crash. The decoded image is
-//!   copied row by row into the loaned slice (the decoder's output is the one copy a file
-//!   frame costs). At the end of a non-looping directory the source has finished and the
-//!   process exits 0.
+//!   `frame index / rate_hz` so that a run is deterministic) straight into the caller's
+//!   pixel slice: in the process, the loaned shared-memory slice, so no intermediate frame,
+//!   no copy.
+//! - [`FileCamera`] reads a directory of PNG/JPEG frames in name order; an unreadable file is
+//!   logged (`log::error!`, naming it) and skipped, never a crash. The decoded image is copied
+//!   into the caller's slice (the decoder's output is the one copy a file frame costs). At the
+//!   end of a non-looping directory the source has finished and the process exits 0.
 //!
-//! Both fill a [`FrameHeader`] per frame (size, stride, mono8, intrinsics, and for synthetic
-//! frames `world_from_camera` and the `image_from_plane` homography with their flags). The
-//! frame publisher is sized for the largest configured frame (`stride * height`). [`run`]
-//! paces frames with a [`Waiter`] interval at `rate_hz`, reports each frame's work time in the
+//! A source knows nothing of the transport. A frame is made in two steps: `next_frame`
+//! describes it ([`SyntheticFrame`], [`FileFrame`]: the [`FrameHeader`] with size, stride,
+//! mono8, intrinsics, and for synthetic frames `world_from_camera` and the `image_from_plane`
+//! homography with their flags), and is where everything that can fail fails (no pose yet, a
+//! pose that is not finite, a corrupt file); then `render_into` / `copy_into` writes the
+//! `stride * height` bytes into a `&mut [u8]` and counts the frame. The sources' `publish`
+//! methods are the only IPC: they loan the slice the header asks for from the frame publisher
+//! and hand it to the second step, so a frame that cannot be made loans and publishes
+//! nothing. The frame publisher is sized for the largest configured frame. [`run`] paces
+//! frames with a [`Waiter`] interval at `rate_hz`, reports each frame's work time in the
 //! heartbeat (`set_last_cycle_ns`) and counts a cycle overrun when it exceeds the period.
 
 use std::path::PathBuf;
@@ -306,7 +312,8 @@ pub struct WrittenSlice {
     pub len: usize,
 }
 
-/// The synthetic source: renders the scene into the loaned frame.
+/// The synthetic source: renders the scene into the caller's pixel slice (in the process,
+/// the loaned frame).
 #[derive(Debug)]
 pub struct SyntheticCamera {
     renderer: Renderer,
@@ -378,14 +385,13 @@ impl SyntheticCamera {
         }
     }
 
-    /// Publishes the next frame, rendered inside the publisher's closure straight into the
-    /// loaned shared-memory slice. `plant_pose` is the latest plant camera pose (eye-in-hand).
-    /// `Ok(None)`: no pose yet (eye-in-hand before the first plant state), nothing published.
-    pub fn publish(
-        &mut self,
-        publisher: &mut FramePublisher,
+    /// The next frame: its header and the pose it is seen from. `plant_pose` is the latest
+    /// plant camera pose (eye-in-hand). `Ok(None)`: no pose yet (eye-in-hand before the first
+    /// plant state). An error when the pose is not finite: such a frame is not made.
+    pub fn next_frame(
+        &self,
         plant_pose: Option<&Isometry3<f64>>,
-    ) -> Result<Option<u64>, NodeError> {
+    ) -> Result<Option<SyntheticFrame>, NodeError> {
         let t_s = self.frames as f64 / self.rate_hz;
         let Some(pose) = self.poses.world_from_camera(t_s, plant_pose)? else {
             return Ok(None);
@@ -404,25 +410,74 @@ impl SyntheticCamera {
         if !finite {
             return Err(CameraError::Pose("camera pose is not finite".into()).into());
         }
-        let frame_seq = self.frames + 1;
-        let (renderer, scene, layout) = (&mut self.renderer, &self.scene, self.layout);
-        let mut rendered = None;
-        let mut written = None;
-        let seq = publisher.publish(header, None, |pixels: &mut [u8]| {
-            written = Some(WrittenSlice {
-                addr: pixels.as_ptr() as usize,
-                len: pixels.len(),
-            });
-            rendered = Some(renderer.render_into(scene, &pose, frame_seq, pixels, layout));
-        })?;
+        Ok(Some(SyntheticFrame {
+            header,
+            world_from_camera: pose,
+            frame_seq: self.frames + 1,
+        }))
+    }
+
+    /// Renders `frame` (the one [`next_frame`](Self::next_frame) described last) into
+    /// `pixels` (at least its `stride * height` bytes: in the process, the loaned
+    /// shared-memory slice) and counts it. An error (a slice too short) writes nothing and
+    /// counts nothing.
+    pub fn render_into(
+        &mut self,
+        frame: &SyntheticFrame,
+        pixels: &mut [u8],
+    ) -> Result<(), CameraError> {
+        self.renderer.render_into(
+            &self.scene,
+            &frame.world_from_camera,
+            frame.frame_seq,
+            pixels,
+            self.layout,
+        )?;
+        self.last_written = Some(WrittenSlice {
+            addr: pixels.as_ptr() as usize,
+            len: pixels.len(),
+        });
         self.frames += 1;
-        self.last_written = written;
-        match rendered {
-            Some(Ok(_)) => {}
-            Some(Err(err)) => log::error!("frame {seq}: {err}"),
-            None => log::error!("frame {seq}: the publisher did not run the renderer"),
-        }
+        Ok(())
+    }
+
+    /// Publishes the next frame, rendered straight into the loaned shared-memory slice.
+    /// `plant_pose` is the latest plant camera pose (eye-in-hand). `Ok(None)`: no pose yet
+    /// (eye-in-hand before the first plant state), nothing published.
+    pub fn publish(
+        &mut self,
+        publisher: &mut FramePublisher,
+        plant_pose: Option<&Isometry3<f64>>,
+    ) -> Result<Option<u64>, NodeError> {
+        let Some(frame) = self.next_frame(plant_pose)? else {
+            return Ok(None);
+        };
+        // The pose was checked by next_frame.
+        let seq = publish_frame(publisher, &frame.header, |pixels| {
+            self.render_into(&frame, pixels)
+        })?;
         Ok(Some(seq))
+    }
+}
+
+/// A synthetic frame described before it is rendered ([`SyntheticCamera::next_frame`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SyntheticFrame {
+    header: FrameHeader,
+    world_from_camera: Isometry3<f64>,
+    frame_seq: u64,
+}
+
+impl SyntheticFrame {
+    /// The frame's header (its `header` field is stamped by the publisher); its
+    /// `payload_len()` is the bytes to render into.
+    pub fn header(&self) -> &FrameHeader {
+        &self.header
+    }
+
+    /// The pose the frame is seen from.
+    pub fn world_from_camera(&self) -> &Isometry3<f64> {
+        &self.world_from_camera
     }
 }
 
@@ -487,12 +542,13 @@ impl FileCamera {
         self.skipped
     }
 
-    /// Publishes the next readable file's frame; unreadable files on the way are logged and
-    /// skipped.
-    pub fn publish(&mut self, publisher: &mut FramePublisher) -> Result<FileStep, NodeError> {
+    /// The next readable file's frame: its header and its decoded pixels. Unreadable files,
+    /// and files larger than the frames are sized for, are logged and skipped on the way.
+    /// `Ok(None)`: the directory is exhausted (not looping).
+    pub fn next_frame(&mut self) -> Result<Option<FileFrame>, NodeError> {
         loop {
-            let (name, img) = match self.source.next() {
-                None => return Ok(FileStep::Finished),
+            let (name, image) = match self.source.next() {
+                None => return Ok(None),
                 Some(Err(err)) => {
                     log::error!("skipping a frame file: {err}");
                     self.skipped += 1;
@@ -500,12 +556,12 @@ impl FileCamera {
                 }
                 Some(Ok(frame)) => frame,
             };
-            let (w, h) = img.dimensions();
+            let (w, h) = image.dimensions();
             let bytes = w as usize * h as usize;
-            if bytes > publisher.capacity() || w > MAX_FRAME_SIZE_PX.0 || h > MAX_FRAME_SIZE_PX.1 {
+            if bytes > self.capacity || w > MAX_FRAME_SIZE_PX.0 || h > MAX_FRAME_SIZE_PX.1 {
                 log::error!(
                     "skipping frame file {name}: {w}x{h} px is larger than the {} B frames are sized for (at most {}x{} px)",
-                    publisher.capacity(),
+                    self.capacity,
                     MAX_FRAME_SIZE_PX.0,
                     MAX_FRAME_SIZE_PX.1
                 );
@@ -520,17 +576,89 @@ impl FileCamera {
                 intrinsics: self.settings.file_intrinsics(w, h)?,
                 ..FrameHeader::default()
             };
-            let raw = img.as_raw();
-            let seq = publisher.publish(header, None, |pixels: &mut [u8]| {
-                let n = raw.len().min(pixels.len());
-                if let (Some(dst), Some(src)) = (pixels.get_mut(..n), raw.get(..n)) {
-                    dst.copy_from_slice(src);
-                }
-            })?;
-            self.frames += 1;
-            return Ok(FileStep::Published { name, seq });
+            return Ok(Some(FileFrame {
+                name,
+                header,
+                image,
+            }));
         }
     }
+
+    /// Copies `frame` into `pixels` (at least its `stride * height` bytes: in the process,
+    /// the loaned shared-memory slice) and counts it. An error (a slice too short) writes
+    /// nothing and counts nothing.
+    pub fn copy_into(&mut self, frame: &FileFrame, pixels: &mut [u8]) -> Result<(), CameraError> {
+        let raw = frame.image.as_raw();
+        let Some(dst) = pixels.get_mut(..raw.len()) else {
+            return Err(CameraError::Layout(format!(
+                "frame buffer of {} B is smaller than the {} B of {}",
+                pixels.len(),
+                raw.len(),
+                frame.name
+            )));
+        };
+        dst.copy_from_slice(raw);
+        self.frames += 1;
+        Ok(())
+    }
+
+    /// Publishes the next readable file's frame, copied into the loaned shared-memory slice;
+    /// unreadable files on the way are logged and skipped.
+    pub fn publish(&mut self, publisher: &mut FramePublisher) -> Result<FileStep, NodeError> {
+        let Some(frame) = self.next_frame()? else {
+            return Ok(FileStep::Finished);
+        };
+        let seq = publish_frame(publisher, &frame.header, |pixels| {
+            self.copy_into(&frame, pixels)
+        })?;
+        Ok(FileStep::Published {
+            name: frame.name,
+            seq,
+        })
+    }
+}
+
+/// A file frame described before it is copied ([`FileCamera::next_frame`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FileFrame {
+    name: String,
+    header: FrameHeader,
+    image: image::GrayImage,
+}
+
+impl FileFrame {
+    /// The file's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The frame's header (its `header` field is stamped by the publisher); its
+    /// `payload_len()` is the bytes to copy into.
+    pub fn header(&self) -> &FrameHeader {
+        &self.header
+    }
+}
+
+/// Publishes the frame `header` describes: loans its `stride * height` bytes from the
+/// publisher and hands them to `write` (a source's `render_into` or `copy_into`). The slice is
+/// exactly what the header asks for and the source checked everything else when it described
+/// the frame, so `write` cannot fail here; were it to, the sample is already sent, and the
+/// error is logged.
+fn publish_frame(
+    publisher: &mut FramePublisher,
+    header: &FrameHeader,
+    write: impl FnOnce(&mut [u8]) -> Result<(), CameraError>,
+) -> Result<u64, TransportError> {
+    let mut written = None;
+    let seq = publisher.publish(*header, None, |pixels: &mut [u8]| {
+        written = Some(write(pixels));
+    })?;
+    match written {
+        Some(Ok(())) => {}
+        Some(Err(err)) => log::error!("frame {seq}: {err}"),
+        None => log::error!("frame {seq}: the publisher did not hand over the pixels"),
+    }
+    Ok(seq)
 }
 
 /// The configured source.

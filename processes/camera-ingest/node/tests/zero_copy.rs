@@ -1,7 +1,7 @@
 //! Zero copy from the renderer to the extractor, shown in one process.
 //!
 //! What this shows, and how: the camera node's [`SyntheticCamera::publish`] renders each frame
-//! inside the frame publisher's closure, into the `&mut [u8]` that `FramePublisher::publish`
+//! ([`SyntheticCamera::render_into`]) into the `&mut [u8]` that `FramePublisher::publish`
 //! hands it (the loaned shared-memory slice), and records the address it wrote to; the
 //! extractor node's [`process_latest`] runs the extractor on `Frame::pixels()` (a `&[u8]`
 //! borrowed from the received sample) and records the address it read from. Here both nodes
@@ -227,6 +227,14 @@ fn eye_in_hand_frames_wait_for_and_follow_the_plant_pose() {
         let frames_in = probe.frame_subscriber().unwrap();
         assert_eq!(camera.publish(&mut frames_out, None).unwrap(), None);
         assert!(frames_in.receive().is_none(), "a frame without a pose");
+        // A pose that is not finite makes no frame: an error, and nothing is loaned or sent
+        // (the next frame is still seq 1).
+        let nan = nalgebra::Isometry3::translation(f64::NAN, 0.0, 0.0);
+        assert!(camera.publish(&mut frames_out, Some(&nan)).is_err());
+        assert!(
+            frames_in.receive().is_none(),
+            "a frame from a pose that is not finite"
+        );
         let pose = camera_ingest::look_at([0.02, 0.01, 0.4], [0.0, 0.0, 0.0], 0.2).unwrap();
         // The pose travels in plant/state as a row-major transform.
         let wire: ipc_types::Transform = camera_ingest::transform_from_isometry(&pose).into();
