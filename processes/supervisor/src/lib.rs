@@ -15,6 +15,7 @@ pub mod child;
 pub mod config;
 pub mod console;
 pub mod inspect;
+mod stop_order;
 pub mod supervisor;
 
 pub use config::{ConfigError, PipelineConfig, DEFAULT_PIPELINE, DEFAULT_PIPELINE_NAME};

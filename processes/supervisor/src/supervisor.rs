@@ -13,6 +13,7 @@ use ipc_types::{
 use crate::child::{self, Ending, LaunchContext, Running};
 use crate::config::{PipelineConfig, ProcessSpec, RestartPolicy};
 use crate::console::Console;
+use crate::stop_order::stoppable;
 
 /// The supervisor's own node name.
 pub const SUPERVISOR_NODE: &str = "dexpipe";
@@ -536,36 +537,6 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
     })
 }
 
-/// Which processes may be sent SIGTERM now that those marked in `ended` have exited: the
-/// sources first; every other process once the sources and everything in its `stop_after`
-/// have exited; the recorder once every other process has, so that it records everything.
-fn stoppable(specs: &[&ProcessSpec], ended: &[bool]) -> Vec<bool> {
-    let all_ended = |wanted: &dyn Fn(&ProcessSpec) -> bool| {
-        specs
-            .iter()
-            .zip(ended)
-            .all(|(spec, &ended)| ended || !wanted(spec))
-    };
-    let sources_ended = all_ended(&|s| s.section.source);
-    let others_ended = all_ended(&|s| !s.section.recorder);
-    specs
-        .iter()
-        .map(|spec| {
-            let upstream_ended = spec.section.stop_after.iter().all(|name| {
-                specs
-                    .iter()
-                    .zip(ended)
-                    .all(|(other, &ended)| ended || other.name != *name)
-            });
-            if spec.section.recorder {
-                others_ended
-            } else {
-                upstream_ended && (spec.section.source || sources_ended)
-            }
-        })
-        .collect()
-}
-
 /// Stops the children in data-flow order ([`stoppable`]): each gets SIGTERM once what it
 /// waits for has exited, and SIGKILL when it has not exited a grace period after its
 /// SIGTERM. Returns the names sent SIGTERM, wave by wave.
@@ -763,89 +734,4 @@ pub fn summary(report: &RunReport) -> String {
         }
     );
     out
-}
-
-#[cfg(test)]
-mod tests {
-    #![allow(clippy::unwrap_used)]
-
-    use std::path::Path;
-
-    use super::*;
-
-    /// The vision pipeline's shape: camera -> extractor -> tracker, a plant source beside,
-    /// and the tap recording everything.
-    const PIPELINE: &str = r#"
-[pipeline]
-prefix = "t_"
-[processes.tap]
-binary = "true"
-recorder = true
-[processes.camera]
-binary = "true"
-source = true
-[processes.plant]
-binary = "true"
-source = true
-[processes.extractor]
-binary = "true"
-stop_after = ["camera"]
-[processes.tracker]
-binary = "true"
-stop_after = ["extractor"]
-[processes.logger]
-binary = "true"
-"#;
-
-    /// Runs the shutdown rule to the end, everything signalled exiting at once: the waves.
-    fn waves(text: &str) -> Vec<Vec<String>> {
-        let config = PipelineConfig::parse(text, "t.toml", Some(Path::new("/bin"))).unwrap();
-        let specs: Vec<&ProcessSpec> = config.processes.iter().collect();
-        let mut ended = vec![false; specs.len()];
-        let mut waves = Vec::new();
-        while ended.iter().any(|e| !e) {
-            let may = stoppable(&specs, &ended);
-            let wave: Vec<usize> = (0..specs.len()).filter(|&i| may[i] && !ended[i]).collect();
-            assert!(!wave.is_empty(), "shutdown stuck with {ended:?}");
-            let mut names: Vec<String> = wave.iter().map(|&i| specs[i].name.clone()).collect();
-            names.sort();
-            for i in wave {
-                ended[i] = true;
-            }
-            waves.push(names);
-        }
-        waves
-    }
-
-    #[test]
-    fn shutdown_follows_sources_then_stop_after_then_the_recorder() {
-        assert_eq!(
-            waves(PIPELINE),
-            [
-                vec!["camera", "plant"],
-                vec!["extractor", "logger"],
-                vec!["tracker"],
-                vec!["tap"],
-            ]
-        );
-    }
-
-    #[test]
-    fn a_process_that_ended_early_does_not_hold_up_the_ones_after_it() {
-        let config = PipelineConfig::parse(PIPELINE, "t.toml", Some(Path::new("/bin"))).unwrap();
-        let specs: Vec<&ProcessSpec> = config.processes.iter().collect();
-        let index = |name: &str| specs.iter().position(|s| s.name == name).unwrap();
-        // The extractor crashed before the stop: once the sources are gone, the tracker goes.
-        let mut ended = vec![false; specs.len()];
-        ended[index("extractor")] = true;
-        assert!(!stoppable(&specs, &ended)[index("tracker")]);
-        ended[index("camera")] = true;
-        ended[index("plant")] = true;
-        let may = stoppable(&specs, &ended);
-        assert!(may[index("tracker")] && may[index("logger")]);
-        assert!(
-            !may[index("tap")],
-            "the recorder waits for the tracker and the logger"
-        );
-    }
 }
