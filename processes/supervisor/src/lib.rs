@@ -3,6 +3,7 @@
 //! running pipeline (`topics`, `echo`, `status`).
 //!
 //! - [`config`]: the configuration schema, its checks and the dependency order;
+//! - [`machine`]: the supervision logic as a pure state machine (events in, actions out);
 //! - [`supervisor`]: the run loop and its summary;
 //! - [`inspect`]: the inspection commands.
 //!
@@ -14,7 +15,10 @@
 pub mod child;
 pub mod config;
 pub mod console;
+mod deadline;
 pub mod inspect;
+pub mod machine;
+mod notice;
 mod stop_order;
 pub mod supervisor;
 
