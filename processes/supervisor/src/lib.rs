@@ -4,7 +4,7 @@
 //!
 //! - [`config`]: the configuration schema, its checks and the dependency order;
 //! - [`machine`]: the supervision logic as a pure state machine (events in, actions out);
-//! - [`supervisor`]: the run loop and its summary;
+//! - [`supervisor`]: the driver of a run (it performs the machine's actions) and its summary;
 //! - [`inspect`]: the inspection commands.
 //!
 //! Every child process binary follows one contract: it reads the run's iceoryx2 prefix from

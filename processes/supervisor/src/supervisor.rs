@@ -1,6 +1,8 @@
-//! The run loop: start in dependency order, readiness on the first heartbeat, restarts with
-//! backoff and a limit, restart of silent children, orderly shutdown, and the summary.
+//! The driver of a run: checks every process's settings, performs what the supervision state
+//! machine ([`crate::machine`]) asks for (spawning children, reading their heartbeats through
+//! ipc-types, signals, waiting on deadlines), watches the task, and writes the summary.
 
+use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
@@ -11,13 +13,16 @@ use ipc_types::{
 };
 
 use crate::child::{self, Ending, LaunchContext, Running};
-use crate::config::{PipelineConfig, ProcessSpec, RestartPolicy};
+use crate::config::PipelineConfig;
 use crate::console::Console;
-use crate::stop_order::stoppable;
+use crate::machine::{Action, Event, Machine, Observation, Outcome, Signal, Status, Time, Timing};
 
 /// The supervisor's own node name.
 pub const SUPERVISOR_NODE: &str = "dexpipe";
+/// How often the children are looked at while the run goes on.
 const TICK: Duration = Duration::from_millis(20);
+/// How often the children are looked at during the stop.
+const STOP_TICK: Duration = Duration::from_millis(5);
 const STATUS_PERIOD: Duration = Duration::from_millis(250);
 
 /// Overrides from the command line.
@@ -147,37 +152,6 @@ impl RunReport {
     }
 }
 
-#[derive(Debug)]
-enum Phase {
-    /// Waiting for its dependencies.
-    Waiting,
-    /// Started, no heartbeat yet.
-    Starting { since: Instant },
-    /// Heartbeat seen.
-    Ready,
-    /// Waiting to be restarted.
-    Backoff { until: Instant },
-    /// Exited and not restarted (finished or failed).
-    Ended,
-}
-
-struct Slot {
-    spec: ProcessSpec,
-    settings: Option<PathBuf>,
-    health: Subscriber<Health>,
-    phase: Phase,
-    running: Option<Running>,
-    last_beat: Instant,
-    report: ProcessReport,
-    kill_reason: Option<&'static str>,
-}
-
-impl Slot {
-    fn is_ready(&self) -> bool {
-        matches!(self.phase, Phase::Ready)
-    }
-}
-
 /// Writes every process's settings file and runs `<binary> --check` on it; the first
 /// rejection is the error. Returns the settings files in start order.
 fn check_settings(
@@ -247,10 +221,7 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
         .clone()
         .unwrap_or_else(|| pipeline.log_dir.clone());
     let record = options.record.clone().or_else(|| pipeline.record.clone());
-    let duration = options
-        .duration_s
-        .or(pipeline.duration_s)
-        .map(Duration::from_secs_f64);
+    let duration_s = options.duration_s.or(pipeline.duration_s);
     std::fs::create_dir_all(&log_dir).map_err(|source| RunError::Io {
         path: log_dir.display().to_string(),
         source,
@@ -277,28 +248,14 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
     }
 
     let transport = Transport::open(SUPERVISOR_NODE, &prefix)?;
-    let commands = transport.subscriber::<ControlCommand>()?;
-    let states = transport.subscriber::<PlantState>()?;
-    let mut task = TaskReport::default();
     let mut slots = Vec::with_capacity(config.processes.len());
     for (spec, settings) in config.processes.iter().zip(settings_files) {
         slots.push(Slot {
             health: transport.health_subscriber(&spec.name)?,
             settings,
-            phase: Phase::Waiting,
             running: None,
-            last_beat: Instant::now(),
-            report: ProcessReport {
-                name: spec.name.clone(),
-                pids: Vec::new(),
-                restarts: 0,
-                last_ending: None,
-                failed: false,
-                required: spec.section.required,
-                last_health: None,
-            },
-            kill_reason: None,
-            spec: spec.clone(),
+            pids: Vec::new(),
+            last_health: None,
         });
     }
     say(format!(
@@ -306,215 +263,52 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
         pipeline.name,
         slots.len(),
         log_dir.display(),
-        duration.map_or(String::new(), |d| format!(", {:.1} s", d.as_secs_f64()))
+        duration_s.map_or(String::new(), |d| format!(", {d:.1} s"))
     ));
 
-    let started = Instant::now();
-    let startup_timeout = Duration::from_secs_f64(pipeline.startup_timeout_s);
-    let silence_timeout = Duration::from_secs_f64(pipeline.heartbeat_timeout_s);
-    let mut last_status = Instant::now();
-    let mut last_out: Vec<(u64, Instant)> = vec![(0, Instant::now()); slots.len()];
-    let reason;
-    loop {
-        if !transport.sleep(TICK) {
-            reason = "stop requested (signal)".to_string();
-            break;
-        }
-        let now = Instant::now();
-        if let Some(d) = duration {
-            if now.duration_since(started) >= d {
-                reason = format!("duration of {:.1} s reached", d.as_secs_f64());
-                break;
-            }
-        }
-        // Heartbeats.
-        for slot in &mut slots {
-            while let Some(beat) = slot.health.receive() {
-                let pid_matches = slot.running.as_ref().is_some_and(|r| r.pid == beat.pid);
-                if !pid_matches {
-                    continue;
-                }
-                slot.last_beat = now;
-                slot.report.last_health = Some(*beat);
-                if let Phase::Starting { since } = slot.phase {
-                    say(format!(
-                        "{} is ready (pid {}, {:.0} ms)",
-                        slot.spec.name,
-                        beat.pid,
-                        now.duration_since(since).as_secs_f64() * 1e3
-                    ));
-                    slot.phase = Phase::Ready;
-                }
-            }
-        }
-        // The task: every command and state waiting (the buffers hold 256 periods).
-        while let Some(command) = commands.receive() {
-            task.observe_command(&command);
-        }
-        while let Some(state) = states.receive() {
-            task.observe_state(&state);
-        }
-        // Exits, silence, startup timeouts, backoff expiry.
-        let mut fatal: Option<String> = None;
-        for slot in &mut slots {
-            if let Some(running) = &mut slot.running {
-                if let Some(ending) = running.try_ending() {
-                    let pid = running.pid;
-                    slot.running = None;
-                    slot.report.last_ending = Some(ending);
-                    let cause = slot.kill_reason.take();
-                    let failure = cause.is_some() || !ending.is_success();
-                    let policy = slot.spec.section.restart;
-                    let restart = match policy {
-                        RestartPolicy::Never => false,
-                        RestartPolicy::OnFailure => failure,
-                        RestartPolicy::Always => true,
-                    };
-                    let what = cause.map_or(ending.to_string(), |c| format!("{c}, {ending}"));
-                    if restart && slot.report.restarts < slot.spec.section.restart_limit {
-                        let backoff = slot.spec.section.restart_backoff_s
-                            * 2f64.powi(slot.report.restarts as i32);
-                        say(format!(
-                            "{} (pid {pid}) ended: {what}; restarting in {backoff:.2} s ({} of {})",
-                            slot.spec.name,
-                            slot.report.restarts + 1,
-                            slot.spec.section.restart_limit
-                        ));
-                        slot.phase = Phase::Backoff {
-                            until: now + Duration::from_secs_f64(backoff),
-                        };
-                    } else {
-                        slot.phase = Phase::Ended;
-                        if failure || policy == RestartPolicy::Always {
-                            slot.report.failed = failure;
-                        }
-                        if failure {
-                            let limit = if restart {
-                                " (restart limit reached)"
-                            } else {
-                                ""
-                            };
-                            say(format!(
-                                "{} (pid {pid}) failed: {what}{limit}",
-                                slot.spec.name
-                            ));
-                            if slot.spec.section.required {
-                                fatal = Some(format!("required process {} failed", slot.spec.name));
-                            }
-                        } else {
-                            say(format!("{} (pid {pid}) finished: {what}", slot.spec.name));
-                        }
-                    }
-                    continue;
-                }
-                match slot.phase {
-                    Phase::Ready if now.duration_since(slot.last_beat) > silence_timeout => {
-                        say(format!(
-                            "{} (pid {}) silent for {:.1} s: killing it",
-                            slot.spec.name,
-                            running.pid,
-                            now.duration_since(slot.last_beat).as_secs_f64()
-                        ));
-                        slot.kill_reason = Some("went silent");
-                        running.signal(libc::SIGKILL);
-                    }
-                    Phase::Starting { since } if now.duration_since(since) > startup_timeout => {
-                        say(format!(
-                            "{} (pid {}) sent no heartbeat within {:.1} s: killing it",
-                            slot.spec.name,
-                            running.pid,
-                            startup_timeout.as_secs_f64()
-                        ));
-                        slot.kill_reason = Some("no heartbeat at startup");
-                        running.signal(libc::SIGKILL);
-                    }
-                    _ => {}
-                }
-            }
-        }
-        if let Some(fatal) = fatal {
-            reason = fatal;
-            break;
-        }
-        // Starts: a waiting process whose dependencies are ready, or a backoff that expired.
-        let ready: Vec<String> = slots
-            .iter()
-            .filter(|s| s.is_ready() || matches!(s.phase, Phase::Ended) && !s.report.failed)
-            .map(|s| s.spec.name.clone())
-            .collect();
-        let mut spawn_failure = None;
-        for slot in &mut slots {
-            let due = match slot.phase {
-                Phase::Waiting => slot
-                    .spec
-                    .section
-                    .depends_on
-                    .iter()
-                    .all(|d| ready.contains(d)),
-                Phase::Backoff { until } => now >= until,
-                _ => false,
-            };
-            if !due {
-                continue;
-            }
-            let restart = matches!(slot.phase, Phase::Backoff { .. });
-            let console_ref = &console;
-            match child::spawn(&slot.spec, &ctx, slot.settings.as_deref(), console_ref) {
-                Ok(running) => {
-                    if restart {
-                        slot.report.restarts += 1;
-                    }
-                    slot.report.pids.push(running.pid);
-                    slot.running = Some(running);
-                    slot.phase = Phase::Starting { since: now };
-                    slot.last_beat = now;
-                }
-                Err(err) => {
-                    slot.phase = Phase::Ended;
-                    slot.report.failed = true;
-                    spawn_failure = Some(format!("cannot start {}: {err}", slot.spec.name));
-                }
-            }
-        }
-        if let Some(failure) = spawn_failure {
-            reason = failure;
-            break;
-        }
-        // The task ends when every source has finished.
-        let sources: Vec<&Slot> = slots.iter().filter(|s| s.spec.section.source).collect();
-        if !sources.is_empty()
-            && sources
-                .iter()
-                .all(|s| matches!(s.phase, Phase::Ended) && !s.report.failed)
-        {
-            reason = "every source finished".to_string();
-            break;
-        }
-        if now.duration_since(last_status) >= STATUS_PERIOD {
-            let text = status_line(&slots, started, &mut last_out);
-            if let Ok(mut c) = console.lock() {
-                c.status(text);
-            }
-            last_status = now;
-        }
-    }
-
-    say(format!("stopping: {reason}"));
-    let stop_order = shutdown(
-        &mut slots,
-        Duration::from_secs_f64(pipeline.grace_period_s),
-        &say,
-    );
+    let mut machine = Machine::new(&config.processes, Timing::new(pipeline, options.duration_s));
+    let mut driver = Driver {
+        config,
+        ctx: &ctx,
+        console: &console,
+        commands: transport.subscriber::<ControlCommand>()?,
+        states: transport.subscriber::<PlantState>()?,
+        task: TaskReport::default(),
+        slots,
+        started: Instant::now(),
+        last_status: Instant::now(),
+        last_out: vec![(0, Instant::now()); config.processes.len()],
+        transport,
+    };
+    let outcome = driver.drive(&mut machine);
     // Final heartbeats carry the last counters.
-    for slot in &mut slots {
-        while let Some(beat) = slot.health.receive() {
-            if slot.report.pids.last() == Some(&beat.pid) {
-                slot.report.last_health = Some(*beat);
-            }
-        }
-    }
-    let elapsed_s = started.elapsed().as_secs_f64();
-    let processes = slots.into_iter().map(|s| s.report).collect();
+    driver.read_heartbeats();
+    let elapsed_s = driver.started.elapsed().as_secs_f64();
+    let Driver {
+        slots,
+        task,
+        commands,
+        states,
+        transport,
+        ..
+    } = driver;
+    let processes = config
+        .processes
+        .iter()
+        .zip(slots)
+        .zip(&outcome.processes)
+        .map(|((spec, slot), outcome)| ProcessReport {
+            name: spec.name.clone(),
+            pids: slot.pids,
+            restarts: outcome.restarts,
+            last_ending: outcome.last_ending,
+            failed: outcome.failed,
+            required: spec.section.required,
+            last_health: slot.last_health,
+        })
+        .collect();
+    // Every port (the health subscribers went with the slots), then the node, before the
+    // cleanup.
     drop(commands);
     drop(states);
     drop(transport);
@@ -526,9 +320,9 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
         c.finish();
     }
     Ok(RunReport {
-        reason,
+        reason: outcome.reason.to_string(),
         elapsed_s,
-        stop_order,
+        stop_order: outcome.stop_order,
         processes,
         record: record.filter(|r| r.exists()),
         leftovers,
@@ -537,83 +331,193 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
     })
 }
 
-/// Stops the children in data-flow order ([`stoppable`]): each gets SIGTERM once what it
-/// waits for has exited, and SIGKILL when it has not exited a grace period after its
-/// SIGTERM. Returns the names sent SIGTERM, wave by wave.
-fn shutdown(slots: &mut [Slot], grace: Duration, say: &impl Fn(String)) -> Vec<Vec<String>> {
-    let mut terminated_at: Vec<Option<Instant>> = vec![None; slots.len()];
-    let mut order = Vec::with_capacity(slots.len());
-    loop {
-        for slot in slots.iter_mut() {
-            if let Some(running) = &mut slot.running {
-                if let Some(ending) = running.try_ending() {
-                    slot.report.last_ending = Some(ending);
-                    if !matches!(ending, Ending::Code(0) | Ending::Signal(libc::SIGTERM)) {
-                        say(format!("{} stopped with {ending}", slot.spec.name));
-                    }
-                    slot.running = None;
-                }
-            }
-            if slot.running.is_none() {
-                slot.phase = Phase::Ended;
-            }
-        }
-        let ended: Vec<bool> = slots.iter().map(|s| s.running.is_none()).collect();
-        if ended.iter().all(|&e| e) {
-            break;
-        }
-        let specs: Vec<&ProcessSpec> = slots.iter().map(|s| &s.spec).collect();
-        let may_stop = stoppable(&specs, &ended);
-        let now = Instant::now();
-        let mut wave = Vec::new();
-        for ((slot, at), may_stop) in slots.iter_mut().zip(&mut terminated_at).zip(may_stop) {
-            let Some(running) = &mut slot.running else {
-                continue;
-            };
-            match *at {
-                None if may_stop => {
-                    running.signal(libc::SIGTERM);
-                    *at = Some(now);
-                    wave.push(slot.spec.name.clone());
-                }
-                Some(sent) if now.duration_since(sent) >= grace => {
-                    say(format!(
-                        "{} (pid {}) did not stop within the grace period of {:.1} s: SIGKILL",
-                        slot.spec.name,
-                        running.pid,
-                        grace.as_secs_f64()
-                    ));
-                    running.signal(libc::SIGKILL);
-                    let reap_deadline = Instant::now() + Duration::from_secs(2);
-                    let mut ending = running.try_ending();
-                    while ending.is_none() && Instant::now() < reap_deadline {
-                        std::thread::sleep(Duration::from_millis(5));
-                        ending = running.try_ending();
-                    }
-                    slot.report.last_ending = ending;
-                    slot.running = None;
-                }
-                _ => {}
-            }
-        }
-        if !wave.is_empty() {
-            order.push(wave);
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    order
+/// One process as the driver sees it: its heartbeat subscriber, its child while one runs.
+struct Slot {
+    settings: Option<PathBuf>,
+    health: Subscriber<Health>,
+    running: Option<Running>,
+    pids: Vec<u32>,
+    last_health: Option<Health>,
 }
 
-fn status_line(slots: &[Slot], started: Instant, last_out: &mut [(u64, Instant)]) -> String {
+/// Performs the state machine's actions: spawns, signals, checks (heartbeats through
+/// ipc-types, exits through `try_wait`), waits on deadlines, and the console.
+struct Driver<'a> {
+    config: &'a PipelineConfig,
+    ctx: &'a LaunchContext,
+    console: &'a Arc<Mutex<Console>>,
+    // The ports before the node: fields drop in this order.
+    commands: Subscriber<ControlCommand>,
+    states: Subscriber<PlantState>,
+    task: TaskReport,
+    slots: Vec<Slot>,
+    started: Instant,
+    last_status: Instant,
+    last_out: Vec<(u64, Instant)>,
+    transport: Transport,
+}
+
+impl Driver<'_> {
+    /// Feeds the machine its events until it finishes.
+    fn drive(&mut self, machine: &mut Machine) -> Outcome {
+        let mut answers = VecDeque::from([Event::Start]);
+        loop {
+            // A step always ends in WaitUntil, Check or Finish, so there is an answer; were
+            // there none, a tick is the harmless one.
+            let event = answers.pop_front().unwrap_or(Event::Tick);
+            let now = self.started.elapsed();
+            log::trace!("{:.3} s: {event:?}", now.as_secs_f64());
+            for action in machine.step(now, event) {
+                log::trace!("  {action:?}");
+                match action {
+                    Action::Spawn(process) => answers.push_back(self.spawn(process)),
+                    Action::Signal(process, signal) => self.signal(process, signal),
+                    Action::Check => {
+                        answers.push_back(Event::Checked(self.check(!machine.stopping())));
+                    }
+                    Action::WaitUntil(deadline) => {
+                        if answers.is_empty() {
+                            answers.push_back(self.wait(deadline, machine.stopping()));
+                        }
+                    }
+                    Action::Say(notice) => self.say(&notice.to_string()),
+                    Action::Finish(outcome) => return outcome,
+                }
+            }
+            if !machine.stopping() {
+                self.show_status(machine);
+            }
+        }
+    }
+
+    fn say(&self, text: &str) {
+        if let Ok(mut c) = self.console.lock() {
+            c.say(text);
+        }
+    }
+
+    fn spawn(&mut self, process: usize) -> Event {
+        let (Some(spec), Some(slot)) = (
+            self.config.processes.get(process),
+            self.slots.get_mut(process),
+        ) else {
+            return Event::SpawnFailed {
+                process,
+                error: "no such process".into(),
+            };
+        };
+        match child::spawn(spec, self.ctx, slot.settings.as_deref(), self.console) {
+            Ok(running) => {
+                let pid = running.pid;
+                slot.pids.push(pid);
+                slot.running = Some(running);
+                Event::Spawned { process, pid }
+            }
+            Err(err) => Event::SpawnFailed {
+                process,
+                error: err.to_string(),
+            },
+        }
+    }
+
+    /// Signals a child that has not been reaped (a reaped one's pid may be another's now).
+    fn signal(&self, process: usize, signal: Signal) {
+        if let Some(running) = self.slots.get(process).and_then(|s| s.running.as_ref()) {
+            running.signal(signal.number());
+        }
+    }
+
+    /// Heartbeats, then exits (reaping the children that exited), and while the run goes
+    /// on, the task: every command and state waiting (the buffers hold 256 periods).
+    fn check(&mut self, read_task: bool) -> Observation {
+        let mut observation = Observation {
+            heartbeats: self.read_heartbeats(),
+            exits: Vec::new(),
+        };
+        for (process, slot) in self.slots.iter_mut().enumerate() {
+            if let Some(ending) = slot.running.as_mut().and_then(Running::try_ending) {
+                observation.exits.push((process, ending));
+                slot.running = None;
+            }
+        }
+        if read_task {
+            while let Some(command) = self.commands.receive() {
+                self.task.observe_command(&command);
+            }
+            while let Some(state) = self.states.receive() {
+                self.task.observe_state(&state);
+            }
+        }
+        observation
+    }
+
+    /// Every heartbeat waiting, as (process, pid), each pid once per run of beats; the last
+    /// one of each process's newest pid is kept for the report.
+    fn read_heartbeats(&mut self) -> Vec<(usize, u32)> {
+        let mut beats = Vec::new();
+        for (process, slot) in self.slots.iter_mut().enumerate() {
+            while let Some(beat) = slot.health.receive() {
+                if slot.pids.last() == Some(&beat.pid) {
+                    slot.last_health = Some(*beat);
+                }
+                if beats.last() != Some(&(process, beat.pid)) {
+                    beats.push((process, beat.pid));
+                }
+            }
+        }
+        beats
+    }
+
+    /// Sleeps until `deadline`, at most one polling tick; a stop signal cuts it short.
+    fn wait(&self, deadline: Option<Time>, stopping: bool) -> Event {
+        let tick = if stopping { STOP_TICK } else { TICK };
+        let now = self.started.elapsed();
+        let nap = deadline.map_or(tick, |d| d.saturating_sub(now).min(tick));
+        if nap.is_zero() || self.transport.sleep(nap) {
+            Event::Tick
+        } else {
+            Event::StopRequested
+        }
+    }
+
+    fn show_status(&mut self, machine: &Machine) {
+        if self.last_status.elapsed() < STATUS_PERIOD {
+            return;
+        }
+        self.last_status = Instant::now();
+        let text = status_line(
+            machine,
+            self.config,
+            &self.slots,
+            self.started,
+            &mut self.last_out,
+        );
+        if let Ok(mut c) = self.console.lock() {
+            c.status(text);
+        }
+    }
+}
+
+fn status_line(
+    machine: &Machine,
+    config: &PipelineConfig,
+    slots: &[Slot],
+    started: Instant,
+    last_out: &mut [(u64, Instant)],
+) -> String {
     let mut parts = vec![format!("{:6.1}s", started.elapsed().as_secs_f64())];
-    for (slot, (last, at)) in slots.iter().zip(last_out.iter_mut()) {
-        let state = match slot.phase {
-            Phase::Waiting => "wait".to_string(),
-            Phase::Starting { .. } => "start".to_string(),
-            Phase::Backoff { .. } => "backoff".to_string(),
-            Phase::Ended => if slot.report.failed { "FAILED" } else { "done" }.to_string(),
-            Phase::Ready => {
-                let health = slot.report.last_health.as_ref();
+    let rows = config.processes.iter().zip(slots).zip(last_out.iter_mut());
+    for (process, ((spec, slot), (last, at))) in rows.enumerate() {
+        let state = match machine.status(process).unwrap_or(Status::Waiting) {
+            Status::Waiting => "wait".to_string(),
+            Status::Starting => "start".to_string(),
+            Status::Killing => "kill".to_string(),
+            Status::Backoff => "backoff".to_string(),
+            Status::Failed => "FAILED".to_string(),
+            Status::Done => "done".to_string(),
+            Status::Stopping => "stop".to_string(),
+            Status::Ready => {
+                let health = slot.last_health.as_ref();
                 let state = health
                     .and_then(|h| ProcessState::from_wire(h.state))
                     .map_or("up", |s| match s {
@@ -631,12 +535,11 @@ fn status_line(slots: &[Slot], started: Instant, last_out: &mut [(u64, Instant)]
                 format!("{state} {rate:.0}/s")
             }
         };
-        let restarts = if slot.report.restarts > 0 {
-            format!(" r{}", slot.report.restarts)
-        } else {
-            String::new()
+        let restarts = match machine.restarts(process) {
+            0 => String::new(),
+            n => format!(" r{n}"),
         };
-        parts.push(format!("{} {state}{restarts}", slot.spec.name));
+        parts.push(format!("{} {state}{restarts}", spec.name));
     }
     parts.join(" | ")
 }
@@ -734,4 +637,48 @@ pub fn summary(report: &RunReport) -> String {
         }
     );
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn process(name: &str, required: bool, failed: bool) -> ProcessReport {
+        ProcessReport {
+            name: name.into(),
+            pids: vec![1],
+            restarts: 0,
+            last_ending: Some(Ending::Code(1)),
+            failed,
+            required,
+            last_health: None,
+        }
+    }
+
+    fn report(processes: Vec<ProcessReport>) -> RunReport {
+        RunReport {
+            reason: "every source finished".into(),
+            elapsed_s: 1.0,
+            stop_order: Vec::new(),
+            processes,
+            record: None,
+            leftovers: Vec::new(),
+            task: TaskReport::default(),
+            require_held: false,
+        }
+    }
+
+    #[test]
+    fn only_a_required_process_that_failed_fails_the_run() {
+        let optional_failed = report(vec![process("a", true, false), process("b", false, true)]);
+        assert!(optional_failed.succeeded());
+        assert!(summary(&optional_failed).contains("result:   success"));
+        let required_failed = report(vec![process("a", true, true), process("b", false, false)]);
+        assert!(!required_failed.succeeded());
+        let text = summary(&required_failed);
+        assert!(
+            text.contains("(FAILED)") && text.contains("result:   FAILURE"),
+            "{text}"
+        );
+    }
 }
