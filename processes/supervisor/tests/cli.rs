@@ -2,8 +2,9 @@
 //! the binary for the pipeline tests in `tests/`.)
 
 use std::path::Path;
+use std::time::Duration;
 
-use dexpipe_tests::{run_to_end, Scratch};
+use dexpipe_tests::{leftovers, run_to_end, unique_prefix, Scratch, Supervisor};
 
 fn dexpipe() -> &'static Path {
     Path::new(env!("CARGO_BIN_EXE_dexpipe"))
@@ -48,4 +49,50 @@ fn every_shipped_config_checks() {
         }
     }
     assert!(checked >= 3, "only {checked} configs in {}", dir.display());
+}
+
+#[test]
+fn times_too_long_to_represent_do_not_panic_a_run() {
+    // Every value passes the configuration's checks (finite, positive) and is past what a
+    // Duration holds: they mean never. The source finishes at once, which ends the run; the
+    // other child runs until its SIGTERM, which it gets without a grace period to run out.
+    let scratch = Scratch::new("cli_huge_times");
+    let prefix = unique_prefix("cli_huge_times");
+    let config = scratch.write(
+        "huge.toml",
+        r#"
+[pipeline]
+name = "huge-times"
+duration_s = 1e300
+startup_timeout_s = 1e300
+heartbeat_timeout_s = 1e300
+grace_period_s = 1e300
+[processes.source]
+binary = "true"
+source = true
+restart_backoff_s = 1e300
+[processes.waiter]
+binary = "sh"
+args = ["-c", "[ \"$0\" = --check ] || exec sleep 1000"]
+restart_backoff_s = 1e300
+"#,
+    );
+    let logs = scratch.path.join("logs");
+    let mut sup = Supervisor::start(&[
+        "run",
+        &config.to_string_lossy(),
+        "--duration",
+        "1e20",
+        "--prefix",
+        &prefix,
+        "--log-dir",
+        &logs.to_string_lossy(),
+    ]);
+    let code = sup.wait_exit(Duration::from_secs(60));
+    let out = sup.output();
+    assert_eq!(code, 0, "{out}");
+    assert!(out.contains("stopping: every source finished"), "{out}");
+    assert!(out.contains("stopped:  waiter"), "{out}");
+    assert!(!out.contains("panicked"), "{out}");
+    assert!(leftovers(&prefix).is_empty(), "{:?}", leftovers(&prefix));
 }
