@@ -610,12 +610,16 @@ impl Machine {
         let Some(p) = self.processes.get_mut(process) else {
             return;
         };
-        if p.phase.pid().is_none() {
+        let was = p.phase;
+        if was.pid().is_none() {
             return;
         }
         p.last_ending = Some(ending);
         p.phase = Phase::Ended;
-        if !matches!(ending, Ending::Code(0) | Ending::Signal(libc::SIGTERM)) {
+        // The SIGKILL at the end of the grace period was announced already.
+        let expected = matches!(ending, Ending::Code(0) | Ending::Signal(libc::SIGTERM))
+            || matches!(was, Phase::Reaping { .. });
+        if !expected {
             out.push(Action::Say(Notice::StoppedWith {
                 process: p.spec.name.clone(),
                 ending,

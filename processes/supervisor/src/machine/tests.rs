@@ -763,17 +763,32 @@ fn the_grace_period_runs_from_each_childs_own_sigterm_then_sigkill() {
     );
     assert_eq!(step.wait(), Some(s(13.0) + REAP_TIMEOUT));
     let step = run.exit(13.25, "plant", KILLED);
-    assert!(
-        step.says("plant stopped with signal 9 (SIGKILL)"),
-        "{:?}",
-        step.texts()
-    );
+    assert!(step.notices().is_empty(), "the SIGKILL was announced");
     assert_eq!(sorted(step.terms()), ["extractor", "logger"]);
     // Their grace runs from their own SIGTERM at 13.25, not from the stop at 10.
     assert_eq!(step.wait(), Some(s(16.25)));
     assert!(run.exit(14.0, "logger", TERMED).terms().is_empty());
     assert!(run.check(16.0).kills().is_empty());
     assert_eq!(run.check(16.25).kills(), ["extractor"]);
+}
+
+#[test]
+fn an_exit_at_the_stop_other_than_code_0_or_sigterm_is_reported() {
+    let mut run = Run::new(PIPELINE);
+    all_ready(&mut run);
+    run.step(10.0, Event::StopRequested);
+    run.check(10.0);
+    let step = run.exits(
+        10.1,
+        &[("camera", Ending::Signal(libc::SIGSEGV)), ("plant", CRASH)],
+    );
+    assert_eq!(
+        step.texts(),
+        [
+            "camera stopped with signal 11 (SIGSEGV)",
+            "plant stopped with exit code 1"
+        ]
+    );
 }
 
 #[test]
