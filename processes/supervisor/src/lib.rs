@@ -3,7 +3,8 @@
 //! running pipeline (`topics`, `echo`, `status`).
 //!
 //! - [`config`]: the configuration schema, its checks and the dependency order;
-//! - [`supervisor`]: the run loop and its summary;
+//! - [`machine`]: the supervision logic as a pure state machine (events in, actions out);
+//! - [`supervisor`]: the driver of a run (it performs the machine's actions) and its summary;
 //! - [`inspect`]: the inspection commands.
 //!
 //! Every child process binary follows one contract: it reads the run's iceoryx2 prefix from
@@ -14,7 +15,11 @@
 pub mod child;
 pub mod config;
 pub mod console;
+mod deadline;
 pub mod inspect;
+pub mod machine;
+mod notice;
+mod stop_order;
 pub mod supervisor;
 
 pub use config::{ConfigError, PipelineConfig, DEFAULT_PIPELINE, DEFAULT_PIPELINE_NAME};
