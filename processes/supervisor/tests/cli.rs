@@ -73,7 +73,7 @@ source = true
 restart_backoff_s = 1e300
 [processes.waiter]
 binary = "sh"
-args = ["-c", "[ \"$0\" = --check ] || exec sleep 1000"]
+args = ["-c", "for a in \"$0\" \"$@\"; do [ \"$a\" = --check ] && exit 0; done; exec sleep 1000"]
 restart_backoff_s = 1e300
 "#,
     );
