@@ -7,7 +7,7 @@ use std::time::Instant;
 use contact_controller::{
     design, DesignRequest, FingerController, FingerGoal, FingerMeasurement, Gains, HandConfig,
     HandController, PlanInput, PlantSample, SequencerConfig, SequencerInputs, Switching,
-    TrackStatus, MAX_FINGERS,
+    TaskTiming, TrackStatus, MAX_FINGERS,
 };
 
 struct Lcg(u64);
@@ -79,12 +79,14 @@ fn main() {
     }
     let seq = SequencerConfig {
         num_fingers: MAX_FINGERS,
-        open_position_m: -5e-3,
         default_force_n: 5.0,
-        hold_s: 1.0,
-        slide_s: 0.5,
-        jump_off_s: 0.5,
-        release: false,
+        timing: TaskTiming {
+            open_position_m: -5e-3,
+            hold_s: 1.0,
+            slide_s: 0.5,
+            jump_off_s: 0.5,
+            release: false,
+        },
     };
     let mut hand = HandController::new(HandConfig {
         fingers: vec![gains; MAX_FINGERS],

@@ -97,7 +97,7 @@ impl HandController {
                 reason: "needs 1 to 4 fingers",
             });
         }
-        if !config.sequencer.open_position_m.is_finite() {
+        if !config.sequencer.timing.open_position_m.is_finite() {
             return Err(ControlError::InvalidConfig {
                 field: "sequencer.open_position_m",
                 reason: "must be finite",
@@ -115,7 +115,7 @@ impl HandController {
             watchdog: StaleInputWatchdog::new(config.stale_limit_periods),
             last: None,
             invalid_inputs: 0,
-            open_position_m: seq.open_position_m,
+            open_position_m: seq.timing.open_position_m,
         })
     }
 

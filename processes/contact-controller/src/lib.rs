@@ -53,7 +53,7 @@ pub use hand::{
 };
 pub use sequencer::{
     MoveKind, PlanInput, RegraspMove, Sequencer, SequencerConfig, SequencerInputs, TaskPhase,
-    TrackStatus,
+    TaskTiming, TrackStatus,
 };
 pub use watchdog::{InputHealth, StaleInputWatchdog};
 

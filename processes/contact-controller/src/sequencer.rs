@@ -78,15 +78,14 @@ pub struct SequencerInputs {
     pub normal_forces_n: Option<[f64; MAX_FINGERS]>,
 }
 
-/// Timing and geometry of the task.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SequencerConfig {
-    /// Number of fingers (1 to 4).
-    pub num_fingers: usize,
-    /// Where open fingers wait, m (negative: outside the surface).
+/// The task's timing and the open position: also the controller's settings table
+/// `[processes.contact-controller.settings.task]` (every key optional).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TaskTiming {
+    /// Where open fingers wait (the retract point of the safe state), m (negative: outside
+    /// the surface).
     pub open_position_m: f64,
-    /// Normal force when `force/setpoint` has none, N.
-    pub default_force_n: f64,
     /// Time in Hold before the regrasp sequence (or release) starts, s.
     pub hold_s: f64,
     /// Duration of a slide, s.
@@ -95,6 +94,29 @@ pub struct SequencerConfig {
     pub jump_off_s: f64,
     /// Release after the hold (and the regrasp sequence); otherwise hold forever.
     pub release: bool,
+}
+
+impl Default for TaskTiming {
+    fn default() -> Self {
+        Self {
+            open_position_m: -1e-3,
+            hold_s: 1.0,
+            slide_s: 0.5,
+            jump_off_s: 0.5,
+            release: false,
+        }
+    }
+}
+
+/// Everything the sequencer is configured by.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SequencerConfig {
+    /// Number of fingers (1 to 4).
+    pub num_fingers: usize,
+    /// Normal force when `force/setpoint` has none, N.
+    pub default_force_n: f64,
+    /// The timing and the open position.
+    pub timing: TaskTiming,
 }
 
 /// Phase and per-finger goals for one period.
@@ -171,7 +193,7 @@ impl Sequencer {
         let all_force = n > 0 && modes[..n].iter().all(|&q| q == Mode::Force);
         let all_position = modes[..n].iter().all(|&q| q == Mode::Position);
         let open = FingerGoal::Retract {
-            position_m: self.config.open_position_m,
+            position_m: self.config.timing.open_position_m,
         };
         let default_force_n = self.config.default_force_n;
         let force = move |i: usize| {
@@ -204,10 +226,10 @@ impl Sequencer {
                 }
             }
             TaskPhase::Hold => {
-                if t >= self.config.hold_s {
+                if t >= self.config.timing.hold_s {
                     if !inputs.plan.moves.is_empty() {
                         self.enter(TaskPhase::Regrasp { step: 0 });
-                    } else if self.config.release {
+                    } else if self.config.timing.release {
                         self.enter(TaskPhase::Release);
                     }
                 }
@@ -219,7 +241,7 @@ impl Sequencer {
                     Some(RegraspMove {
                         kind: MoveKind::Slide,
                         ..
-                    }) => t >= self.config.slide_s,
+                    }) => t >= self.config.timing.slide_s,
                     Some(RegraspMove {
                         finger,
                         kind: MoveKind::Jump,
@@ -231,7 +253,7 @@ impl Sequencer {
                                 self.phase_time_s = 0.0;
                                 false
                             }
-                            JumpStage::Off if t >= self.config.jump_off_s => {
+                            JumpStage::Off if t >= self.config.timing.jump_off_s => {
                                 self.jump = JumpStage::Place;
                                 false
                             }
@@ -243,7 +265,7 @@ impl Sequencer {
                 if finished {
                     if step + 1 < inputs.plan.moves.len() {
                         self.enter(TaskPhase::Regrasp { step: step + 1 });
-                    } else if self.config.release {
+                    } else if self.config.timing.release {
                         self.enter(TaskPhase::Release);
                     } else {
                         self.enter(TaskPhase::Hold);

@@ -373,12 +373,14 @@ fn watchdog_goes_stale_at_the_limit_and_recovers() {
 fn seq_config() -> SequencerConfig {
     SequencerConfig {
         num_fingers: 3,
-        open_position_m: -5e-3,
         default_force_n: 2.0,
-        hold_s: 0.5,
-        slide_s: 0.2,
-        jump_off_s: 0.3,
-        release: true,
+        timing: TaskTiming {
+            open_position_m: -5e-3,
+            hold_s: 0.5,
+            slide_s: 0.2,
+            jump_off_s: 0.3,
+            release: true,
+        },
     }
 }
 

@@ -35,7 +35,7 @@ pub(crate) fn stoppable(specs: &[&ProcessSpec], ended: &[bool]) -> Vec<bool> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     #![allow(clippy::unwrap_used)]
 
     use std::path::Path;
@@ -43,9 +43,10 @@ mod tests {
     use super::*;
     use crate::config::PipelineConfig;
 
-    /// The vision pipeline's shape: camera -> extractor -> tracker, a plant source beside,
-    /// and the tap recording everything.
-    const PIPELINE: &str = r#"
+    /// The vision pipeline's shape: camera -> extractor -> tracker, a plant source beside, a
+    /// logger with no upstream, and the tap recording everything (the machine's tests stop it
+    /// too).
+    pub(crate) const PIPELINE: &str = r#"
 [pipeline]
 prefix = "t_"
 [processes.tap]

@@ -395,7 +395,7 @@ mod tests {
     use super::*;
     use contact_controller::{
         CommandMode, CommandStatus, HandConfig, HandController, PlanInput, PlantSample,
-        SequencerConfig, SequencerInputs, TaskPhase, TrackStatus, MAX_FINGERS,
+        SequencerConfig, SequencerInputs, TaskPhase, TaskTiming, TrackStatus, MAX_FINGERS,
     };
 
     /// The thesis's units (N, mm, s, unit mass) in SI.
@@ -552,12 +552,14 @@ mod tests {
             stale_limit_periods: 3,
             sequencer: SequencerConfig {
                 num_fingers: 1,
-                open_position_m: -1e-3,
                 default_force_n: 5.0,
-                hold_s: 1.0,
-                slide_s: 0.5,
-                jump_off_s: 0.5,
-                release: false,
+                timing: TaskTiming {
+                    open_position_m: -1e-3,
+                    hold_s: 1.0,
+                    slide_s: 0.5,
+                    jump_off_s: 0.5,
+                    release: false,
+                },
             },
         })
         .expect("hand");

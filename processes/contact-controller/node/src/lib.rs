@@ -27,8 +27,8 @@ use serde::Deserialize;
 use contact_controller::{
     design, CommandMode, CommandStatus, DesignChoices, DesignError, DesignRequest,
     FingerMeasurement, Gains, HandCommand, HandConfig, HandController, MoveKind, PlanInput,
-    PlantSample, RegraspMove, SequencerConfig, SequencerInputs, Switching, TaskPhase, TrackStatus,
-    MAX_FINGERS,
+    PlantSample, RegraspMove, SequencerConfig, SequencerInputs, Switching, TaskPhase, TaskTiming,
+    TrackStatus, MAX_FINGERS,
 };
 
 /// The process name: its node name and its heartbeat service `health/contact-controller`.
@@ -50,16 +50,8 @@ pub struct ControllerSettings {
     pub stale_limit_periods: u32,
     /// Answer a plant state as soon as it arrives (else at the next tick).
     pub react_to_state: bool,
-    /// Where open fingers wait (the retract point of the safe state), m.
-    pub open_position_m: f64,
-    /// Time in Hold before the regrasp sequence (or release), s.
-    pub hold_s: f64,
-    /// Duration of a slide, s.
-    pub slide_s: f64,
-    /// Time a jumping finger stays off, s.
-    pub jump_off_s: f64,
-    /// Release after the hold and the sequence; otherwise hold for good.
-    pub release: bool,
+    /// The task's timing and open position (`[processes.contact-controller.settings.task]`).
+    pub task: TaskTiming,
     /// Wait for a force-closure `grasp/plan` before closing.
     pub require_plan: bool,
     /// Wait for a tracked grasp on `grasp/tracked` before closing.
@@ -74,11 +66,7 @@ impl Default for ControllerSettings {
             switching: Switching::Hysteresis,
             stale_limit_periods: 3,
             react_to_state: true,
-            open_position_m: -1e-3,
-            hold_s: 1.0,
-            slide_s: 0.5,
-            jump_off_s: 0.5,
-            release: false,
+            task: TaskTiming::default(),
             require_plan: false,
             require_tracking: false,
         }
@@ -123,13 +111,14 @@ impl ControllerSettings {
         if self.stale_limit_periods == 0 {
             return err("stale_limit_periods", "must be at least 1".into());
         }
+        let task = &self.task;
         for (key, v) in [
-            ("open_position_m", self.open_position_m),
-            ("hold_s", self.hold_s),
-            ("slide_s", self.slide_s),
-            ("jump_off_s", self.jump_off_s),
+            ("task.open_position_m", task.open_position_m),
+            ("task.hold_s", task.hold_s),
+            ("task.slide_s", task.slide_s),
+            ("task.jump_off_s", task.jump_off_s),
         ] {
-            if !v.is_finite() || (key != "open_position_m" && v < 0.0) {
+            if !v.is_finite() || (key != "task.open_position_m" && v < 0.0) {
                 return err(key, format!("{v} must be finite (and >= 0 for a time)"));
             }
         }
@@ -145,12 +134,8 @@ impl ControllerSettings {
             stale_limit_periods: self.stale_limit_periods,
             sequencer: SequencerConfig {
                 num_fingers: hand.fingers,
-                open_position_m: self.open_position_m,
                 default_force_n: self.force_setpoint_n,
-                hold_s: self.hold_s,
-                slide_s: self.slide_s,
-                jump_off_s: self.jump_off_s,
-                release: self.release,
+                timing: self.task,
             },
         })
     }
@@ -503,7 +488,8 @@ mod node_tests {
         assert_eq!(key("stale_limit_periods = 0"), "stale_limit_periods");
         assert_eq!(key("force_setpoint_n = -1.0"), "force_setpoint_n");
         assert_eq!(key("[design]\np2 = -1.0"), "design.p2");
-        assert_eq!(key("hold_s = -1.0"), "hold_s");
+        assert_eq!(key("[task]\nhold_s = -1.0"), "task.hold_s");
+        assert!(toml::from_str::<ControllerSettings>("hold_s = 1.0").is_err());
         // A design input that is the hand's is named as the hand's key.
         let soft = Hand {
             contact_stiffness_n_per_m: -1.0,

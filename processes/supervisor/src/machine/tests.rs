@@ -642,30 +642,8 @@ fn a_source_that_failed_does_not_end_the_run_as_finished() {
 
 // ---- The ordered stop -----------------------------------------------------------------------
 
-/// The vision pipeline's shape: camera -> extractor -> tracker, a plant source beside, a
-/// logger with no upstream, and the tap recording everything.
-const PIPELINE: &str = r#"
-[pipeline]
-prefix = "t_"
-grace_period_s = 3.0
-[processes.tap]
-binary = "true"
-recorder = true
-[processes.camera]
-binary = "true"
-source = true
-[processes.plant]
-binary = "true"
-source = true
-[processes.extractor]
-binary = "true"
-stop_after = ["camera"]
-[processes.tracker]
-binary = "true"
-stop_after = ["extractor"]
-[processes.logger]
-binary = "true"
-"#;
+/// The vision pipeline's shape (the default grace period of 3 s).
+use crate::stop_order::tests::PIPELINE;
 
 fn all_ready(run: &mut Run) {
     run.start();
