@@ -1,51 +1,37 @@
-//! The dexpipe IPC contract.
-//!
-//! Every process of the pipeline depends on this crate and nothing else of ours for its
-//! communication:
+//! The dexpipe IPC contract: what travels between the processes, and on which service.
 //!
 //! - [`messages`]: the `#[repr(C)]`, [`ZeroCopySend`] message of every stream, with the common
 //!   [`MsgHeader`] (seq, stamp, origin stamp, schema version), fixed capacities, compile-time
 //!   layout assertions and one validation function per type;
-//! - [`services`]: one [`ServiceDef`] per service (name and QoS), used by every opener;
-//! - [`child`]: the child-process contract (arguments, settings file, exit codes) as one
-//!   `main` every process binary calls;
-//! - [`transport`]: the node under a run's prefix, typed publishers (loan, write in place,
-//!   send, notify), typed subscribers woken through a [`Waiter`], the camera frame slice
-//!   service and the 10 Hz [`Heartbeat`].
+//! - [`services`]: one [`ServiceDef`] per service (name and QoS), used by every opener, and the
+//!   [`Message`] trait that ties each message type to its service.
 //!
-//! Only this crate depends on iceoryx2 directly.
+//! This crate is data and definitions only: it does not link the iceoryx2 runtime (only
+//! `ZeroCopySend`'s trait and derive, from `iceoryx2-bb-elementary-traits` and
+//! `iceoryx2-bb-derive-macros`). The transport that carries these messages (node, ports,
+//! waiter, heartbeat, admin, the child-process contract) is `dexpipe-runtime`.
 //!
-//! ```no_run
-//! use ipc_types::{PlantState, Transport, Waiter, Woken, HEARTBEAT_PERIOD};
-//! # fn main() -> Result<(), ipc_types::TransportError> {
-//! let transport = Transport::open("example", "dexpipe_example_")?;
-//! let states = transport.subscriber::<PlantState>()?;
-//! let mut heartbeat = transport.heartbeat()?;
-//! let waiter = Waiter::new()?;
-//! let on_state = waiter.attach(&states)?;
-//! let on_beat = waiter.every(HEARTBEAT_PERIOD)?;
-//! let mut woken = Woken::default();
-//! while waiter.wait(HEARTBEAT_PERIOD, &mut woken)?.is_ok() {
-//!     if woken.fired(&on_state) {
-//!         while let Some(state) = states.receive() {
-//!             println!("sim time {} ns", state.sim_time_ns);
-//!         }
-//!     }
-//!     if woken.fired(&on_beat) {
-//!         heartbeat.beat()?;
-//!     }
-//! }
-//! # Ok(())
-//! # }
+//! ```
+//! use ipc_types::{Message, PlantState, PlantStatus, IDENTITY_TRANSFORM, SCHEMA_VERSION};
+//!
+//! assert_eq!(<PlantState as Message>::SERVICE.name, "plant/state");
+//! let mut state = PlantState::zeroed();
+//! state.header.seq = 1;
+//! state.header.schema_version = SCHEMA_VERSION;
+//! state.status = PlantStatus::Ok.to_wire();
+//! state.world_from_camera = IDENTITY_TRANSFORM;
+//! state.world_from_object = IDENTITY_TRANSFORM;
+//! assert_eq!(state.validate(), Ok(()));
 //! ```
 
-pub mod admin;
-pub mod child;
 pub mod messages;
 pub mod services;
-pub mod transport;
 
-pub use iceoryx2::prelude::ZeroCopySend;
+/// The derive of [`ZeroCopySend`] (`#[derive(ZeroCopySend)]` on a `#[repr(C)]` type; the trait
+/// of the same name must be in scope, which importing this name does).
+pub use iceoryx2_bb_derive_macros::ZeroCopySend;
+/// Marks a type that can be sent through shared memory (no pointers, no heap, a stable
+/// layout). The same trait iceoryx2 requires of a payload.
+pub use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 pub use messages::*;
 pub use services::*;
-pub use transport::*;

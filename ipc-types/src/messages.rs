@@ -5,7 +5,7 @@
 //! in place. Variable-length data is a fixed-capacity array plus a length. Enumerations travel
 //! as `u32` and are decoded with `from_wire`, which rejects unknown values.
 
-use iceoryx2::prelude::ZeroCopySend;
+use crate::ZeroCopySend;
 
 /// Version of the message layouts in this file. Bump it whenever a layout changes; a consumer
 /// drops messages whose header carries another version.

@@ -3,7 +3,7 @@
 
 use core::fmt::Debug;
 
-use iceoryx2::prelude::ZeroCopySend;
+use crate::ZeroCopySend;
 
 use crate::messages::*;
 

@@ -9,6 +9,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::mpsc::{channel, Receiver, RecvTimeoutError};
 use std::time::{Duration, Instant};
 
+use dexpipe_runtime::*;
 use ipc_types::*;
 
 /// A test-only message on the `test/sequence` service, with overflow off: the publisher
@@ -113,7 +114,7 @@ pub fn run_to_end(exe: &Path, args: &[&str]) -> (i32, String, String) {
     )
 }
 
-/// Checks the child-process contract of `ipc_types::child` on the process binary `exe`
+/// Checks the child-process contract of `dexpipe_runtime::child` on the process binary `exe`
 /// (`env!("CARGO_BIN_EXE_<name>")`): `--help` exits 0 and documents the standard arguments,
 /// `--check` passes on the defaults, and a settings file with an unknown key, or one that
 /// does not exist, exits 2 with a message naming the process and the key or the file.

@@ -3,8 +3,9 @@
 
 use std::time::{Duration, Instant};
 
+use dexpipe_runtime::Transport;
 use dexpipe_tests::*;
-use ipc_types::{CommandStatus, ControlCommand, ControlMode, PlantState, PlantStatus, Transport};
+use ipc_types::{CommandStatus, ControlCommand, ControlMode, PlantState, PlantStatus};
 
 const RUN_TIMEOUT: Duration = Duration::from_secs(30);
 const FORCE_SETPOINT_N: f64 = 5.0;
@@ -72,7 +73,7 @@ fn regulated(state: &PlantState) -> bool {
 
 /// Waits until `window` consecutive plant states have every finger's force within 3 % of the
 /// set-point; returns the last of them.
-fn wait_regulated(states: &ipc_types::Subscriber<PlantState>, window: usize) -> PlantState {
+fn wait_regulated(states: &dexpipe_runtime::Subscriber<PlantState>, window: usize) -> PlantState {
     let mut run = 0usize;
     let mut last = None;
     wait_until(

@@ -7,8 +7,9 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Duration;
 
+use dexpipe_runtime::Transport;
 use dexpipe_tests::*;
-use ipc_types::{Health, Transport};
+use ipc_types::Health;
 
 const RUN_TIMEOUT: Duration = Duration::from_secs(90);
 

@@ -14,10 +14,9 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
+use dexpipe_runtime::{Transport, Waiter, Woken};
 use dexpipe_tests::*;
-use ipc_types::{
-    Contour, ContourStatus, TrackMethod, TrackStatus, TrackedGrasp, Transport, Waiter, Woken,
-};
+use ipc_types::{Contour, ContourStatus, TrackMethod, TrackStatus, TrackedGrasp};
 
 const RUN_TIMEOUT: Duration = Duration::from_secs(20);
 
@@ -159,7 +158,7 @@ fn run_and_probe(
     }
     // The probe outlived the supervisor, so the prefix's node counter (iceoryx2 keeps it until
     // no live node uses the prefix) is the test's to remove, as the supervisor does at exit.
-    ipc_types::admin::remove_stale_resources(prefix).unwrap();
+    dexpipe_runtime::admin::remove_stale_resources(prefix).unwrap();
     (seen, code, output)
 }
 

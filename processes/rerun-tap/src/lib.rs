@@ -27,6 +27,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Duration;
 
+use dexpipe_runtime::*;
 use dexpipe_world::InvalidSetting;
 use ipc_types::*;
 use re_sdk::RecordingStream;

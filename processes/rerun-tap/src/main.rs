@@ -1,12 +1,12 @@
 //! `rerun-tap`: record every dexpipe stream to an `.rrd` file or stream it to a live viewer
-//! (see `rerun_tap`). The child contract is `ipc_types::child`'s, like every process's.
+//! (see `rerun_tap`). The child contract is `dexpipe_runtime::child`'s, like every process's.
 
 use std::process::ExitCode;
 
 use rerun_tap::{SinkArgs, TapSettings, PROCESS_NAME};
 
 fn main() -> ExitCode {
-    ipc_types::child::main_with(
+    dexpipe_runtime::child::main_with(
         PROCESS_NAME,
         "Subscribe to every dexpipe stream and log it to rerun: an .rrd recording (--record) or a live viewer (--connect).",
         |settings: &TapSettings, _model| settings.validate(),

@@ -80,7 +80,7 @@ pub struct LaunchContext {
 
 /// Writes the child's settings file `<log_dir>/<name>.settings.toml`: the process's own
 /// settings table with the run's `[world]` and `[hand]` beside it (see
-/// `ipc_types::child::load_settings`).
+/// `dexpipe_runtime::child::load_settings`).
 pub fn write_settings(
     spec: &ProcessSpec,
     model: &Model,
@@ -108,7 +108,7 @@ pub fn command(spec: &ProcessSpec, ctx: &LaunchContext, settings: Option<&Path>)
         }
     }
     cmd.envs(&spec.section.env)
-        .env(ipc_types::PREFIX_ENV, &ctx.prefix)
+        .env(dexpipe_runtime::PREFIX_ENV, &ctx.prefix)
         .env("DEXPIPE_PROCESS", &spec.name);
     if std::env::var_os("RUST_LOG").is_none() {
         cmd.env("RUST_LOG", "info");

@@ -108,7 +108,7 @@ fn default_name() -> String {
     "pipeline".into()
 }
 fn default_prefix() -> String {
-    ipc_types::DEFAULT_PREFIX.into()
+    dexpipe_runtime::DEFAULT_PREFIX.into()
 }
 fn default_grace() -> f64 {
     3.0

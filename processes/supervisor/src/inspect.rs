@@ -2,6 +2,7 @@
 
 use std::time::{Duration, Instant};
 
+use dexpipe_runtime::*;
 use ipc_types::*;
 
 /// Why an inspection failed.

@@ -43,7 +43,7 @@ enum Command {
     /// List the services of a running pipeline.
     Topics {
         /// iceoryx2 prefix of the run.
-        #[arg(long, default_value = ipc_types::DEFAULT_PREFIX)]
+        #[arg(long, default_value = dexpipe_runtime::DEFAULT_PREFIX)]
         prefix: String,
     },
     /// Print the messages of one service of a running pipeline.
@@ -51,7 +51,7 @@ enum Command {
         /// Service name, e.g. plant/state or health/plant-simulator.
         service: String,
         /// iceoryx2 prefix of the run.
-        #[arg(long, default_value = ipc_types::DEFAULT_PREFIX)]
+        #[arg(long, default_value = dexpipe_runtime::DEFAULT_PREFIX)]
         prefix: String,
         /// Stop after N messages.
         #[arg(short = 'n', long, value_name = "N")]
@@ -60,7 +60,7 @@ enum Command {
     /// Print the latest heartbeat of every process of a running pipeline.
     Status {
         /// iceoryx2 prefix of the run.
-        #[arg(long, default_value = ipc_types::DEFAULT_PREFIX)]
+        #[arg(long, default_value = dexpipe_runtime::DEFAULT_PREFIX)]
         prefix: String,
     },
 }

@@ -5,9 +5,9 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
+use dexpipe_runtime::{Subscriber, Transport};
 use ipc_types::{
-    CommandStatus, ControlCommand, Health, ObjectStatus, PlantState, ProcessState, Subscriber,
-    TaskPhase, Transport,
+    CommandStatus, ControlCommand, Health, ObjectStatus, PlantState, ProcessState, TaskPhase,
 };
 
 use crate::child::{self, Ending, LaunchContext, Running};
@@ -51,7 +51,7 @@ pub enum RunError {
     },
     /// The transport failed.
     #[error(transparent)]
-    Transport(#[from] ipc_types::TransportError),
+    Transport(#[from] dexpipe_runtime::TransportError),
 }
 
 /// What became of one process.
@@ -264,7 +264,7 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
     // Check every process's settings before anything starts.
     let settings_files = check_settings(config, &ctx)?;
 
-    let cleaned = ipc_types::admin::remove_stale_resources(&prefix)?;
+    let cleaned = dexpipe_runtime::admin::remove_stale_resources(&prefix)?;
     if cleaned.dead_nodes > 0 || !cleaned.files.is_empty() {
         say(format!(
             "removed stale resources of prefix {prefix:?}: {} dead nodes, {} files",
@@ -518,10 +518,10 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
     drop(commands);
     drop(states);
     drop(transport);
-    if let Err(err) = ipc_types::admin::remove_stale_resources(&prefix) {
+    if let Err(err) = dexpipe_runtime::admin::remove_stale_resources(&prefix) {
         say(format!("cleanup of prefix {prefix:?} failed: {err}"));
     }
-    let leftovers = ipc_types::admin::resource_files(&prefix);
+    let leftovers = dexpipe_runtime::admin::resource_files(&prefix);
     if let Ok(mut c) = console.lock() {
         c.finish();
     }

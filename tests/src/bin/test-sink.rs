@@ -6,6 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 use clap::Parser;
+use dexpipe_runtime::*;
 use dexpipe_tests::Sequence;
 use ipc_types::*;
 

@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use clap::Parser;
+use dexpipe_runtime::*;
 use dexpipe_tests::Sequence;
 use dexpipe_world::InvalidSetting;
 use ipc_types::*;

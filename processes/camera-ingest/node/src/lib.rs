@@ -20,11 +20,9 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
+use dexpipe_runtime::{FramePublisher, Transport, TransportError, Waiter, Woken};
 use dexpipe_world::{InvalidSetting, World};
-use ipc_types::{
-    FrameHeader, FramePublisher, PixelFormat, PlantState, ProcessState, Transform, Transport,
-    TransportError, Waiter, Woken, HEARTBEAT_PERIOD,
-};
+use ipc_types::{FrameHeader, PixelFormat, PlantState, ProcessState, Transform, HEARTBEAT_PERIOD};
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 
 use camera_ingest::{

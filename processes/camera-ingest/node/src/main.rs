@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use camera_ingest_node::{self as node, CameraSettings, PROCESS_NAME};
 
 fn main() -> ExitCode {
-    ipc_types::child::main(
+    dexpipe_runtime::child::main(
         PROCESS_NAME,
         "Render the planar object seen from the eye-in-hand camera (or read image files) straight into shared-memory frames on camera/frame (thesis ch. 3).",
         |settings: &CameraSettings, model| settings.validate(&model.world),

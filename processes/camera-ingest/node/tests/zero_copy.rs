@@ -29,8 +29,9 @@ use camera_ingest::{RenderOptions, Renderer, Scene, ScriptedPath};
 use camera_ingest_node::{scene, CameraSettings, PoseSetting, SyntheticCamera};
 use contour_extraction::{ContourExtractor, ExtractorConfig, ObjectStatus};
 use contour_extraction_node::{process_latest, ExtractorNode};
+use dexpipe_runtime::Transport;
 use dexpipe_world::World;
-use ipc_types::{Contour, ContourStatus, Transport};
+use ipc_types::{Contour, ContourStatus};
 
 /// Counts allocations of at least `LARGE` bytes while `COUNTING` is set.
 struct CountingAlloc;
@@ -205,11 +206,11 @@ fn the_extractor_reads_the_bytes_the_renderer_wrote_in_shared_memory() {
     }
     // Every node, service and port went with the nodes; iceoryx2 0.10 keeps its per-prefix
     // node counter (`…_node.<version>.global_mgmt`) until the run's owner removes it.
-    ipc_types::admin::remove_stale_resources(&prefix).unwrap();
+    dexpipe_runtime::admin::remove_stale_resources(&prefix).unwrap();
     assert!(
-        ipc_types::admin::resource_files(&prefix).is_empty(),
+        dexpipe_runtime::admin::resource_files(&prefix).is_empty(),
         "left: {:?}",
-        ipc_types::admin::resource_files(&prefix)
+        dexpipe_runtime::admin::resource_files(&prefix)
     );
 }
 
@@ -257,6 +258,6 @@ fn eye_in_hand_frames_wait_for_and_follow_the_plant_pose() {
         // The object is in view (grey 200 on 40): some pixels are bright.
         assert!(frame.pixels().iter().filter(|&&p| p > 150).count() > 1000);
     }
-    ipc_types::admin::remove_stale_resources(&prefix).unwrap();
-    assert!(ipc_types::admin::resource_files(&prefix).is_empty());
+    dexpipe_runtime::admin::remove_stale_resources(&prefix).unwrap();
+    assert!(dexpipe_runtime::admin::resource_files(&prefix).is_empty());
 }

@@ -20,10 +20,9 @@ use std::collections::HashSet;
 use std::time::{Duration, Instant};
 
 use contact_controller_node::{run_until, ControllerSettings};
+use dexpipe_runtime::{monotonic_now_ns, Transport, Waiter, Woken};
 use dexpipe_world::{Hand, Model};
-use ipc_types::{
-    monotonic_now_ns, ControlCommand, PlantState, Transport, Waiter, Woken, HEARTBEAT_PERIOD,
-};
+use ipc_types::{ControlCommand, PlantState, HEARTBEAT_PERIOD};
 use plant_simulator_node::{PlantNode, PlantSettings};
 
 const PERIOD: Duration = Duration::from_millis(1);
@@ -177,10 +176,10 @@ fn main() {
     println!();
     println!("HandController::step alone: see `cargo bench -p contact-controller --bench controller_step`.");
     // iceoryx2 keeps one node-counter file per prefix; remove it as the supervisor does.
-    if let Err(err) = ipc_types::admin::remove_stale_resources(&prefix) {
+    if let Err(err) = dexpipe_runtime::admin::remove_stale_resources(&prefix) {
         eprintln!("cleanup of {prefix} failed: {err}");
     }
-    let left = ipc_types::admin::resource_files(&prefix);
+    let left = dexpipe_runtime::admin::resource_files(&prefix);
     if !left.is_empty() {
         eprintln!("warning: resources left under {prefix}: {left:?}");
     }

@@ -16,11 +16,12 @@
 
 use std::time::{Duration, Instant};
 
+use dexpipe_runtime::{Transport, TransportError, Waiter, Woken};
 use dexpipe_world::{Hand, InvalidSetting};
 use ipc_types::{
     AllocationStatus, CommandStatus as WireStatus, ControlCommand, ControlMode, ForceSetpoint,
     GraspPlan, PlanStatus, PlantState, ProcessState, TaskPhase as WirePhase, TrackedGrasp,
-    Transport, TransportError, Waiter, Woken, HEARTBEAT_PERIOD,
+    HEARTBEAT_PERIOD,
 };
 use serde::Deserialize;
 

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use contact_controller_node::{self as node, ControllerSettings, PROCESS_NAME};
 
 fn main() -> ExitCode {
-    ipc_types::child::main(
+    dexpipe_runtime::child::main(
         PROCESS_NAME,
         "Hybrid position/force control with force-hysteresis contact detection and the task phases, on control/command (thesis ch. 4).",
         |settings: &ControllerSettings, model| settings.validate(&model.hand),

@@ -12,10 +12,10 @@
 
 use std::time::Instant;
 
+use dexpipe_runtime::{Transport, TransportError, Waiter, Woken};
 use dexpipe_world::InvalidSetting;
 use ipc_types::{
-    Contour, ContourStatus, FrameHeader, ProcessState, Transport, TransportError, Waiter, Woken,
-    HEARTBEAT_PERIOD, MAX_CONTOUR_POINTS,
+    Contour, ContourStatus, FrameHeader, ProcessState, HEARTBEAT_PERIOD, MAX_CONTOUR_POINTS,
 };
 
 use contour_extraction::{decimate, ContourExtractor, ExtractError, ExtractorConfig, ObjectStatus};
@@ -146,8 +146,8 @@ impl ExtractorNode {
 /// place into the loaned sample. Returns the frame's seq and the compute time in ns.
 pub fn process_latest(
     node: &mut ExtractorNode,
-    frames: &ipc_types::FrameSubscriber,
-    contours: &mut ipc_types::Publisher<Contour>,
+    frames: &dexpipe_runtime::FrameSubscriber,
+    contours: &mut dexpipe_runtime::Publisher<Contour>,
 ) -> Result<Option<(u64, u64)>, TransportError> {
     let Some(frame) = frames.latest() else {
         return Ok(None);

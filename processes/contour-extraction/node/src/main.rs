@@ -7,7 +7,7 @@ use contour_extraction::ExtractorConfig;
 use contour_extraction_node::{self as node, PROCESS_NAME};
 
 fn main() -> ExitCode {
-    ipc_types::child::main(
+    dexpipe_runtime::child::main(
         PROCESS_NAME,
         "Extract the object's outer contour with moments from every camera/frame, in place, onto vision/contour (thesis ch. 3).",
         |settings: &ExtractorConfig, _model| settings.validate(),

@@ -37,10 +37,11 @@
 
 use std::time::{Duration, Instant};
 
+use dexpipe_runtime::{Transport, TransportError, Waiter, Woken};
 use dexpipe_world::{InvalidSetting, World};
 use ipc_types::{
-    AllocationStatus, ForceSetpoint, GraspPlan, PlanContact, PlantState, ProcessState, Transport,
-    TransportError, Waiter, Woken, HEARTBEAT_PERIOD, MAX_CONTACTS,
+    AllocationStatus, ForceSetpoint, GraspPlan, PlanContact, PlantState, ProcessState,
+    HEARTBEAT_PERIOD, MAX_CONTACTS,
 };
 
 use force_allocator::{Allocator, Contact, Method, Status, MAX_FACES, MIN_FACES};

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use force_allocator_node::{self as node, AllocatorSettings, PROCESS_NAME};
 
 fn main() -> ExitCode {
-    ipc_types::child::main(
+    dexpipe_runtime::child::main(
         PROCESS_NAME,
         "Minimum-norm contact forces that balance the object's wrench inside the friction cones, on force/setpoint (thesis ch. 2).",
         |settings: &AllocatorSettings, _model| settings.validate(),

@@ -6,10 +6,11 @@ use std::f64::consts::PI;
 
 use dexpipe_tests::NodeRun;
 
+use dexpipe_runtime::{Publisher, Transport};
 use force_allocator::{Contact, GraspMap};
 use ipc_types::{
     AllocationStatus, ForceSetpoint, GraspPlan, ObjectStatus, PlanContact, PlanStatus, PlantState,
-    PlantStatus, ProcessState, Publisher, Transport, IDENTITY_TRANSFORM,
+    PlantStatus, ProcessState, IDENTITY_TRANSFORM,
 };
 
 const A_M: f64 = 0.05;

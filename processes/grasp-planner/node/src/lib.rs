@@ -17,11 +17,11 @@
 
 use std::time::{Duration, Instant};
 
+use dexpipe_runtime::{Transport, TransportError, Waiter, Woken};
 use dexpipe_world::{InvalidSetting, World};
 use ipc_types::{
     Contour, ContourStatus, ControlCommand, GraspPlan, MsgHeader, PlanContact, ProcessState,
-    RegraspStep, Transport, TransportError, Waiter, Woken, HEARTBEAT_PERIOD, MAX_CONTACTS,
-    MAX_REGRASP_STEPS,
+    RegraspStep, HEARTBEAT_PERIOD, MAX_CONTACTS, MAX_REGRASP_STEPS,
 };
 
 use grasp_planner::{

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use grasp_planner_node::{self as node, PlannerSettings, PROCESS_NAME};
 
 fn main() -> ExitCode {
-    ipc_types::child::main(
+    dexpipe_runtime::child::main(
         PROCESS_NAME,
         "Plan the initial three-finger grasp and the regrasp sequence on the object's contour onto grasp/plan (thesis ch. 1).",
         |settings: &PlannerSettings, _model| settings.validate(),

@@ -5,10 +5,11 @@ use std::f64::consts::PI;
 
 use dexpipe_tests::NodeRun;
 
+use dexpipe_runtime::{monotonic_now_ns, Transport};
 use grasp_planner::{plane_from_image, Boundary, MoveCosts, PlanStatus, RegraspPlanner};
 use ipc_types::{
-    monotonic_now_ns, CommandStatus, Contour, ContourStatus, ControlCommand, GraspPlan,
-    ProcessState, TaskPhase, Transport, MAX_CONTOUR_POINTS,
+    CommandStatus, Contour, ContourStatus, ControlCommand, GraspPlan, ProcessState, TaskPhase,
+    MAX_CONTOUR_POINTS,
 };
 
 const A_M: f64 = 0.05;

@@ -14,10 +14,11 @@
 
 use std::time::Instant;
 
+use dexpipe_runtime::{Transport, TransportError, Waiter, Woken};
 use dexpipe_world::{InvalidSetting, Model};
 use ipc_types::{
     Contour, ContourStatus, GraspPlan, ProcessState, TrackMethod, TrackStatus, TrackedGrasp,
-    Transport, TransportError, Waiter, Woken, HEARTBEAT_PERIOD, MAX_CONTACTS,
+    HEARTBEAT_PERIOD, MAX_CONTACTS,
 };
 
 use grasp_tracker::homography::HomographySettings;
@@ -337,8 +338,8 @@ pub enum NodeError {
 /// grasp with its compute time.
 fn track_waiting(
     node: &mut TrackerNode,
-    contours: &ipc_types::Subscriber<Contour>,
-    tracked: &mut ipc_types::Publisher<TrackedGrasp>,
+    contours: &dexpipe_runtime::Subscriber<Contour>,
+    tracked: &mut dexpipe_runtime::Publisher<TrackedGrasp>,
     transport: &Transport,
 ) -> Result<(), TransportError> {
     while let Some(contour) = contours.receive() {

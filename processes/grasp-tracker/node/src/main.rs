@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use grasp_tracker_node::{self as node, TrackerNodeSettings, PROCESS_NAME};
 
 fn main() -> ExitCode {
-    ipc_types::child::main(
+    dexpipe_runtime::child::main(
         PROCESS_NAME,
         "Track a grasp on the object's contour across views: synthesis, translation (relative coordinates, homography or RRP), analysis, re-synthesis, onto grasp/tracked (thesis ch. 3).",
         |settings: &TrackerNodeSettings, model| settings.validate(model),

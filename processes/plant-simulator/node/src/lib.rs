@@ -13,10 +13,10 @@
 
 use std::time::{Duration, Instant};
 
+use dexpipe_runtime::{Transport, TransportError, Waiter, Woken};
 use dexpipe_world::{InvalidSetting, Model};
 use ipc_types::{
-    ControlCommand, ControlMode, PlantState as PlantStateMsg, ProcessState, Transport,
-    TransportError, Waiter, Woken, HEARTBEAT_PERIOD,
+    ControlCommand, ControlMode, PlantState as PlantStateMsg, ProcessState, HEARTBEAT_PERIOD,
 };
 use serde::Deserialize;
 

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use plant_simulator_node::{self as node, PlantSettings, PROCESS_NAME};
 
 fn main() -> ExitCode {
-    ipc_types::child::main(
+    dexpipe_runtime::child::main(
         PROCESS_NAME,
         "Simulate the hand: finger dynamics with Kelvin-Voigt contact, noisy sensing, the camera approach and the object, on plant/state (thesis ch. 4).",
         |settings: &PlantSettings, model| settings.validate(model),

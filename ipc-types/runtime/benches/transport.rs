@@ -8,7 +8,7 @@
 //! out of the kernel), then reads the payload (one byte per 4 KiB page, so every page is
 //! touched). Whatever the payload, a message starts every 4 ms (`DEXPIPE_BENCH_PERIOD_US`
 //! overrides it). Sender and receiver are two threads with their own iceoryx2 nodes; both
-//! stamps come from CLOCK_MONOTONIC. Run: `cargo bench -p ipc-types --bench transport`.
+//! stamps come from CLOCK_MONOTONIC. Run: `cargo bench -p dexpipe-runtime --bench transport`.
 
 use std::io::{Read, Write};
 use std::os::unix::net::UnixStream;
@@ -16,6 +16,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use dexpipe_runtime::*;
 use ipc_types::*;
 
 const SIZES: [(usize, &str); 4] = [

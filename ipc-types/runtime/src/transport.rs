@@ -19,8 +19,7 @@ use iceoryx2::prelude::*;
 use iceoryx2::sample::Sample;
 use iceoryx2::waitset::WaitSetRunResult;
 
-use crate::messages::*;
-use crate::services::*;
+use ipc_types::*;
 
 /// The iceoryx2 service variant used across processes.
 pub type Ipc = ipc::Service;
