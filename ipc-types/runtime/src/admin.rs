@@ -7,7 +7,7 @@ use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 use iceoryx2::service::static_config::messaging_pattern::MessagingPattern as StaticPattern;
 
-use crate::transport::{config_for_prefix, Ipc, TransportError};
+use crate::{config_for_prefix, Ipc, TransportError};
 
 /// A node registered under a prefix.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -154,7 +154,7 @@ pub fn remove_stale_resources(prefix: &str) -> Result<CleanupReport, TransportEr
 
 /// The iceoryx2 root directory (`/tmp/iceoryx2/` by default).
 pub fn root_dir() -> PathBuf {
-    crate::transport::quiet_iceoryx2_log();
+    crate::node::quiet_iceoryx2_log();
     PathBuf::from(
         Config::global_config()
             .global

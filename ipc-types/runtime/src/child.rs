@@ -12,7 +12,7 @@ use clap::{CommandFactory, FromArgMatches};
 use dexpipe_world::{InvalidSetting, Model};
 use serde::de::DeserializeOwned;
 
-use crate::transport::{prefix_from_env, Transport};
+use crate::{prefix_from_env, Transport};
 
 /// The arguments every process binary takes, and the process's own (`A`, e.g. the tap's
 /// `--record`; [`NoArgs`] for none).

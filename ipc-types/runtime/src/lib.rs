@@ -1,9 +1,11 @@
 //! The dexpipe IPC runtime: the iceoryx2 transport that carries the messages of the
 //! `ipc-types` contract, and what every process does with it.
 //!
-//! - [`transport`]: the node under a run's prefix, typed publishers (loan, write in place,
-//!   send, notify), typed subscribers woken through a [`Waiter`], the camera frame slice
-//!   service and the 10 Hz [`Heartbeat`];
+//! - the transport: the node under a run's prefix ([`Transport`]), typed publishers (loan,
+//!   write in place, send, notify: [`Publisher`]), typed subscribers that validate every
+//!   message ([`Subscriber`]), the camera frame slice service ([`FramePublisher`],
+//!   [`FrameSubscriber`]), the 10 Hz [`Heartbeat`] with its [`Counters`], and the [`Waiter`]
+//!   that sleeps on subscribers and timerfd intervals;
 //! - [`admin`]: listing a run's nodes and services, removing what dead processes left;
 //! - [`child`]: the child-process contract (arguments, settings file, exit codes) as one
 //!   `main` every process binary calls.
@@ -38,6 +40,24 @@
 
 pub mod admin;
 pub mod child;
-pub mod transport;
+mod clock;
+mod counters;
+mod error;
+mod frame;
+mod heartbeat;
+mod input;
+mod node;
+mod publisher;
+mod subscriber;
+mod timer;
+mod waiter;
 
-pub use transport::*;
+pub use clock::monotonic_now_ns;
+pub use counters::{CounterSnapshot, Counters};
+pub use error::TransportError;
+pub use frame::{Frame, FramePublisher, FrameSubscriber};
+pub use heartbeat::Heartbeat;
+pub use node::{config_for_prefix, prefix_from_env, Ipc, Transport, DEFAULT_PREFIX, PREFIX_ENV};
+pub use publisher::Publisher;
+pub use subscriber::{Received, Subscriber};
+pub use waiter::{Attachment, Stop, Waiter, Wakeable, Woken};

@@ -1,0 +1,154 @@
+//! One process's connection to a pipeline run: the iceoryx2 node under the run's prefix, and
+//! the service builders every port goes through, so that every opener uses the service's one
+//! [`ServiceDef`].
+
+use core::time::Duration;
+use std::sync::Arc;
+
+use iceoryx2::prelude::*;
+use iceoryx2::service::port_factory::{event, publish_subscribe};
+use ipc_types::{Message, ServiceDef};
+
+use crate::counters::Counters;
+use crate::error::{service_err, TransportError};
+
+/// The iceoryx2 service variant used across processes.
+pub type Ipc = ipc::Service;
+
+/// Environment variable through which the supervisor hands every child the run's prefix.
+pub const PREFIX_ENV: &str = "DEXPIPE_PREFIX";
+/// Prefix used when neither the command line nor the environment names one.
+pub const DEFAULT_PREFIX: &str = "dexpipe_";
+
+/// The iceoryx2 configuration of a run with `prefix`: every shared-memory segment and every
+/// file in the iceoryx2 root directory starts with it.
+pub fn config_for_prefix(prefix: &str) -> Result<Config, TransportError> {
+    quiet_iceoryx2_log();
+    let mut config = Config::global_config().clone();
+    config.global.prefix =
+        FileName::new(prefix.as_bytes()).map_err(|err| TransportError::Prefix {
+            prefix: prefix.to_string(),
+            reason: format!("{err:?}"),
+        })?;
+    Ok(config)
+}
+
+/// iceoryx2 logs through its own logger; keep it to errors (it would warn on every start that
+/// no iceoryx2 config file exists, which is expected) unless `IOX2_LOG_LEVEL` says otherwise.
+pub(crate) fn quiet_iceoryx2_log() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| iceoryx2::prelude::set_log_level_from_env_or(LogLevel::Error));
+}
+
+/// The prefix named by [`PREFIX_ENV`], else [`DEFAULT_PREFIX`].
+pub fn prefix_from_env() -> String {
+    std::env::var(PREFIX_ENV).unwrap_or_else(|_| DEFAULT_PREFIX.to_string())
+}
+
+/// One process's connection to a pipeline run: an iceoryx2 node under the run's prefix.
+///
+/// Its ports are made by the methods of the files that define them: [`Transport::publisher`],
+/// [`Transport::subscriber`], [`Transport::frame_publisher`], [`Transport::frame_subscriber`],
+/// [`Transport::heartbeat`].
+pub struct Transport {
+    node: Node<Ipc>,
+    process: String,
+    prefix: String,
+    counters: Arc<Counters>,
+}
+
+impl core::fmt::Debug for Transport {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Transport")
+            .field("process", &self.process)
+            .field("prefix", &self.prefix)
+            .finish()
+    }
+}
+
+impl Transport {
+    /// Opens the transport of `process` under `prefix`.
+    pub fn open(process: &str, prefix: &str) -> Result<Self, TransportError> {
+        let config = config_for_prefix(prefix)?;
+        let node_err = |reason: String| TransportError::Node {
+            process: process.to_string(),
+            reason,
+        };
+        let name = NodeName::new(process).map_err(|err| node_err(format!("{err:?}")))?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+            .create::<Ipc>()
+            .map_err(|err| node_err(format!("{err:?}")))?;
+        Ok(Self {
+            node,
+            process: process.to_string(),
+            prefix: prefix.to_string(),
+            counters: Arc::default(),
+        })
+    }
+
+    /// The process name.
+    pub fn process(&self) -> &str {
+        &self.process
+    }
+
+    /// The run's prefix.
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
+    /// The counters reported in this process's heartbeat.
+    pub fn counters(&self) -> &Arc<Counters> {
+        &self.counters
+    }
+
+    /// The underlying node, for inspection tools (service listing).
+    pub fn node(&self) -> &Node<Ipc> {
+        &self.node
+    }
+
+    /// Sleeps for `period`; false once SIGINT or SIGTERM has been received.
+    pub fn sleep(&self, period: Duration) -> bool {
+        self.node.wait(period).is_ok()
+    }
+
+    /// The event service paired with the publish-subscribe service `name` (its publishers
+    /// notify, its subscribers listen), sized by `def`'s QoS.
+    pub(crate) fn event_service(
+        &self,
+        def: &ServiceDef,
+        name: &str,
+    ) -> Result<event::PortFactory<Ipc>, TransportError> {
+        let service_name = ServiceName::new(name).map_err(|err| service_err(name, err))?;
+        self.node
+            .service_builder(&service_name)
+            .event()
+            .max_notifiers(def.qos.max_publishers)
+            .max_listeners(def.qos.max_subscribers)
+            .max_nodes(def.qos.max_nodes)
+            .open_or_create()
+            .map_err(|err| service_err(name, err))
+    }
+
+    /// The publish-subscribe service `name` of `T`, with `T`'s QoS.
+    pub(crate) fn pubsub<T: Message>(
+        &self,
+        name: &str,
+    ) -> Result<publish_subscribe::PortFactory<Ipc, T, ()>, TransportError> {
+        let qos = T::SERVICE.qos;
+        let service_name = ServiceName::new(name).map_err(|err| service_err(name, err))?;
+        self.node
+            .service_builder(&service_name)
+            .publish_subscribe::<T>()
+            .history_size(qos.history)
+            .subscriber_max_buffer_size(qos.subscriber_buffer)
+            .max_publishers(qos.max_publishers)
+            .max_subscribers(qos.max_subscribers)
+            .max_nodes(qos.max_nodes)
+            .enable_safe_overflow(qos.safe_overflow)
+            .open_or_create()
+            .map_err(|err| service_err(name, err))
+    }
+}

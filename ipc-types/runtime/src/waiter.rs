@@ -1,0 +1,147 @@
+//! Event-driven waiting: an iceoryx2 WaitSet on the subscribers' listeners and on interval
+//! timers, ended by SIGINT or SIGTERM.
+
+use core::cell::RefCell;
+use core::time::Duration;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+
+use crate::error::{wait_err, TransportError};
+use crate::node::Ipc;
+use crate::timer::{drain_timer, IntervalTimer};
+
+/// Something a [`Waiter`] can wake on.
+pub trait Wakeable {
+    /// The listener of the paired event service.
+    fn listener(&self) -> &Listener<Ipc>;
+}
+
+/// Why a [`Waiter::wait`] returned without events.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stop {
+    /// SIGINT or SIGTERM was received: shut down.
+    Signal,
+}
+
+/// An attachment of a [`Waiter`]; ask [`Woken::fired`] whether it fired.
+pub struct Attachment<'w, 'a> {
+    // Field order matters: the guard (which detaches the timer's descriptor from the wait
+    // set) is dropped before the timer it refers to.
+    guard: WaitSetGuard<'w, 'a, Ipc>,
+    /// The timer of an [`Waiter::every`] attachment, and the waiter that drains it.
+    timer: Option<(Box<IntervalTimer>, &'w Waiter)>,
+}
+
+impl Drop for Attachment<'_, '_> {
+    fn drop(&mut self) {
+        if let Some((timer, waiter)) = &self.timer {
+            let raw = timer.raw();
+            waiter.timers.borrow_mut().retain(|(_, fd)| *fd != raw);
+        }
+    }
+}
+
+/// The attachments that fired in one [`Waiter::wait`].
+#[derive(Default)]
+pub struct Woken {
+    ids: Vec<WaitSetAttachmentId<Ipc>>,
+}
+
+impl Woken {
+    /// True when `attachment` fired (a message arrived, or its interval elapsed).
+    pub fn fired(&self, attachment: &Attachment<'_, '_>) -> bool {
+        self.ids
+            .iter()
+            .any(|id| id.has_event_from(&attachment.guard))
+    }
+
+    /// True when nothing fired (the wait timed out).
+    pub fn is_empty(&self) -> bool {
+        self.ids.is_empty()
+    }
+}
+
+/// Event-driven waiting on subscribers and intervals (an iceoryx2 WaitSet); ends on SIGINT or
+/// SIGTERM.
+pub struct Waiter {
+    waitset: WaitSet<Ipc>,
+    /// The timers of [`Waiter::every`] attachments, drained when they fire.
+    timers: RefCell<Vec<(WaitSetAttachmentId<Ipc>, i32)>>,
+}
+
+impl Waiter {
+    /// A waiter that handles SIGINT and SIGTERM.
+    pub fn new() -> Result<Self, TransportError> {
+        let waitset = WaitSetBuilder::new()
+            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
+            .create::<Ipc>()
+            .map_err(wait_err)?;
+        Ok(Self {
+            waitset,
+            timers: RefCell::new(Vec::new()),
+        })
+    }
+
+    /// Wakes when `source` receives a message.
+    pub fn attach<'w, 'a>(
+        &'w self,
+        source: &'a impl Wakeable,
+    ) -> Result<Attachment<'w, 'a>, TransportError> {
+        let guard = self
+            .waitset
+            .attach_notification(source.listener())
+            .map_err(wait_err)?;
+        Ok(Attachment { guard, timer: None })
+    }
+
+    /// Wakes every `period`, on a fixed grid from now (a late wake-up does not shift the
+    /// next one), to the precision of the kernel's high-resolution timers.
+    pub fn every(&self, period: Duration) -> Result<Attachment<'_, 'static>, TransportError> {
+        let timer = Box::new(IntervalTimer::new(period)?);
+        // SAFETY: the reference outlives its use: the guard that holds it is dropped before
+        // the boxed timer (field order of `Attachment`), the box is never moved out or
+        // replaced, and moving the `Attachment` does not move the timer's heap allocation.
+        let timer_ref: &'static IntervalTimer = unsafe { &*core::ptr::from_ref(timer.as_ref()) };
+        let guard = self
+            .waitset
+            .attach_notification(timer_ref)
+            .map_err(wait_err)?;
+        self.timers
+            .borrow_mut()
+            .push((WaitSetAttachmentId::from_guard(&guard), timer.raw()));
+        Ok(Attachment {
+            guard,
+            timer: Some((timer, self)),
+        })
+    }
+
+    /// Waits until an attachment fires or `timeout` passes, and records what fired in `woken`.
+    /// `Err(Stop::Signal)` once a termination signal was received.
+    pub fn wait(
+        &self,
+        timeout: Duration,
+        woken: &mut Woken,
+    ) -> Result<Result<(), Stop>, TransportError> {
+        woken.ids.clear();
+        let timers = self.timers.borrow();
+        let result = self
+            .waitset
+            .wait_and_process_once_with_timeout(
+                |id| {
+                    if let Some((_, raw)) = timers.iter().find(|(timer, _)| *timer == id) {
+                        drain_timer(*raw);
+                    }
+                    woken.ids.push(id);
+                    CallbackProgression::Continue
+                },
+                timeout,
+            )
+            .map_err(wait_err)?;
+        Ok(match result {
+            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt => Err(Stop::Signal),
+            WaitSetRunResult::StopRequest | WaitSetRunResult::AllEventsHandled => Ok(()),
+        })
+    }
+}
