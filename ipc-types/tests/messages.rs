@@ -1,6 +1,6 @@
 #![allow(clippy::unwrap_used)]
 //! The contract without a transport: validation names the offending field, text fields are
-//! cut at character boundaries.
+//! cut at character boundaries, payload type names do not follow the files.
 
 use ipc_types::*;
 
@@ -42,4 +42,28 @@ fn text_fields_cut_at_character_boundaries() {
     assert_eq!(&buffer, b"h\xc3\xa9ll");
     write_text(&mut buffer, "ab");
     assert_eq!(&buffer, b"ab\0\0\0");
+}
+
+/// iceoryx2 refuses to open a service whose payload type name differs from the creator's: the
+/// payload types keep the name they had before the messages were split per stream family.
+#[test]
+fn payload_type_names_are_their_path_in_the_messages_module() {
+    fn name<T: ZeroCopySend>() -> &'static str {
+        // SAFETY: reads the name only; nothing is sent.
+        unsafe { <T as ZeroCopySend>::type_name() }
+    }
+    assert_eq!(name::<FrameHeader>(), "ipc_types::messages::FrameHeader");
+    assert_eq!(name::<Contour>(), "ipc_types::messages::Contour");
+    assert_eq!(name::<GraspPlan>(), "ipc_types::messages::GraspPlan");
+    assert_eq!(name::<TrackedGrasp>(), "ipc_types::messages::TrackedGrasp");
+    assert_eq!(
+        name::<ForceSetpoint>(),
+        "ipc_types::messages::ForceSetpoint"
+    );
+    assert_eq!(
+        name::<ControlCommand>(),
+        "ipc_types::messages::ControlCommand"
+    );
+    assert_eq!(name::<PlantState>(), "ipc_types::messages::PlantState");
+    assert_eq!(name::<Health>(), "ipc_types::messages::Health");
 }
