@@ -17,6 +17,7 @@ use crate::counters::Counters;
 use crate::error::{port_err, send_err, service_err, TransportError};
 use crate::input::InputChecker;
 use crate::node::{Ipc, Transport};
+use crate::subscriber::next_sample;
 use crate::waiter::Wakeable;
 
 impl Transport {
@@ -70,16 +71,17 @@ impl Transport {
     /// The `camera/frame` subscriber.
     pub fn frame_subscriber(&self) -> Result<FrameSubscriber, TransportError> {
         let name = CAMERA_FRAME.name;
-        let subscriber = self
-            .frame_service()?
-            .subscriber_builder()
-            .create()
-            .map_err(|err| port_err("subscriber", name, err))?;
+        // The listener first, as for every subscriber (`Transport::subscriber_on`).
         let listener = self
             .event_service(&CAMERA_FRAME, name)?
             .listener_builder()
             .create()
             .map_err(|err| port_err("listener", name, err))?;
+        let subscriber = self
+            .frame_service()?
+            .subscriber_builder()
+            .create()
+            .map_err(|err| port_err("subscriber", name, err))?;
         Ok(FrameSubscriber {
             subscriber,
             listener,
@@ -185,12 +187,9 @@ impl FrameSubscriber {
     /// The next valid frame, or `None`.
     pub fn receive(&self) -> Option<Frame> {
         loop {
-            let sample = match self.subscriber.receive() {
+            let sample = match next_sample(&self.listener, || self.subscriber.receive()) {
                 Ok(Some(sample)) => sample,
-                Ok(None) => {
-                    let _ = self.listener.try_wait(|_| {});
-                    return None;
-                }
+                Ok(None) => return None,
                 Err(err) => {
                     self.checker.receive_failed(err);
                     return None;

@@ -50,7 +50,8 @@ pub struct Woken {
 }
 
 impl Woken {
-    /// True when `attachment` fired (a message arrived, or its interval elapsed).
+    /// True when `attachment` fired: a message arrived (or, on the first wait after it was
+    /// attached, messages may be waiting from before), or its interval elapsed.
     pub fn fired(&self, attachment: &Attachment<'_, '_>) -> bool {
         self.ids
             .iter()
@@ -65,10 +66,18 @@ impl Woken {
 
 /// Event-driven waiting on subscribers and intervals (an iceoryx2 WaitSet); ends on SIGINT or
 /// SIGTERM.
+///
+/// A subscriber counts as fired on the first wait after it is attached, so that what reached
+/// it before (a service's history, messages published while the process was setting up) is
+/// handled by the same code as any message, and a node needs no look at its buffers of its
+/// own after attaching. From then on every message raises an event: the subscriber's listener
+/// exists before it can receive, and it consumes its notifications so that none is lost.
 pub struct Waiter {
     waitset: WaitSet<Ipc>,
     /// The timers of [`Waiter::every`] attachments, drained when they fire.
     timers: RefCell<Vec<(WaitSetAttachmentId<Ipc>, i32)>>,
+    /// Subscribers attached since the last wait, which reports them as fired.
+    attached: RefCell<Vec<WaitSetAttachmentId<Ipc>>>,
 }
 
 impl Waiter {
@@ -81,10 +90,13 @@ impl Waiter {
         Ok(Self {
             waitset,
             timers: RefCell::new(Vec::new()),
+            attached: RefCell::new(Vec::new()),
         })
     }
 
-    /// Wakes when `source` receives a message.
+    /// Wakes when `source` receives a message, and on the next wait whatever it holds: the
+    /// next [`Waiter::wait`] reports it as fired without waiting, for the messages that
+    /// reached it before it was attached.
     pub fn attach<'w, 'a>(
         &'w self,
         source: &'a impl Wakeable,
@@ -93,6 +105,9 @@ impl Waiter {
             .waitset
             .attach_notification(source.listener())
             .map_err(wait_err)?;
+        self.attached
+            .borrow_mut()
+            .push(WaitSetAttachmentId::from_guard(&guard));
         Ok(Attachment { guard, timer: None })
     }
 
@@ -117,14 +132,22 @@ impl Waiter {
         })
     }
 
-    /// Waits until an attachment fires or `timeout` passes, and records what fired in `woken`.
-    /// `Err(Stop::Signal)` once a termination signal was received.
+    /// Waits until an attachment fires or `timeout` passes, and records what fired in `woken`;
+    /// returns at once after new subscribers were attached ([`Waiter::attach`]), reporting
+    /// them with whatever else fired. `Err(Stop::Signal)` once a termination signal was
+    /// received.
     pub fn wait(
         &self,
         timeout: Duration,
         woken: &mut Woken,
     ) -> Result<Result<(), Stop>, TransportError> {
         woken.ids.clear();
+        let attached = self.attached.take();
+        let timeout = if attached.is_empty() {
+            timeout
+        } else {
+            Duration::ZERO
+        };
         let timers = self.timers.borrow();
         let result = self
             .waitset
@@ -139,6 +162,11 @@ impl Waiter {
                 timeout,
             )
             .map_err(wait_err)?;
+        for id in attached {
+            if !woken.ids.contains(&id) {
+                woken.ids.push(id);
+            }
+        }
         Ok(match result {
             WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt => Err(Stop::Signal),
             WaitSetRunResult::StopRequest | WaitSetRunResult::AllEventsHandled => Ok(()),

@@ -34,6 +34,14 @@ fn messages_are_stamped_delivered_in_order_and_wake_the_waiter() {
         let waiter = Waiter::new().unwrap();
         let on_state = waiter.attach(&sub).unwrap();
         let mut woken = Woken::default();
+        // A subscriber counts as fired on the first wait after attaching (for what reached it
+        // before); nothing is waiting yet.
+        waiter
+            .wait(Duration::from_secs(5), &mut woken)
+            .unwrap()
+            .unwrap();
+        assert!(woken.fired(&on_state));
+        assert!(sub.receive().is_none());
         for i in 1..=3u64 {
             let seq = publisher
                 .publish(Some(1), |s| {
