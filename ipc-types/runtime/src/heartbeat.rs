@@ -1,14 +1,18 @@
 //! The heartbeat of a process: its [`Health`] with the [`Counters`], published on
-//! `health/<process>` every [`HEARTBEAT_PERIOD`](ipc_types::HEARTBEAT_PERIOD).
+//! `health/<process>` every [`HEARTBEAT_PERIOD`]; and the way a node loop keeps it
+//! ([`PacedHeartbeat`]: readiness, one report per beat, the last beat).
 
 use std::sync::Arc;
 
-use ipc_types::{health_service_name, write_text, Health, ProcessState, PROCESS_NAME_LEN};
+use ipc_types::{
+    health_service_name, write_text, Health, ProcessState, HEARTBEAT_PERIOD, PROCESS_NAME_LEN,
+};
 
 use crate::counters::Counters;
 use crate::error::TransportError;
 use crate::node::Transport;
 use crate::publisher::Publisher;
+use crate::waiter::{Attachment, Waiter, Woken};
 
 impl Transport {
     /// This process's heartbeat publisher on `health/<process>`.
@@ -26,8 +30,8 @@ impl Transport {
     }
 }
 
-/// The heartbeat of a process, published on `health/<process>` every
-/// [`HEARTBEAT_PERIOD`](ipc_types::HEARTBEAT_PERIOD).
+/// The heartbeat of a process, published on `health/<process>` every [`HEARTBEAT_PERIOD`]
+/// (a node loop puts it on its interval with [`Heartbeat::start`]).
 pub struct Heartbeat {
     publisher: Publisher<Health>,
     counters: Arc<Counters>,
@@ -57,6 +61,7 @@ impl Heartbeat {
     pub fn state(&self) -> ProcessState {
         self.state
     }
+
     /// Sets the state and the status line, then beats: a node loop's heartbeat tick.
     pub fn report(
         &mut self,
@@ -92,5 +97,61 @@ impl Heartbeat {
             write_text(&mut health.status_text, status_text);
         })?;
         Ok(())
+    }
+}
+
+impl Heartbeat {
+    /// Puts the heartbeat on its interval in `waiter` (every [`HEARTBEAT_PERIOD`]) and reports
+    /// `health` at once: the first heartbeat is the process's readiness.
+    pub fn start(
+        mut self,
+        waiter: &Waiter,
+        health: (ProcessState, String),
+    ) -> Result<PacedHeartbeat<'_>, TransportError> {
+        let interval = waiter.every(HEARTBEAT_PERIOD)?;
+        self.report(health)?;
+        Ok(PacedHeartbeat {
+            heartbeat: self,
+            interval,
+        })
+    }
+}
+
+/// A node loop's heartbeat: a [`Heartbeat`] on its interval in the loop's [`Waiter`]
+/// ([`Heartbeat::start`]), reported with [`PacedHeartbeat::report_if_due`] on every wake-up.
+pub struct PacedHeartbeat<'w> {
+    heartbeat: Heartbeat,
+    interval: Attachment<'w, 'static>,
+}
+
+impl PacedHeartbeat<'_> {
+    /// True when the heartbeat's interval fired in `woken`.
+    pub fn due(&self, woken: &Woken) -> bool {
+        woken.fired(&self.interval)
+    }
+
+    /// On the beat (the interval fired in `woken`), reports `health()`, the node's state and
+    /// status line; true when it did.
+    pub fn report_if_due(
+        &mut self,
+        woken: &Woken,
+        health: impl FnOnce() -> (ProcessState, String),
+    ) -> Result<bool, TransportError> {
+        if !self.due(woken) {
+            return Ok(false);
+        }
+        self.heartbeat.report(health())?;
+        Ok(true)
+    }
+
+    /// Reports `health` now, off the beat (news that should not wait for the next one).
+    pub fn report(&mut self, health: (ProcessState, String)) -> Result<(), TransportError> {
+        self.heartbeat.report(health)
+    }
+
+    /// The last beat of a process that stops cleanly, saying `why`; a failure to send it is
+    /// ignored, the process is leaving.
+    pub fn last_beat(&mut self, why: &str) {
+        self.heartbeat.last_beat(why);
     }
 }

@@ -213,6 +213,44 @@ fn heartbeats_carry_the_counters_and_the_state() {
 }
 
 #[test]
+fn a_paced_heartbeat_reports_readiness_at_once_then_on_its_beat() {
+    let prefix = prefix("paced");
+    {
+        let transport = Transport::open("paced", &prefix).unwrap();
+        let health = transport.health_subscriber("paced").unwrap();
+        let waiter = Waiter::new().unwrap();
+        let ready = (ProcessState::Running, "ready".to_string());
+        let mut heartbeat = transport.heartbeat().unwrap().start(&waiter, ready).unwrap();
+        let h = health.receive().expect("the readiness beat");
+        assert_eq!((h.state, h.status()), (ProcessState::Running.to_wire(), "ready"));
+        drop(h);
+        // Off the beat nothing is reported, and the node's health is not even asked.
+        let mut woken = Woken::default();
+        let off_beat = heartbeat
+            .report_if_due(&woken, || panic!("asked off the beat"))
+            .unwrap();
+        assert!(!off_beat);
+        let deadline = std::time::Instant::now() + Duration::from_secs(5);
+        while !heartbeat.due(&woken) {
+            assert!(std::time::Instant::now() < deadline, "no beat in 5 s");
+            waiter
+                .wait(Duration::from_secs(1), &mut woken)
+                .unwrap()
+                .unwrap();
+        }
+        let late = || (ProcessState::Degraded, "late".to_string());
+        assert!(heartbeat.report_if_due(&woken, late).unwrap());
+        let h = health.latest().expect("a beat");
+        assert_eq!((h.state, h.status()), (ProcessState::Degraded.to_wire(), "late"));
+        drop(h);
+        heartbeat.last_beat("done");
+        let h = health.latest().expect("the last beat");
+        assert_eq!((h.state, h.status()), (ProcessState::Stopping.to_wire(), "done"));
+    }
+    assert_clean_after_cleanup(&prefix);
+}
+
+#[test]
 fn services_are_listed_and_resources_removed_with_the_last_node() {
     let prefix = prefix("admin");
     {
