@@ -567,30 +567,27 @@ const FLUSH_TIMEOUT: Duration = Duration::from_secs(2);
 /// The process loop: records every stream into `sink` until SIGINT or SIGTERM, then drains
 /// what is waiting and flushes the recording.
 pub fn run(settings: TapSettings, sink: &Sink, transport: &Transport) -> Result<(), TapError> {
-    let mut heartbeat = transport.heartbeat()?;
+    let heartbeat = transport.heartbeat()?;
     let mut tap = Tap::new(transport, settings, sink)?;
     tap.discover_health()?;
     let waiter = Waiter::new()?;
     let drain = waiter.every(DRAIN_PERIOD)?;
-    let beat = waiter.every(HEARTBEAT_PERIOD)?;
     let discover = waiter.every(DISCOVERY_PERIOD)?;
+    // A cycle is one drain of every subscriber; a late one only batches more.
+    let cycles = transport.cycle_timer(None);
+    let recording = || (ProcessState::Running, format!("recording to {sink:?}"));
+    let mut heartbeat = heartbeat.start(&waiter, recording())?;
     let mut woken = Woken::default();
-    heartbeat.set_state(ProcessState::Running, &format!("recording to {sink:?}"));
-    heartbeat.beat()?;
     while waiter.wait(DISCOVERY_PERIOD, &mut woken)?.is_ok() {
         if woken.fired(&drain) {
-            let started = std::time::Instant::now();
+            let cycle = cycles.start();
             tap.drain()?;
-            transport
-                .counters()
-                .set_last_cycle_ns(started.elapsed().as_nanos() as u64);
+            cycle.finish();
         }
         if woken.fired(&discover) {
             tap.discover_health()?;
         }
-        if woken.fired(&beat) {
-            heartbeat.beat()?;
-        }
+        heartbeat.report_if_due(&woken, recording)?;
     }
     heartbeat.last_beat("flushing the recording");
     tap.drain()?;

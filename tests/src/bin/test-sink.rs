@@ -34,24 +34,20 @@ fn run(args: Args) -> anyhow::Result<()> {
         return Ok(());
     }
     let transport = Transport::open("test-sink", &prefix_from_env())?;
-    let mut heartbeat = transport.heartbeat()?;
     let sequence = transport.subscriber::<Sequence>()?;
     let states = transport.subscriber::<PlantState>()?;
     let waiter = Waiter::new()?;
     let on_sequence = waiter.attach(&sequence)?;
     let on_state = waiter.attach(&states)?;
-    let beat = waiter.every(HEARTBEAT_PERIOD)?;
+    let consuming = || (ProcessState::Running, "consuming".to_string());
+    let mut heartbeat = transport.heartbeat()?.start(&waiter, consuming())?;
     let mut woken = Woken::default();
-    heartbeat.set_state(ProcessState::Running, "consuming");
-    heartbeat.beat()?;
     let mut counts = Counts::default();
     while waiter.wait(HEARTBEAT_PERIOD, &mut woken)?.is_ok() {
         if woken.fired(&on_sequence) || woken.fired(&on_state) {
             counts.drain(&sequence, &states);
         }
-        if woken.fired(&beat) {
-            heartbeat.beat()?;
-        }
+        heartbeat.report_if_due(&woken, consuming)?;
     }
     // Stopping: consume what is already delivered before reporting.
     counts.drain(&sequence, &states);

@@ -59,7 +59,6 @@ fn run(args: Args) -> anyhow::Result<()> {
         return Ok(());
     }
     let transport = Transport::open("test-source", &prefix_from_env())?;
-    let mut heartbeat = transport.heartbeat()?;
     let mut sequence = transport.publisher::<Sequence>()?;
     let mut states = transport.publisher::<PlantState>()?;
     let mut side = if settings.all_streams {
@@ -76,11 +75,10 @@ fn run(args: Args) -> anyhow::Result<()> {
     };
     let waiter = Waiter::new()?;
     let tick = waiter.every(Duration::from_secs_f64(1.0 / settings.rate_hz))?;
-    let beat = waiter.every(HEARTBEAT_PERIOD)?;
     let side_tick = waiter.every(SIDE_PERIOD)?;
+    let publishing = || (ProcessState::Running, "publishing".to_string());
+    let mut heartbeat = transport.heartbeat()?.start(&waiter, publishing())?;
     let mut woken = Woken::default();
-    heartbeat.set_state(ProcessState::Running, "publishing");
-    heartbeat.beat()?;
     let started = Instant::now();
     let mut sent = 0u64;
     while waiter.wait(HEARTBEAT_PERIOD, &mut woken)?.is_ok() {
@@ -124,7 +122,7 @@ fn run(args: Args) -> anyhow::Result<()> {
                 })?;
             }
             if settings.count > 0 && sent >= settings.count {
-                heartbeat.beat()?;
+                heartbeat.report(publishing())?;
                 log::info!("sent {sent} messages, finishing");
                 break;
             }
@@ -134,9 +132,7 @@ fn run(args: Args) -> anyhow::Result<()> {
                 side.publish(sent)?;
             }
         }
-        if woken.fired(&beat) {
-            heartbeat.beat()?;
-        }
+        heartbeat.report_if_due(&woken, publishing)?;
     }
     Ok(())
 }

@@ -14,11 +14,12 @@
 //! Both fill a [`FrameHeader`] per frame (size, stride, mono8, intrinsics, and for synthetic
 //! frames `world_from_camera` and the `image_from_plane` homography with their flags). The
 //! frame publisher is sized for the largest configured frame (`stride * height`). [`run`]
-//! paces frames with a [`Waiter`] interval at `rate_hz`, reports each frame's work time in the
-//! heartbeat (`set_last_cycle_ns`) and counts a cycle overrun when it exceeds the period.
+//! paces frames with a [`Waiter`] interval at `rate_hz` and times each frame's work against
+//! the period with a [`CycleTimer`](dexpipe_runtime::CycleTimer) (the heartbeat's
+//! `last_cycle_ns`, and a cycle overrun when it exceeds the period).
 
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use dexpipe_runtime::{FramePublisher, Transport, TransportError, Waiter, Woken};
 use dexpipe_world::{InvalidSetting, World};
@@ -608,26 +609,27 @@ pub fn run(
     } else {
         None
     };
-    let mut heartbeat = transport.heartbeat()?;
     let waiter = Waiter::new()?;
     let period = settings.period();
     let tick = waiter.every(period)?;
-    let beat = waiter.every(HEARTBEAT_PERIOD)?;
     let on_state = match &states {
         Some(s) => Some(waiter.attach(s)?),
         None => None,
     };
-    let mut plant_pose: Option<Isometry3<f64>> = None;
-    let mut woken = Woken::default();
-    let status = |source: &Source, waiting: bool| {
-        if waiting {
+    let cycles = transport.cycle_timer(Some(period));
+    let health = |source: &Source, waiting: bool| {
+        let status = if waiting {
             "waiting for the first plant/state camera pose".to_string()
         } else {
             format!("{} frames published", source.frames())
-        }
+        };
+        (ProcessState::Running, status)
     };
-    heartbeat.set_state(ProcessState::Running, &status(&source, eye_in_hand));
-    heartbeat.beat()?;
+    let mut heartbeat = transport
+        .heartbeat()?
+        .start(&waiter, health(&source, eye_in_hand))?;
+    let mut plant_pose: Option<Isometry3<f64>> = None;
+    let mut woken = Woken::default();
     let mut finished = false;
     while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
         if let (Some(on_state), Some(states)) = (&on_state, &states) {
@@ -638,7 +640,7 @@ pub fn run(
             }
         }
         if woken.fired(&tick) {
-            let started = Instant::now();
+            let cycle = cycles.start();
             match &mut source {
                 Source::Synthetic(camera) => {
                     camera.publish(&mut frames, plant_pose.as_ref())?;
@@ -654,13 +656,7 @@ pub fn run(
                     }
                 }
             }
-            let work = started.elapsed();
-            transport
-                .counters()
-                .set_last_cycle_ns(work.as_nanos() as u64);
-            if work > period {
-                transport.counters().cycle_overrun();
-            }
+            cycle.finish();
             if settings.frame_count > 0 && source.frames() >= settings.frame_count {
                 log::info!(
                     "{} frames published: the source has finished",
@@ -669,10 +665,9 @@ pub fn run(
                 finished = true;
             }
         }
-        if woken.fired(&beat) || finished {
+        if heartbeat.due(&woken) || finished {
             let waiting = eye_in_hand && plant_pose.is_none();
-            heartbeat.set_state(ProcessState::Running, &status(&source, waiting));
-            heartbeat.beat()?;
+            heartbeat.report(health(&source, waiting))?;
         }
         if finished {
             heartbeat.last_beat("the source has finished");

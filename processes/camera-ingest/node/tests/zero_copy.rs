@@ -123,6 +123,7 @@ fn the_extractor_reads_the_bytes_the_renderer_wrote_in_shared_memory() {
         let mut contours_out = extractor_side.publisher::<Contour>().unwrap();
         let contours_in = camera_side.subscriber::<Contour>().unwrap();
         let mut node = ExtractorNode::new(&ExtractorConfig::default()).unwrap();
+        let cycles = extractor_side.cycle_timer(None);
 
         let mut reference = Renderer::new(
             settings.synthetic_intrinsics().unwrap(),
@@ -141,7 +142,7 @@ fn the_extractor_reads_the_bytes_the_renderer_wrote_in_shared_memory() {
             LARGE_ALLOCS.store(0, Ordering::Relaxed);
             COUNTING.store(k > 1, Ordering::Relaxed);
             let seq = camera.publish(&mut frames_out, None).unwrap().unwrap();
-            let (frame_seq, _) = process_latest(&mut node, &frames_in, &mut contours_out)
+            let (frame_seq, _) = process_latest(&mut node, &frames_in, &mut contours_out, &cycles)
                 .unwrap()
                 .expect("the frame arrived");
             COUNTING.store(false, Ordering::Relaxed);

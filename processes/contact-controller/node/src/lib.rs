@@ -415,14 +415,14 @@ pub fn run_until(
     let tracked = transport.subscriber::<TrackedGrasp>()?;
     let setpoints = transport.subscriber::<ForceSetpoint>()?;
     let mut commands = transport.publisher::<ControlCommand>()?;
-    let mut heartbeat = transport.heartbeat()?;
     let waiter = Waiter::new()?;
     let tick = waiter.every(period)?;
     let on_state = waiter.attach(&states)?;
-    let beat = waiter.every(HEARTBEAT_PERIOD)?;
+    // A cycle is one step and its command, held to the control period.
+    let cycles = transport.cycle_timer(Some(period));
+    let mut heartbeat = transport.heartbeat()?.start(&waiter, node.health())?;
     let mut woken = Woken::default();
     let mut stepped_this_period = false;
-    heartbeat.report(node.health())?;
     while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
         if deadline.is_some_and(|d| Instant::now() >= d) {
             break;
@@ -430,9 +430,7 @@ pub fn run_until(
         let ticked = woken.fired(&tick);
         let state_event = woken.fired(&on_state);
         if !(ticked || state_event) {
-            if woken.fired(&beat) {
-                heartbeat.report(node.health())?;
-            }
+            heartbeat.report_if_due(&woken, || node.health())?;
             continue;
         }
         // With react_to_state, answer a state on arrival; otherwise only at ticks.
@@ -440,7 +438,7 @@ pub fn run_until(
         let fresh = if take_state { states.latest() } else { None };
         let must_step = fresh.is_some() || (ticked && !stepped_this_period);
         if must_step {
-            let started = Instant::now();
+            let cycle = cycles.start();
             if let Some(p) = plans.latest() {
                 node.on_plan(&p);
             }
@@ -453,22 +451,14 @@ pub fn run_until(
             let (msg, origin) = node.step(fresh.as_deref());
             drop(fresh);
             commands.publish((origin > 0).then_some(origin), |m| *m = msg)?;
-            let took = started.elapsed();
-            transport
-                .counters()
-                .set_last_cycle_ns(took.as_nanos() as u64);
-            if took > period {
-                transport.counters().cycle_overrun();
-            }
+            cycle.finish();
             stepped_this_period = true;
         }
         if ticked {
             // A new period starts: the next tick steps unless a state arrives first.
             stepped_this_period = false;
         }
-        if woken.fired(&beat) {
-            heartbeat.report(node.health())?;
-        }
+        heartbeat.report_if_due(&woken, || node.health())?;
     }
     heartbeat.last_beat("stopping on a signal");
     Ok(())

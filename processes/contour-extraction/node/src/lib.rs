@@ -10,9 +10,7 @@
 //! frame (status `no object` when the frame shows none, never nothing), and keeps the
 //! heartbeat with the last per-frame compute time.
 
-use std::time::Instant;
-
-use dexpipe_runtime::{Transport, TransportError, Waiter, Woken};
+use dexpipe_runtime::{CycleTimer, Transport, TransportError, Waiter, Woken};
 use dexpipe_world::InvalidSetting;
 use ipc_types::{
     Contour, ContourStatus, FrameHeader, ProcessState, HEARTBEAT_PERIOD, MAX_CONTOUR_POINTS,
@@ -143,28 +141,28 @@ impl ExtractorNode {
 
 /// Processes the newest frame waiting on `frames`, if any, and publishes its contour on
 /// `contours`: the pixels are read in place from shared memory and the contour is written in
-/// place into the loaned sample. Returns the frame's seq and the compute time in ns.
+/// place into the loaned sample. The compute time is a cycle of `cycles`. Returns the frame's
+/// seq and the compute time in ns.
 pub fn process_latest(
     node: &mut ExtractorNode,
     frames: &dexpipe_runtime::FrameSubscriber,
     contours: &mut dexpipe_runtime::Publisher<Contour>,
+    cycles: &CycleTimer,
 ) -> Result<Option<(u64, u64)>, TransportError> {
     let Some(frame) = frames.latest() else {
         return Ok(None);
     };
-    let started = Instant::now();
+    let cycle = cycles.start();
     let header = frame.header();
     let mut failure = None;
     contours.publish(Some(header.header.stamp_ns), |out| {
         failure = node.extract_into(header, frame.pixels(), out).err();
     })?;
+    let took = cycle.finish();
     if let Some(err) = failure {
         log::error!("frame {}: {err}; published as no object", header.header.seq);
     }
-    Ok(Some((
-        header.header.seq,
-        started.elapsed().as_nanos() as u64,
-    )))
+    Ok(Some((header.header.seq, took.as_nanos() as u64)))
 }
 
 /// The process loop: subscribes `camera/frame`, publishes `vision/contour` and the heartbeat,
@@ -173,26 +171,22 @@ pub fn run(settings: &ExtractorConfig, transport: &Transport) -> Result<(), Node
     let mut node = ExtractorNode::new(settings)?;
     let frames = transport.frame_subscriber()?;
     let mut contours = transport.publisher::<Contour>()?;
-    let mut heartbeat = transport.heartbeat()?;
     let waiter = Waiter::new()?;
     let on_frame = waiter.attach(&frames)?;
-    let beat = waiter.every(HEARTBEAT_PERIOD)?;
+    // One cycle per frame, however often frames come: no budget.
+    let cycles = transport.cycle_timer(None);
+    let mut heartbeat = transport.heartbeat()?.start(&waiter, node.health())?;
     let mut woken = Woken::default();
-    heartbeat.report(node.health())?;
     // `Err(Stop::Signal)` (SIGINT or SIGTERM) ends the loop.
     while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
         if woken.fired(&on_frame) {
-            if let Some((_, cycle_ns)) = process_latest(&mut node, &frames, &mut contours)? {
-                transport.counters().set_last_cycle_ns(cycle_ns);
-            }
+            process_latest(&mut node, &frames, &mut contours, &cycles)?;
         }
-        if woken.fired(&beat) {
-            heartbeat.report(node.health())?;
-        }
+        heartbeat.report_if_due(&woken, || node.health())?;
     }
     // A frame already received is processed before leaving (the supervisor stops the
     // extractor once the camera has exited, so the camera's last frame may be waiting).
-    process_latest(&mut node, &frames, &mut contours)?;
+    process_latest(&mut node, &frames, &mut contours, &cycles)?;
     heartbeat.last_beat("stopping on a signal");
     Ok(())
 }

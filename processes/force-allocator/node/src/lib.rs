@@ -495,18 +495,17 @@ pub fn run(
     transport: &Transport,
 ) -> Result<(), NodeError> {
     let period = settings.period();
-    let period_ns = u64::try_from(period.as_nanos()).unwrap_or(u64::MAX);
     let mut node = AllocatorNode::new(settings, world)?;
     let plans = transport.subscriber::<GraspPlan>()?;
     let states = transport.subscriber::<PlantState>()?;
     let mut setpoints = transport.publisher::<ForceSetpoint>()?;
-    let mut heartbeat = transport.heartbeat()?;
     let waiter = Waiter::new()?;
     let on_plan = waiter.attach(&plans)?;
     let control = waiter.every(period)?;
-    let beat = waiter.every(HEARTBEAT_PERIOD)?;
+    // A cycle is one solve (timed by the solver itself), held to the control period.
+    let cycles = transport.cycle_timer(Some(period));
+    let mut heartbeat = transport.heartbeat()?.start(&waiter, node.health())?;
     let mut woken = Woken::default();
-    heartbeat.report(node.health())?;
     // `Err(Stop::Signal)` (SIGINT or SIGTERM) ends the loop.
     while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
         let tick = woken.fired(&control);
@@ -525,20 +524,15 @@ pub fn run(
         }
         let publish = changed
             || (tick && node.has_contacts())
-            || (woken.fired(&beat) && !node.has_contacts());
+            || (heartbeat.due(&woken) && !node.has_contacts());
         if publish {
             let setpoint = node.setpoint();
             if node.has_contacts() {
-                transport.counters().set_last_cycle_ns(setpoint.solve_ns);
-                if setpoint.solve_ns > period_ns {
-                    transport.counters().cycle_overrun();
-                }
+                cycles.record(Duration::from_nanos(setpoint.solve_ns));
             }
             setpoints.publish(node.origin_stamp_ns(), |m| *m = setpoint)?;
         }
-        if woken.fired(&beat) {
-            heartbeat.report(node.health())?;
-        }
+        heartbeat.report_if_due(&woken, || node.health())?;
     }
     heartbeat.last_beat("stopping on a signal");
     Ok(())

@@ -15,7 +15,7 @@
 //! follow the controller's `completed_steps`; it is re-published on every advance and once per
 //! [`REPUBLISH_PERIOD`] regardless.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use dexpipe_runtime::{Transport, TransportError, Waiter, Woken};
 use dexpipe_world::{InvalidSetting, World};
@@ -522,33 +522,30 @@ pub fn run(
     let contours = transport.subscriber::<Contour>()?;
     let commands = transport.subscriber::<ControlCommand>()?;
     let mut plans = transport.publisher::<GraspPlan>()?;
-    let mut heartbeat = transport.heartbeat()?;
     let waiter = Waiter::new()?;
     let on_contour = waiter.attach(&contours)?;
     let on_command = waiter.attach(&commands)?;
-    let beat = waiter.every(HEARTBEAT_PERIOD)?;
     let republish = waiter.every(REPUBLISH_PERIOD)?;
+    // A cycle is the planning of one contour; it has no period.
+    let cycles = transport.cycle_timer(None);
+    let mut heartbeat = transport.heartbeat()?.start(&waiter, node.health())?;
     let mut woken = Woken::default();
     let mut publish = |plan: GraspPlan| {
         let origin = plan.header.origin_stamp_ns;
         plans.publish(Some(origin), |m| *m = plan)
     };
-    heartbeat.report(node.health())?;
     // `Err(Stop::Signal)` (SIGINT or SIGTERM) ends the loop.
     while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
         // A contour that reached the subscriber through the service's history raises no
         // event: before the first plan, look at the buffer on every heartbeat tick too.
-        if woken.fired(&on_contour) || (!node.has_plan() && woken.fired(&beat)) {
+        if woken.fired(&on_contour) || (!node.has_plan() && heartbeat.due(&woken)) {
             while let Some(contour) = contours.receive() {
                 if node.has_plan() {
                     continue;
                 }
-                let started = Instant::now();
-                let plan = node.on_contour(&contour);
-                if let Some(plan) = plan {
-                    transport
-                        .counters()
-                        .set_last_cycle_ns(started.elapsed().as_nanos() as u64);
+                let cycle = cycles.start();
+                if let Some(plan) = node.on_contour(&contour) {
+                    cycle.finish();
                     publish(plan)?;
                 }
             }
@@ -565,9 +562,7 @@ pub fn run(
                 publish(plan)?;
             }
         }
-        if woken.fired(&beat) {
-            heartbeat.report(node.health())?;
-        }
+        heartbeat.report_if_due(&woken, || node.health())?;
     }
     heartbeat.last_beat("stopping on a signal");
     Ok(())

@@ -12,9 +12,7 @@
 //! contacts change (a regrasp step) and instead of any synthesis. Without a plan (or without
 //! the homography) the tracker synthesises its own grasp.
 
-use std::time::Instant;
-
-use dexpipe_runtime::{Transport, TransportError, Waiter, Woken};
+use dexpipe_runtime::{CycleTimer, Transport, TransportError, Waiter, Woken};
 use dexpipe_world::{InvalidSetting, Model};
 use ipc_types::{
     Contour, ContourStatus, GraspPlan, ProcessState, TrackMethod, TrackStatus, TrackedGrasp,
@@ -335,20 +333,19 @@ pub enum NodeError {
 }
 
 /// Tracks every contour waiting on `contours`, in order, none skipped, and publishes each
-/// grasp with its compute time.
+/// grasp with its compute time, a cycle of `cycles`.
 fn track_waiting(
     node: &mut TrackerNode,
     contours: &dexpipe_runtime::Subscriber<Contour>,
     tracked: &mut dexpipe_runtime::Publisher<TrackedGrasp>,
-    transport: &Transport,
+    cycles: &CycleTimer,
 ) -> Result<(), TransportError> {
     while let Some(contour) = contours.receive() {
-        let started = Instant::now();
+        let cycle = cycles.start();
         let mut message = node.on_contour(&contour);
-        let ns = started.elapsed().as_nanos() as u64;
+        let ns = cycle.finish().as_nanos() as u64;
         message.compute_ns = ns;
         node.record_compute(ns);
-        transport.counters().set_last_cycle_ns(ns);
         let origin = message.header.origin_stamp_ns;
         tracked.publish(Some(origin), |m| *m = message)?;
     }
@@ -366,33 +363,31 @@ pub fn run(
     let contours = transport.subscriber::<Contour>()?;
     let plans = transport.subscriber::<GraspPlan>()?;
     let mut tracked = transport.publisher::<TrackedGrasp>()?;
-    let mut heartbeat = transport.heartbeat()?;
     let waiter = Waiter::new()?;
     let on_contour = waiter.attach(&contours)?;
     let on_plan = waiter.attach(&plans)?;
-    let beat = waiter.every(HEARTBEAT_PERIOD)?;
+    // A cycle is the tracking of one contour; it has no period.
+    let cycles = transport.cycle_timer(None);
+    let mut heartbeat = transport.heartbeat()?.start(&waiter, node.health())?;
     let mut woken = Woken::default();
-    heartbeat.report(node.health())?;
     // `Err(Stop::Signal)` (SIGINT or SIGTERM) ends the loop.
     while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
         // The plan first, so that a contour arriving with it is seeded from it. A plan that
         // reached the subscriber through the service's history raises no event: look on
         // every heartbeat tick too.
-        if woken.fired(&on_plan) || woken.fired(&beat) {
+        if woken.fired(&on_plan) || heartbeat.due(&woken) {
             if let Some(plan) = plans.latest() {
                 node.on_plan(&plan);
             }
         }
         if woken.fired(&on_contour) {
-            track_waiting(&mut node, &contours, &mut tracked, transport)?;
+            track_waiting(&mut node, &contours, &mut tracked, &cycles)?;
         }
-        if woken.fired(&beat) {
-            heartbeat.report(node.health())?;
-        }
+        heartbeat.report_if_due(&woken, || node.health())?;
     }
     // The contours already received are tracked before leaving (the supervisor stops the
     // tracker once the extractor has exited, so its last contours may be waiting here).
-    track_waiting(&mut node, &contours, &mut tracked, transport)?;
+    track_waiting(&mut node, &contours, &mut tracked, &cycles)?;
     heartbeat.last_beat("stopping on a signal");
     Ok(())
 }

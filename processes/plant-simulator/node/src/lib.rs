@@ -497,7 +497,6 @@ pub fn run(settings: PlantSettings, model: &Model, transport: &Transport) -> Res
     let period_s = model.hand.control_period_s;
     let commands = transport.subscriber::<ControlCommand>()?;
     let mut states = transport.publisher::<PlantStateMsg>()?;
-    let mut heartbeat = transport.heartbeat()?;
     let waiter = Waiter::new()?;
     let wall_period = if settings.realtime {
         settings.tick(period_s)
@@ -506,14 +505,15 @@ pub fn run(settings: PlantSettings, model: &Model, transport: &Transport) -> Res
     };
     let on_tick = waiter.every(wall_period)?;
     let on_command = waiter.attach(&commands)?;
-    let beat = waiter.every(HEARTBEAT_PERIOD)?;
-    let mut woken = Woken::default();
+    // A cycle is one step and its state, held to the wall-clock period.
+    let cycles = transport.cycle_timer(Some(wall_period));
     let mut seen_invalid = 0u64;
     let mut commands_seen = false;
     let mut warned_reject = false;
-    let (state, text) = node.health(commands_seen);
-    heartbeat.set_state(state, &text);
-    heartbeat.beat()?;
+    let mut heartbeat = transport
+        .heartbeat()?
+        .start(&waiter, node.health(commands_seen))?;
+    let mut woken = Woken::default();
     let mut last_step = Instant::now();
     while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
         // Lockstep: the command answering the last state arrived -> step now.
@@ -545,23 +545,13 @@ pub fn run(settings: PlantSettings, model: &Model, transport: &Transport) -> Res
             seen_invalid = invalid;
         }
         if step_now {
-            let started = Instant::now();
-            last_step = started;
+            let cycle = cycles.start();
+            last_step = Instant::now();
             let state = node.step();
             states.publish(None, |m| PlantNode::fill(&state, m))?;
-            let took = started.elapsed();
-            transport
-                .counters()
-                .set_last_cycle_ns(took.as_nanos() as u64);
-            if took > wall_period {
-                transport.counters().cycle_overrun();
-            }
+            cycle.finish();
         }
-        if woken.fired(&beat) {
-            let (state, text) = node.health(commands_seen);
-            heartbeat.set_state(state, &text);
-            heartbeat.beat()?;
-        }
+        heartbeat.report_if_due(&woken, || node.health(commands_seen))?;
     }
     heartbeat.last_beat("stopping on a signal");
     Ok(())
