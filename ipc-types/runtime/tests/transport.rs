@@ -220,9 +220,16 @@ fn a_paced_heartbeat_reports_readiness_at_once_then_on_its_beat() {
         let health = transport.health_subscriber("paced").unwrap();
         let waiter = Waiter::new().unwrap();
         let ready = (ProcessState::Running, "ready".to_string());
-        let mut heartbeat = transport.heartbeat().unwrap().start(&waiter, ready).unwrap();
+        let mut heartbeat = transport
+            .heartbeat()
+            .unwrap()
+            .start(&waiter, ready)
+            .unwrap();
         let h = health.receive().expect("the readiness beat");
-        assert_eq!((h.state, h.status()), (ProcessState::Running.to_wire(), "ready"));
+        assert_eq!(
+            (h.state, h.status()),
+            (ProcessState::Running.to_wire(), "ready")
+        );
         drop(h);
         // Off the beat nothing is reported, and the node's health is not even asked.
         let mut woken = Woken::default();
@@ -241,11 +248,17 @@ fn a_paced_heartbeat_reports_readiness_at_once_then_on_its_beat() {
         let late = || (ProcessState::Degraded, "late".to_string());
         assert!(heartbeat.report_if_due(&woken, late).unwrap());
         let h = health.latest().expect("a beat");
-        assert_eq!((h.state, h.status()), (ProcessState::Degraded.to_wire(), "late"));
+        assert_eq!(
+            (h.state, h.status()),
+            (ProcessState::Degraded.to_wire(), "late")
+        );
         drop(h);
         heartbeat.last_beat("done");
         let h = health.latest().expect("the last beat");
-        assert_eq!((h.state, h.status()), (ProcessState::Stopping.to_wire(), "done"));
+        assert_eq!(
+            (h.state, h.status()),
+            (ProcessState::Stopping.to_wire(), "done")
+        );
     }
     assert_clean_after_cleanup(&prefix);
 }
