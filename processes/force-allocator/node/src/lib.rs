@@ -510,9 +510,8 @@ pub fn run(
     while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
         let tick = woken.fired(&control);
         let mut changed = false;
-        // A plan that reached the subscriber through the service's history raises no event:
-        // look at the buffer on every control tick too.
-        if tick || woken.fired(&on_plan) {
+        // (A plan already waiting when the loop starts fires `on_plan` on the first wait.)
+        if woken.fired(&on_plan) {
             while let Some(plan) = plans.receive() {
                 changed |= node.on_plan(&plan);
             }

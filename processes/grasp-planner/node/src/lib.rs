@@ -536,9 +536,9 @@ pub fn run(
     };
     // `Err(Stop::Signal)` (SIGINT or SIGTERM) ends the loop.
     while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
-        // A contour that reached the subscriber through the service's history raises no
-        // event: before the first plan, look at the buffer on every heartbeat tick too.
-        if woken.fired(&on_contour) || (!node.has_plan() && heartbeat.due(&woken)) {
+        // (A contour already waiting when the loop starts, e.g. from the service's history,
+        // fires `on_contour` on the first wait.)
+        if woken.fired(&on_contour) {
             while let Some(contour) = contours.receive() {
                 if node.has_plan() {
                     continue;

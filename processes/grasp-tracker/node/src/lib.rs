@@ -372,10 +372,9 @@ pub fn run(
     let mut woken = Woken::default();
     // `Err(Stop::Signal)` (SIGINT or SIGTERM) ends the loop.
     while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
-        // The plan first, so that a contour arriving with it is seeded from it. A plan that
-        // reached the subscriber through the service's history raises no event: look on
-        // every heartbeat tick too.
-        if woken.fired(&on_plan) || heartbeat.due(&woken) {
+        // The plan first, so that a contour arriving with it is seeded from it. (A plan
+        // already waiting when the loop starts fires `on_plan` on the first wait.)
+        if woken.fired(&on_plan) {
             if let Some(plan) = plans.latest() {
                 node.on_plan(&plan);
             }
