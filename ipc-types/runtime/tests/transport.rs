@@ -4,6 +4,7 @@
 
 use std::time::Duration;
 
+use dexpipe_runtime::*;
 use ipc_types::*;
 
 fn prefix(test: &str) -> String {
@@ -33,6 +34,14 @@ fn messages_are_stamped_delivered_in_order_and_wake_the_waiter() {
         let waiter = Waiter::new().unwrap();
         let on_state = waiter.attach(&sub).unwrap();
         let mut woken = Woken::default();
+        // A subscriber counts as fired on the first wait after attaching (for what reached it
+        // before); nothing is waiting yet.
+        waiter
+            .wait(Duration::from_secs(5), &mut woken)
+            .unwrap()
+            .unwrap();
+        assert!(woken.fired(&on_state));
+        assert!(sub.receive().is_none());
         for i in 1..=3u64 {
             let seq = publisher
                 .publish(Some(1), |s| {
@@ -122,37 +131,6 @@ fn invalid_messages_are_counted_and_dropped() {
 }
 
 #[test]
-fn validation_names_the_field() {
-    let mut state = PlantState {
-        num_fingers: 1,
-        status: PlantStatus::Ok.to_wire(),
-        ..Default::default()
-    };
-    state.header = MsgHeader {
-        seq: 1,
-        stamp_ns: 10,
-        origin_stamp_ns: 10,
-        schema_version: SCHEMA_VERSION,
-        reserved: 0,
-    };
-    state.world_from_camera = IDENTITY_TRANSFORM;
-    state.world_from_object = IDENTITY_TRANSFORM;
-    assert_eq!(state.validate(), Ok(()));
-    state.fingers[0].velocity_m_per_s = f64::INFINITY;
-    assert_eq!(state.validate().unwrap_err().field, "fingers");
-    state.fingers[0].velocity_m_per_s = 0.0;
-    state.fingers[0].in_contact = 2;
-    assert_eq!(state.validate().unwrap_err().field, "fingers.in_contact");
-    state.fingers[0].in_contact = 1;
-    state.header.schema_version = SCHEMA_VERSION + 1;
-    assert_eq!(state.validate().unwrap_err().field, "header.schema_version");
-    // A NaN beyond the valid length is not looked at.
-    state.header.schema_version = SCHEMA_VERSION;
-    state.fingers[3].force_n = f64::NAN;
-    assert_eq!(state.validate(), Ok(()));
-}
-
-#[test]
 fn frames_travel_as_slices_with_their_header_and_oversize_is_refused() {
     let prefix = prefix("frames");
     {
@@ -235,6 +213,57 @@ fn heartbeats_carry_the_counters_and_the_state() {
 }
 
 #[test]
+fn a_paced_heartbeat_reports_readiness_at_once_then_on_its_beat() {
+    let prefix = prefix("paced");
+    {
+        let transport = Transport::open("paced", &prefix).unwrap();
+        let health = transport.health_subscriber("paced").unwrap();
+        let waiter = Waiter::new().unwrap();
+        let ready = (ProcessState::Running, "ready".to_string());
+        let mut heartbeat = transport
+            .heartbeat()
+            .unwrap()
+            .start(&waiter, ready)
+            .unwrap();
+        let h = health.receive().expect("the readiness beat");
+        assert_eq!(
+            (h.state, h.status()),
+            (ProcessState::Running.to_wire(), "ready")
+        );
+        drop(h);
+        // Off the beat nothing is reported, and the node's health is not even asked.
+        let mut woken = Woken::default();
+        let off_beat = heartbeat
+            .report_if_due(&woken, || panic!("asked off the beat"))
+            .unwrap();
+        assert!(!off_beat);
+        let deadline = std::time::Instant::now() + Duration::from_secs(5);
+        while !heartbeat.due(&woken) {
+            assert!(std::time::Instant::now() < deadline, "no beat in 5 s");
+            waiter
+                .wait(Duration::from_secs(1), &mut woken)
+                .unwrap()
+                .unwrap();
+        }
+        let late = || (ProcessState::Degraded, "late".to_string());
+        assert!(heartbeat.report_if_due(&woken, late).unwrap());
+        let h = health.latest().expect("a beat");
+        assert_eq!(
+            (h.state, h.status()),
+            (ProcessState::Degraded.to_wire(), "late")
+        );
+        drop(h);
+        heartbeat.last_beat("done");
+        let h = health.latest().expect("the last beat");
+        assert_eq!(
+            (h.state, h.status()),
+            (ProcessState::Stopping.to_wire(), "done")
+        );
+    }
+    assert_clean_after_cleanup(&prefix);
+}
+
+#[test]
 fn services_are_listed_and_resources_removed_with_the_last_node() {
     let prefix = prefix("admin");
     {
@@ -255,15 +284,6 @@ fn services_are_listed_and_resources_removed_with_the_last_node() {
     }
     assert!(admin::list_nodes(&prefix).unwrap().is_empty());
     assert_clean_after_cleanup(&prefix);
-}
-
-#[test]
-fn text_fields_cut_at_character_boundaries() {
-    let mut buffer = [0u8; 5];
-    write_text(&mut buffer, "héllo");
-    assert_eq!(&buffer, b"h\xc3\xa9ll");
-    write_text(&mut buffer, "ab");
-    assert_eq!(&buffer, b"ab\0\0\0");
 }
 
 #[test]
