@@ -93,7 +93,7 @@ pub fn load_settings<S: DeserializeOwned>(
         None => toml::Table::new(),
     };
     let mut model = toml::Table::new();
-    for key in MODEL_TABLES {
+    for key in Model::TABLES {
         if let Some(value) = table.remove(key) {
             model.insert(key.to_string(), value);
         }
@@ -111,9 +111,6 @@ pub fn load_settings<S: DeserializeOwned>(
     })?;
     Ok((settings, model))
 }
-
-/// The tables of the shared model in a settings file.
-const MODEL_TABLES: [&str; 2] = ["world", "hand"];
 
 /// Deserializes `table` of the settings file `file`, naming a bad key from `base`
 /// (`base.design.p2`).

@@ -58,9 +58,6 @@ pub enum ConfigError {
     },
 }
 
-/// The tables of the shared physical model, which no process table may hold.
-pub const MODEL_TABLES: [&str; 2] = ["world", "hand"];
-
 /// When a child is restarted.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -279,7 +276,7 @@ fn check_values(schema: &FileSchema, file: &str) -> Result<(), ConfigError> {
     schema.world.validate().map_err(|e| err(e.key, &e.reason))?;
     schema.hand.validate().map_err(|e| err(e.key, &e.reason))?;
     for (name, section) in &schema.processes {
-        for table in MODEL_TABLES {
+        for table in Model::TABLES {
             if section
                 .settings
                 .as_ref()

@@ -39,6 +39,9 @@ pub struct Model {
 }
 
 impl Model {
+    /// The tables of the model in a pipeline file (and in a child's settings file).
+    pub const TABLES: [&'static str; 2] = ["world", "hand"];
+
     /// Checks both tables; a key is named from the top of the pipeline file (`world.object.mass_kg`).
     pub fn validate(&self) -> Result<(), InvalidSetting> {
         self.world.validate()?;
