@@ -1,6 +1,8 @@
 //! The boundaries of ARCHITECTURE.md, kept by the dependency graph: the algorithm libraries,
-//! the world description and the JSON toolbox link no IPC (neither `ipc-types` nor iceoryx2),
-//! and only `rerun-tap` links the rerun SDK.
+//! the world description and the JSON toolbox link no IPC (neither the contract `ipc-types`,
+//! nor the runtime `dexpipe-runtime`, nor iceoryx2), only the runtime depends on iceoryx2
+//! directly (the contract links none of its runtime), and only `rerun-tap` links the rerun
+//! SDK.
 
 use std::path::Path;
 use std::process::Command;
@@ -46,6 +48,47 @@ fn normal_dependencies(package: &str) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
+/// Every workspace package with its direct dependencies (normal, build and dev), by name.
+fn direct_dependencies() -> Vec<(String, Vec<String>)> {
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = Command::new(cargo)
+        .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."))
+        .args([
+            "tree",
+            "--offline",
+            "--locked",
+            "--workspace",
+            // Each package's own dependencies, not only those no earlier package listed.
+            "--no-dedupe",
+            "-e",
+            "normal,build,dev",
+            "--depth",
+            "1",
+            "--prefix",
+            "depth",
+            "--format",
+            "{p}",
+        ])
+        .output()
+        .expect("run cargo tree");
+    assert!(
+        out.status.success(),
+        "cargo tree --workspace: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut packages: Vec<(String, Vec<String>)> = Vec::new();
+    for line in String::from_utf8_lossy(&out.stdout).lines() {
+        let name = |rest: &str| rest.split_whitespace().next().unwrap_or("").to_string();
+        if let Some(rest) = line.strip_prefix('0') {
+            packages.push((name(rest), Vec::new()));
+        } else if let (Some(rest), Some((_, deps))) = (line.strip_prefix('1'), packages.last_mut())
+        {
+            deps.push(name(rest));
+        }
+    }
+    packages
+}
+
 fn links(deps: &str, name: &str) -> bool {
     deps.lines()
         .any(|line| line.split_whitespace().next() == Some(name))
@@ -59,7 +102,7 @@ fn algorithm_libraries_and_the_toolbox_link_no_ipc() {
             links(&deps, package),
             "{package} missing from its own tree:\n{deps}"
         );
-        for ipc in ["ipc-types", "iceoryx2"] {
+        for ipc in ["ipc-types", "dexpipe-runtime", "iceoryx2"] {
             assert!(!links(&deps, ipc), "{package} links {ipc}:\n{deps}");
         }
     }
@@ -81,4 +124,35 @@ fn the_nodes_link_the_transport_and_only_the_tap_links_rerun() {
         );
     }
     assert!(links(&normal_dependencies("rerun-tap"), "re_sdk"));
+}
+
+#[test]
+fn only_the_runtime_depends_on_iceoryx2_and_the_contract_links_none_of_it() {
+    let packages = direct_dependencies();
+    // A node reaches iceoryx2 through the runtime.
+    assert!(
+        packages
+            .iter()
+            .any(|(package, deps)| package == "force-allocator-node"
+                && deps.iter().any(|dep| dep == "dexpipe-runtime")),
+        "{packages:?}"
+    );
+    let direct: Vec<&str> = packages
+        .iter()
+        .filter(|(_, deps)| deps.iter().any(|dep| dep == "iceoryx2"))
+        .map(|(package, _)| package.as_str())
+        .collect();
+    assert_eq!(direct, ["dexpipe-runtime"], "direct users of iceoryx2");
+    // The contract derives iceoryx2's ZeroCopySend from its trait crate alone.
+    let contract = normal_dependencies("ipc-types");
+    assert!(
+        links(&contract, "iceoryx2-bb-elementary-traits"),
+        "{contract}"
+    );
+    for runtime in ["iceoryx2", "dexpipe-runtime"] {
+        assert!(
+            !links(&contract, runtime),
+            "ipc-types links {runtime}:\n{contract}"
+        );
+    }
 }
