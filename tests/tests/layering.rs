@@ -20,64 +20,43 @@ const IPC_FREE: [&str; 9] = [
     "dexpipe-tools",
 ];
 
-/// The normal (non-dev, non-build) dependencies of `package`, one name per line.
-fn normal_dependencies(package: &str) -> String {
+/// `cargo tree --offline --locked --format {p}` with `args`, in the workspace: its output.
+fn cargo_tree(args: &[&str]) -> String {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let out = Command::new(cargo)
         .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."))
-        .args([
-            "tree",
-            "--offline",
-            "--locked",
-            "-e",
-            "normal",
-            "--prefix",
-            "none",
-            "--format",
-            "{p}",
-            "-p",
-            package,
-        ])
+        .args(["tree", "--offline", "--locked", "--format", "{p}"])
+        .args(args)
         .output()
         .expect("run cargo tree");
     assert!(
         out.status.success(),
-        "cargo tree -p {package}: {}",
+        "cargo tree {args:?}: {}",
         String::from_utf8_lossy(&out.stderr)
     );
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
+/// The normal (non-dev, non-build) dependencies of `package`, one name per line.
+fn normal_dependencies(package: &str) -> String {
+    cargo_tree(&["-e", "normal", "--prefix", "none", "-p", package])
+}
+
 /// Every workspace package with its direct dependencies (normal, build and dev), by name.
 fn direct_dependencies() -> Vec<(String, Vec<String>)> {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let out = Command::new(cargo)
-        .current_dir(Path::new(env!("CARGO_MANIFEST_DIR")).join(".."))
-        .args([
-            "tree",
-            "--offline",
-            "--locked",
-            "--workspace",
-            // Each package's own dependencies, not only those no earlier package listed.
-            "--no-dedupe",
-            "-e",
-            "normal,build,dev",
-            "--depth",
-            "1",
-            "--prefix",
-            "depth",
-            "--format",
-            "{p}",
-        ])
-        .output()
-        .expect("run cargo tree");
-    assert!(
-        out.status.success(),
-        "cargo tree --workspace: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = cargo_tree(&[
+        "--workspace",
+        // Each package's own dependencies, not only those no earlier package listed.
+        "--no-dedupe",
+        "-e",
+        "normal,build,dev",
+        "--depth",
+        "1",
+        "--prefix",
+        "depth",
+    ]);
     let mut packages: Vec<(String, Vec<String>)> = Vec::new();
-    for line in String::from_utf8_lossy(&out.stdout).lines() {
+    for line in out.lines() {
         let name = |rest: &str| rest.split_whitespace().next().unwrap_or("").to_string();
         if let Some(rest) = line.strip_prefix('0') {
             packages.push((name(rest), Vec::new()));
