@@ -107,20 +107,43 @@ wire_enum! {
     }
 }
 
+wire_enum! {
+    /// How a finger's closing axis moves (the pre-shape of thesis ch. 1's regrasp moves).
+    pub enum FingerMotion {
+        /// The axis stays where it is.
+        Hold = 0 => "hold",
+        /// Lift clear of the object, move the axis to the pre-shape at bounded speed and
+        /// arrive retracted (an approach's pre-shape, a jump's re-placement).
+        Place = 1 => "place",
+        /// Move the axis along the boundary to the pre-shape keeping contact (a slide).
+        Slide = 2 => "slide",
+    }
+}
+
 /// The command for one finger.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
 pub struct FingerCommand {
-    /// Actuator force u, N.
+    /// Actuator force u along the closing axis, N.
     pub actuator_force_n: f64,
-    /// Position set-point, m.
+    /// Position set-point along the closing axis, m.
     pub position_setpoint_m: f64,
     /// Force set-point, N.
     pub force_setpoint_n: f64,
     /// A [`ControlMode`].
     pub mode: u32,
-    /// Zero.
-    pub reserved: u32,
+    /// A [`FingerMotion`]: how the axis reaches `preshape_*`.
+    pub motion: u32,
+    /// Names the pre-shape below: a new id starts a new motion (the plant reports the id it
+    /// has reached in `plant/state`); 0 before the first pre-shape.
+    pub preshape_id: u32,
+    /// 1 when the allocator's forces are to include this finger's contact (0 while it
+    /// unloads, moves or re-contacts in a regrasp move).
+    pub bears_load: u32,
+    /// The planned contact point the axis passes through, object frame, m.
+    pub preshape_point_m: [f64; 2],
+    /// The closing direction, a unit vector into the object, object frame.
+    pub preshape_direction: [f64; 2],
 }
 
 /// The controller's command to the plant.
@@ -161,6 +184,10 @@ impl ControlCommand {
                 ],
             )?;
             known("fingers.mode", ControlMode::from_wire(f.mode))?;
+            known("fingers.motion", FingerMotion::from_wire(f.motion))?;
+            flag("fingers.bears_load", f.bears_load)?;
+            finite("fingers.preshape_point_m", &f.preshape_point_m)?;
+            finite("fingers.preshape_direction", &f.preshape_direction)?;
         }
         Ok(())
     }

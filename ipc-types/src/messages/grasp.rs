@@ -55,6 +55,12 @@ pub struct RegraspStep {
     pub finger: u32,
     /// A [`MoveKind`].
     pub kind: u32,
+    /// Zero.
+    pub reserved: u32,
+    /// The moving finger's contact after the move, object frame, m.
+    pub point_m: [f64; 2],
+    /// Its inward unit normal, object frame.
+    pub normal: [f64; 2],
 }
 
 /// The planner's grasp and regrasp sequence.
@@ -132,6 +138,8 @@ impl GraspPlan {
         }
         for s in &self.steps[..steps] {
             known("steps.kind", MoveKind::from_wire(s.kind))?;
+            finite("steps.point_m", &s.point_m)?;
+            finite("steps.normal", &s.normal)?;
         }
         finite("quality", &[self.quality, self.mu])?;
         let nb = within("num_boundary", self.num_boundary, MAX_BOUNDARY_POINTS)?;

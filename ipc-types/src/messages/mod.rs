@@ -18,7 +18,7 @@
 
 /// Version of the message layouts in this module. Bump it whenever a layout changes; a consumer
 /// drops messages whose header carries another version.
-pub const SCHEMA_VERSION: u32 = 2;
+pub const SCHEMA_VERSION: u32 = 3;
 
 /// Most points in one contour (`vision/contour`).
 pub const MAX_CONTOUR_POINTS: usize = 4096;
@@ -158,12 +158,12 @@ assert_layout! {
     FrameHeader => (288, 8),
     Contour => (32_960, 8),
     PlanContact => (56, 8),
-    RegraspStep => (20, 4),
-    GraspPlan => (11_848, 8),
+    RegraspStep => (56, 8),
+    GraspPlan => (14_152, 8),
     TrackedGrasp => (200, 8),
-    FingerCommand => (32, 8),
-    ControlCommand => (184, 8),
-    FingerState => (32, 8),
-    PlantState => (448, 8),
+    FingerCommand => (72, 8),
+    ControlCommand => (344, 8),
+    FingerState => (48, 8),
+    PlantState => (536, 8),
     Health => (224, 8),
 }

@@ -398,10 +398,16 @@ impl PlannerNode {
                 plan.force_closure = u32::from(p.planner.is_force_closure(contacts));
                 plan.quality = p.planner.quality(contacts);
                 for (m, slot) in moves.iter().zip(&mut plan.steps) {
+                    // The moving finger's new contact, for the hand's pre-shape.
+                    let target = m.contacts[m.finger];
+                    let theta = boundary.normals_rad()[target];
                     *slot = RegraspStep {
                         contacts: m.contacts.map(|i| i as u32),
                         finger: m.finger as u32,
                         kind: wire_kind(m.kind).to_wire(),
+                        reserved: 0,
+                        point_m: boundary.points_m()[target],
+                        normal: [theta.cos(), theta.sin()],
                     };
                 }
                 let steps = moves.len().min(MAX_REGRASP_STEPS);
