@@ -86,6 +86,8 @@ wire_enum! {
         Approach = 1 => "approach",
         /// Fingers close onto their contacts.
         Close = 2 => "close",
+        /// Fingers move their axes onto the planned contacts (before closing).
+        PreShape = 7 => "pre-shape",
         /// The object is held.
         Hold = 3 => "hold",
         /// A regrasp sequence is executed.
