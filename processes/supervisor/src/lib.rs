@@ -21,6 +21,8 @@ pub mod machine;
 mod notice;
 mod stop_order;
 pub mod supervisor;
+pub mod task;
 
 pub use config::{ConfigError, PipelineConfig, DEFAULT_PIPELINE, DEFAULT_PIPELINE_NAME};
 pub use supervisor::{check, run, summary, RunError, RunOptions, RunReport};
+pub use task::{Incident, TaskReport};

@@ -8,13 +8,12 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use dexpipe_runtime::{Subscriber, Transport};
-use ipc_types::{
-    CommandStatus, ControlCommand, Health, ObjectStatus, PlantState, ProcessState, TaskPhase,
-};
+use ipc_types::{ControlCommand, Health, PlantState, ProcessState};
 
 use crate::child::{self, Ending, LaunchContext, Running};
 use crate::config::PipelineConfig;
 use crate::console::Console;
+use crate::task::TaskReport;
 use crate::machine::{Action, Event, Machine, Observation, Outcome, Signal, Status, Time, Timing};
 
 /// The supervisor's own node name.
@@ -101,54 +100,12 @@ pub struct RunReport {
     pub require_held: bool,
 }
 
-/// The task as the supervisor saw it on `control/command` and `plant/state`.
-#[derive(Debug, Clone, Default)]
-pub struct TaskReport {
-    /// Task phases reached, in order of first appearance.
-    pub phases: Vec<TaskPhase>,
-    /// The plant reported the object held at least once.
-    pub held: bool,
-    /// The plant reported the object slipping at least once.
-    pub slipped: bool,
-    /// The controller's command was in its safe state at least once.
-    pub safe_commands: bool,
-    /// Last end-to-end latency plant/state -> control/command seen, ns.
-    pub last_command_latency_ns: Option<u64>,
-}
-
-impl TaskReport {
-    fn observe_command(&mut self, command: &ControlCommand) {
-        if let Some(phase) = TaskPhase::from_wire(command.phase) {
-            if !self.phases.contains(&phase) {
-                self.phases.push(phase);
-            }
-        }
-        if command.status == CommandStatus::Safe.to_wire() {
-            self.safe_commands = true;
-        }
-        self.last_command_latency_ns = Some(
-            command
-                .header
-                .stamp_ns
-                .saturating_sub(command.header.origin_stamp_ns),
-        );
-    }
-
-    fn observe_state(&mut self, state: &PlantState) {
-        match ObjectStatus::from_wire(state.object_status) {
-            Some(ObjectStatus::Held) => self.held = true,
-            Some(ObjectStatus::Slipping) => self.slipped = true,
-            _ => {}
-        }
-    }
-}
-
 impl RunReport {
     /// True when no required process failed for good (and, with `require_held`, the object
-    /// was held).
+    /// was held at the end and never dropped: [`TaskReport::held_verdict`]).
     pub fn succeeded(&self) -> bool {
         self.processes.iter().all(|p| !(p.required && p.failed))
-            && (!self.require_held || self.task.held)
+            && (!self.require_held || self.task.held_verdict().is_ok())
     }
 }
 
@@ -588,21 +545,17 @@ pub fn summary(report: &RunReport) -> String {
     if !task.phases.is_empty() {
         let phases: Vec<&str> = task.phases.iter().map(|p| p.name()).collect();
         let _ = writeln!(out, "  task:     phases {}", phases.join(" -> "));
-        let _ = writeln!(
-            out,
-            "            object {}{}{}",
-            if task.held { "held" } else { "never held" },
-            if task.slipped {
-                ", slipped at times"
-            } else {
-                ""
-            },
-            if task.safe_commands {
-                "; the controller went to its safe state"
-            } else {
-                ""
-            },
-        );
+        let _ = writeln!(out, "            {}", task.object_line());
+        if task.completed_steps > 0 {
+            let _ = writeln!(
+                out,
+                "            regrasp steps completed: {}",
+                task.completed_steps
+            );
+        }
+        if task.safe_commands {
+            let _ = writeln!(out, "            the controller went to its safe state");
+        }
         if let Some(ns) = task.last_command_latency_ns {
             let _ = writeln!(
                 out,
@@ -613,8 +566,10 @@ pub fn summary(report: &RunReport) -> String {
     } else if report.require_held {
         let _ = writeln!(out, "  task:     no control/command seen");
     }
-    if report.require_held && !task.held {
-        let _ = writeln!(out, "  the object was never held (pipeline.require_held)");
+    if report.require_held {
+        if let Err(why) = task.held_verdict() {
+            let _ = writeln!(out, "  {why} (pipeline.require_held)");
+        }
     }
     if let Some(record) = &report.record {
         let size = std::fs::metadata(record).map(|m| m.len()).unwrap_or(0);
