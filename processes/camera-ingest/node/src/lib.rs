@@ -287,6 +287,24 @@ pub fn scene(world: &World) -> Result<Scene, InvalidSetting> {
     })
 }
 
+/// The object's pose on the world plane from a `plant/state` `world_from_object` (row-major
+/// 4x4): `None` unless it is a rotation about the world's z axis (the plane's normal) with a
+/// translation in the plane, within 1e-6.
+pub fn planar_pose(world_from_object: &[[f64; 4]; 4]) -> Option<PlanarPose> {
+    let m = world_from_object;
+    let planar = (m[2][2] - 1.0).abs() < 1e-6
+        && m[0][2].abs() < 1e-6
+        && m[1][2].abs() < 1e-6
+        && m[2][0].abs() < 1e-6
+        && m[2][1].abs() < 1e-6
+        && m[2][3].abs() < 1e-6;
+    planar.then(|| PlanarPose {
+        x_m: m[0][3],
+        y_m: m[1][3],
+        yaw_rad: m[1][0].atan2(m[0][0]),
+    })
+}
+
 /// Why the node stopped.
 #[derive(Debug, thiserror::Error)]
 pub enum NodeError {
@@ -354,6 +372,12 @@ impl SyntheticCamera {
     /// Frames published so far.
     pub fn frames(&self) -> u64 {
         self.frames
+    }
+
+    /// Draws the object at `plane_from_object` from now on (eye-in-hand: the plant's pose
+    /// of the object, so that a slip is seen).
+    pub fn follow_object(&mut self, plane_from_object: PlanarPose) {
+        self.scene.plane_from_object = plane_from_object;
     }
 
     /// Where the last frame was written.
@@ -732,6 +756,7 @@ pub fn run(
         .heartbeat()?
         .start(&waiter, health(&source, eye_in_hand))?;
     let mut plant_pose: Option<Isometry3<f64>> = None;
+    let mut warned_object_pose = false;
     let mut woken = Woken::default();
     let mut finished = false;
     while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
@@ -739,6 +764,20 @@ pub fn run(
             if woken.fired(on_state) {
                 if let Some(state) = states.latest() {
                     plant_pose = isometry_from_transform(&state.world_from_camera.into());
+                    if let Source::Synthetic(camera) = &mut source {
+                        match planar_pose(&state.world_from_object) {
+                            Some(pose) => camera.follow_object(pose),
+                            None if !warned_object_pose => {
+                                log::warn!(
+                                    "plant/state {}: world_from_object is not a pose on the \
+                                     world plane; the object is drawn where it was",
+                                    state.header.seq
+                                );
+                                warned_object_pose = true;
+                            }
+                            None => {}
+                        }
+                    }
                 }
             }
         }
@@ -786,6 +825,45 @@ mod tests {
     #![allow(clippy::unwrap_used)]
 
     use super::*;
+
+    #[test]
+    fn the_plant_object_pose_is_taken_only_when_it_lies_in_the_world_plane() {
+        let (s, c) = 0.3f64.sin_cos();
+        let yawed = [
+            [c, -s, 0.0, 0.01],
+            [s, c, 0.0, -0.02],
+            [0.0, 0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ];
+        let pose = planar_pose(&yawed).unwrap();
+        assert!((pose.yaw_rad - 0.3).abs() < 1e-12);
+        assert_eq!((pose.x_m, pose.y_m), (0.01, -0.02));
+        // Tilted about the world x axis: not a pose on the plane.
+        let tilted = [
+            [1.0, 0.0, 0.0, 0.0],
+            [0.0, c, -s, 0.0],
+            [0.0, s, c, 0.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ];
+        assert!(planar_pose(&tilted).is_none());
+        // A moved object is drawn where the plant says: the frame changes.
+        let settings = CameraSettings {
+            camera_pose: PoseSetting::Scripted,
+            ..CameraSettings::default()
+        };
+        let mut camera = SyntheticCamera::new(&settings, &World::default()).unwrap();
+        let frame = camera.next_frame(None).unwrap().unwrap();
+        let mut before = vec![0u8; camera.frame_bytes()];
+        camera.render_into(&frame, &mut before).unwrap();
+        camera.follow_object(PlanarPose {
+            x_m: 0.0,
+            y_m: -0.005,
+            yaw_rad: 0.0,
+        });
+        let mut after = vec![0u8; camera.frame_bytes()];
+        camera.render_into(&frame, &mut after).unwrap();
+        assert_ne!(before, after);
+    }
 
     #[test]
     fn defaults_validate_and_unknown_keys_are_rejected() {
