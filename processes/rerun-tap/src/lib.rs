@@ -11,13 +11,15 @@
 //! | `vision/contour` | `camera/image/contour` | LineStrips2D over the image, px |
 //! | `vision/contour` | `vision/area_px2`, `vision/principal_axis_rad` | Scalars |
 //! | `grasp/tracked` | `camera/image/grasp` | Points2D over the image, px |
+//! | `grasp/tracked` | `verdict/tracker` (1 synthesised, 2 translated, 3 lost), `verdict/tracker_failed_criteria` | Scalars, beside `verdict/plant` |
 //! | `grasp/plan` | `object/contacts` | Points2D, object plane, m |
 //! | `grasp/plan` | `object/boundary`, `object/regrasp_path` (one strip per finger) | LineStrips2D, object plane, m |
 //! | `grasp/plan` | `grasp/grid` | Image: the force-closure grid I_k of the start grasp's first contact |
 //! | `grasp/plan` | `grasp/plan/step`, `grasp/plan/quality` | Scalars |
 //! | `force/setpoint` | `force/contacts_n` (normal, t1, t2 per contact), `force/norm_n`, `force/iterations`, `force/solve_us` | Scalars |
 //! | `control/command` | `control/actuator_force_n` (one per finger), `control/phase` | Scalars |
-//! | `plant/state` | `plant/position_m`, `plant/velocity_m_per_s`, `plant/force_n` (one per finger), `plant/object_status` | Scalars |
+//! | `plant/state` | `plant/position_m`, `plant/velocity_m_per_s`, `plant/force_n`, `plant/tangential_force_n`, `plant/sliding` (one per finger), `plant/object_pose` (x m, y m, theta rad), `plant/max_displacement_m` (m, rad) | Scalars |
+//! | `plant/state` | `verdict/plant` (0 free, 1 held, 2 slipping, 3 dropped) | Scalars, beside `verdict/tracker` |
 //! | `health/<p>` | `health/<p>/msgs_in`, `msgs_out`, `invalid_in`, `missed_in`, `latency_us`, `cycle_us` | Scalars |
 //! | status changes | `log/<source>` | TextLog |
 //!
@@ -202,6 +204,12 @@ impl Tapped for TrackedGrasp {
             "camera/image/grasp",
             &archetypes::Points2D::new(points).with_radii([4.0]),
         )?;
+        // The tracker's analysis beside the plant's verdict (`verdict/plant`).
+        tap.scalars("verdict/tracker", [f64::from(self.status)])?;
+        tap.scalars(
+            "verdict/tracker_failed_criteria",
+            [f64::from(self.failed_criteria)],
+        )?;
         let status = TrackStatus::from_wire(self.status).map_or("?", |s| s.name());
         let method = TrackMethod::from_wire(self.method).map_or("?", |s| s.name());
         let level = if self.status == TrackStatus::Lost.to_wire() {
@@ -322,7 +330,21 @@ impl Tapped for PlantState {
             fingers.iter().map(|f| f.velocity_m_per_s),
         )?;
         tap.scalars("plant/force_n", fingers.iter().map(|f| f.force_n))?;
-        tap.scalars("plant/object_status", [self.object_status as f64])?;
+        tap.scalars(
+            "plant/tangential_force_n",
+            fingers.iter().map(|f| f.tangential_force_n),
+        )?;
+        tap.scalars("plant/sliding", fingers.iter().map(|f| f64::from(f.sliding)))?;
+        let m = &self.world_from_object;
+        tap.scalars(
+            "plant/object_pose",
+            [m[0][3], m[1][3], m[1][0].atan2(m[0][0])],
+        )?;
+        tap.scalars(
+            "plant/max_displacement_m",
+            [self.max_displacement_m, self.max_rotation_rad],
+        )?;
+        tap.scalars("verdict/plant", [f64::from(self.object_status)])?;
         let object = ObjectStatus::from_wire(self.object_status).map_or("?", |s| s.name());
         let status = PlantStatus::from_wire(self.status).map_or("?", |s| s.name());
         let level = if self.status == PlantStatus::Ok.to_wire() {
