@@ -54,6 +54,30 @@ impl Default for WorldObject {
     }
 }
 
+impl WorldObject {
+    /// A point of the world plane `z = 0` in the object frame at the object's declared pose
+    /// (where it rests before it is grasped), m.
+    pub fn object_from_plane(&self, plane_m: [f64; 2]) -> [f64; 2] {
+        let (s, c) = self.yaw_rad.sin_cos();
+        let [dx, dy] = [
+            plane_m[0] - self.position_m[0],
+            plane_m[1] - self.position_m[1],
+        ];
+        [c * dx + s * dy, -s * dx + c * dy]
+    }
+
+    /// A point of the object frame on the world plane at the object's declared pose, m (the
+    /// inverse of [`object_from_plane`](Self::object_from_plane)).
+    pub fn plane_from_object(&self, object_m: [f64; 2]) -> [f64; 2] {
+        let (s, c) = self.yaw_rad.sin_cos();
+        let [x, y] = object_m;
+        [
+            self.position_m[0] + c * x - s * y,
+            self.position_m[1] + s * x + c * y,
+        ]
+    }
+}
+
 impl World {
     /// Checks every key (named from the top: `world.object.mass_kg`).
     pub fn validate(&self) -> Result<(), InvalidSetting> {
@@ -98,6 +122,20 @@ impl World {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn object_and_plane_coordinates_are_inverse_at_the_declared_pose() {
+        let object = WorldObject {
+            position_m: [0.01, -0.02],
+            yaw_rad: 0.7,
+            ..WorldObject::default()
+        };
+        let p = [0.003, 0.04];
+        let back = object.object_from_plane(object.plane_from_object(p));
+        assert!((back[0] - p[0]).abs() < 1e-15 && (back[1] - p[1]).abs() < 1e-15);
+        // The frame's origin lies at the declared position.
+        assert_eq!(object.plane_from_object([0.0, 0.0]), [0.01, -0.02]);
+    }
 
     #[test]
     fn the_default_world_is_valid_and_checks_name_their_key() {

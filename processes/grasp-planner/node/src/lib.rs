@@ -8,7 +8,9 @@
 //!
 //! On the first contour with status `Found` whose boundary can be built, the node maps the
 //! contour to the object plane (inverse of the contour's `image_from_plane` homography when it
-//! has one, else pixels times `metres_per_pixel`), resamples the boundary to
+//! has one, else pixels times `metres_per_pixel`), then into the object frame at the object's
+//! declared pose (`[world.object]` `position_m`, `yaw_rad`: the object rests there until it is
+//! grasped), resamples the boundary to
 //! `boundary_points` samples, synthesises the three-finger grasp of highest quality, plans the
 //! regrasp to the configured `goal` (if any) and publishes the plan. The plan is made once;
 //! later contours are drained and ignored. The plan's current step and current contacts then
@@ -19,7 +21,7 @@ use std::time::Duration;
 
 use dexpipe_runtime::{Transport, TransportError, Waiter, Woken};
 use dexpipe_world::geometry::Homography;
-use dexpipe_world::{InvalidSetting, World};
+use dexpipe_world::{InvalidSetting, World, WorldObject};
 use ipc_types::{
     Contour, ContourStatus, ControlCommand, GraspPlan, MsgHeader, PlanContact, ProcessState,
     RegraspStep, HEARTBEAT_PERIOD, MAX_CONTACTS, MAX_REGRASP_STEPS,
@@ -159,6 +161,8 @@ pub struct PlannerNode {
     settings: PlannerSettings,
     /// The world object's friction coefficient: the plan's `mu`.
     mu: f64,
+    /// The object and its pose at rest.
+    world_object: WorldObject,
     stage: Stage,
     warned_pixels: bool,
     warned_progress: bool,
@@ -175,6 +179,7 @@ impl PlannerNode {
         Ok(Self {
             settings,
             mu,
+            world_object: world.object.clone(),
             stage: Stage::Waiting("waiting for the first contour".to_string()),
             warned_pixels: false,
             warned_progress: false,
@@ -259,7 +264,7 @@ impl PlannerNode {
         contour_seq: u64,
         origin_stamp_ns: u64,
     ) -> Result<(), String> {
-        let plane = match image_from_plane {
+        let plane: Vec<[f64; 2]> = match image_from_plane {
             Some(h) => {
                 plane_from_image(&Homography::from(*h), points_px).map_err(|e| e.to_string())?
             }
@@ -271,7 +276,13 @@ impl PlannerNode {
                     .collect()
             }
         };
-        let boundary = Boundary::from_contour(&plane, self.settings.boundary_points, None)
+        // The plan is made in the object frame (what the hand's pre-shapes and the allocator
+        // read): the first contour sees the object at rest at its declared pose.
+        let object: Vec<[f64; 2]> = plane
+            .iter()
+            .map(|&p| self.world_object.object_from_plane(p))
+            .collect();
+        let boundary = Boundary::from_contour(&object, self.settings.boundary_points, None)
             .map_err(|e| e.to_string())?;
         let planner = RegraspPlanner::new(boundary, self.mu).map_err(|e| e.to_string())?;
         let Some(grasp) = planner.synthesize_grasp() else {

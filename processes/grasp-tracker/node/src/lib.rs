@@ -14,7 +14,7 @@
 
 use dexpipe_runtime::{CycleTimer, Transport, TransportError, Waiter, Woken};
 use dexpipe_world::geometry::Homography;
-use dexpipe_world::{InvalidSetting, Model};
+use dexpipe_world::{InvalidSetting, Model, WorldObject};
 use ipc_types::{
     Contour, ContourStatus, GraspPlan, ProcessState, TrackMethod, TrackStatus, TrackedGrasp,
     HEARTBEAT_PERIOD, MAX_CONTACTS,
@@ -116,6 +116,8 @@ pub struct TrackerNode {
     settings: TrackerNodeSettings,
     /// The hand's fingers: the grasp's.
     fingers: usize,
+    /// The object and its pose at rest (the plan's contacts are in its frame).
+    world_object: WorldObject,
     tracker: GraspTracker,
     plan: Option<GraspPlan>,
     /// The plan contacts the tracked grasp was seeded from.
@@ -133,6 +135,7 @@ impl TrackerNode {
             tracker: GraspTracker::new(settings.tracker(model))?,
             settings,
             fingers: model.hand.fingers,
+            world_object: model.world.object.clone(),
             plan: None,
             seeded_from: None,
             points: Vec::new(),
@@ -263,7 +266,10 @@ impl TrackerNode {
         let mut points = [[0.0; 2]; MAX_CONTACTS];
         let n = self.fingers.min(MAX_CONTACTS);
         for (slot, &[x, y, _]) in points.iter_mut().zip(&contacts[..n]) {
-            *slot = image_from_plane.apply([x, y]).ok()?;
+            // The plan's contacts are in the object frame; the view maps the world plane.
+            *slot = image_from_plane
+                .apply(self.world_object.plane_from_object([x, y]))
+                .ok()?;
         }
         let grasp = Grasp::new(&points[..n], GraspKind::Squeezing).ok()?;
         match self.tracker.start_from(&self.points, &grasp) {
