@@ -1,0 +1,107 @@
+//! The physical grasp closed through the whole pipeline (issue: "the object must be able to
+//! fall"): the shipped `config/pipeline.toml` holds the thesis ellipse through the planner's
+//! regrasp path, every step completed in order, and the same run on an object more slippery
+//! than the model (the plant's friction coefficient half the world's, which the allocator's
+//! margin does not cover) fails with the slip reported.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use dexpipe_tests::{leftovers, serial, unique_prefix, Scratch, Supervisor};
+
+fn pipeline_toml() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/pipeline.toml")
+}
+
+/// Runs `config` to its end (recording into the scratch directory); returns the exit code, the supervisor's output and
+/// the log directory.
+fn run(config: &Path, scratch: &Scratch, name: &str) -> (i32, String, PathBuf) {
+    let prefix = unique_prefix(name);
+    let logs = scratch.path.join("logs");
+    let rrd = scratch.path.join(format!("{name}.rrd"));
+    let mut sup = Supervisor::start(&[
+        "run",
+        config.to_str().expect("path"),
+        "--prefix",
+        &prefix,
+        "--log-dir",
+        logs.to_str().expect("path"),
+        "--record",
+        rrd.to_str().expect("path"),
+    ]);
+    let code = sup.wait_exit(Duration::from_secs(180));
+    let output = sup.output();
+    assert!(
+        leftovers(&prefix).is_empty(),
+        "left {:?}",
+        leftovers(&prefix)
+    );
+    (code, output, logs)
+}
+
+/// The number in "regrasp [..] -> [..]: N moves" of the planner's log.
+fn planned_moves(planner_log: &str) -> usize {
+    planner_log
+        .lines()
+        .find_map(|l| {
+            let rest = l.split("regrasp [").nth(1)?;
+            let count = rest.split(": ").nth(1)?.split(' ').next()?;
+            count.parse().ok()
+        })
+        .unwrap_or_else(|| panic!("no regrasp plan in the planner's log:\n{planner_log}"))
+}
+
+#[test]
+fn the_default_pipeline_holds_the_ellipse_through_its_regrasp_path() {
+    let _serial = serial();
+    let scratch = Scratch::new("grasp_default");
+    let (code, output, logs) = run(&pipeline_toml(), &scratch, "grasp_default");
+    assert_eq!(code, 0, "{output}");
+    assert!(output.contains("object held at the end"), "{output}");
+    let planner = std::fs::read_to_string(logs.join("grasp-planner.log")).expect("planner log");
+    let moves = planned_moves(&planner);
+    assert!(moves > 0, "the default run has a regrasp path");
+    assert!(
+        output.contains(&format!("regrasp steps completed: {moves}\n")),
+        "{moves} steps planned:\n{output}"
+    );
+    // In order: the planner saw each step reached once, 1, 2, .., moves.
+    let reached: Vec<usize> = planner
+        .lines()
+        .filter_map(|l| {
+            let rest = l.split("regrasp step ").nth(1)?;
+            rest.split(' ').next()?.parse().ok()
+        })
+        .collect();
+    assert_eq!(reached, (1..=moves).collect::<Vec<_>>(), "{planner}");
+    for phase in ["pre-shape", "close", "hold", "regrasp"] {
+        assert!(output.contains(phase), "phase {phase} missing:\n{output}");
+    }
+}
+
+#[test]
+fn an_object_more_slippery_than_modelled_slips_and_fails_the_run() {
+    let _serial = serial();
+    let scratch = Scratch::new("grasp_slippery");
+    let text = std::fs::read_to_string(pipeline_toml()).expect("pipeline.toml");
+    let doc: toml::Table = text.parse().expect("TOML");
+    let mu = doc["world"]["object"]["friction_coefficient"]
+        .as_float()
+        .expect("mu");
+    let config = scratch.write(
+        "slippery.toml",
+        &format!(
+            "{text}\n[processes.plant-simulator.settings.world_override]\n\
+             friction_coefficient = {}\n",
+            mu / 2.0
+        ),
+    );
+    let (code, output, _) = run(&config, &scratch, "grasp_slippery");
+    assert_eq!(code, 1, "{output}");
+    assert!(
+        output.contains("(pipeline.require_held)")
+            && (output.contains("slipp") || output.contains("dropped at t =")),
+        "{output}"
+    );
+    assert!(output.contains("sliding") || output.contains("moved"), "{output}");
+}
