@@ -96,6 +96,22 @@ impl RigidObject {
         sub(p_object_m, self.centroid_object_m)
     }
 
+    /// Where the ray from the centroid along the unit vector `direction_world` leaves the
+    /// boundary for the last time (its outermost crossing), world, m.
+    pub(crate) fn ray_exit_world_m(&self, direction_world: Vec2) -> Option<Vec2> {
+        let rot = Rot2::new(self.theta_rad);
+        let u = rot.apply_inverse(direction_world);
+        // From a point outside the polygon back toward the centroid: the first entry.
+        let far = 2.0 * self.polygon.radius_m() + 1.0;
+        let o = scale(u, far);
+        let d = scale(u, -1.0);
+        let entry = self.polygon.nearest_entry(o, d, 0.0)?;
+        Some(add(
+            self.centroid_world_m,
+            rot.apply(add(o, scale(d, entry.lambda_m))),
+        ))
+    }
+
     /// Advances by `h` seconds under `force_n` (world, at the centroid, gravity excluded),
     /// `torque_nm` about the centroid, and `gravity_m_per_s2`.
     pub(crate) fn integrate(

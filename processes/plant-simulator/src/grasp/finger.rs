@@ -9,13 +9,17 @@
 //! retracted by a stand-off with zero velocity; from then on it closes along the axis under
 //! the actuator force command. Its position `s` is measured along the axis from the axis
 //! origin (the planned contact point), positive inward.
+//!
+//! A slide moves the axis to a new pre-shape at the same bounded speeds without lifting: the
+//! finger stays under its actuator command and in contact, and the plant shifts the tip along
+//! the moving axis so that its penetration stays what it was (see [`super::plant`]).
 
 use super::body::RigidObject;
 use super::error::{invalid, non_negative, positive, GraspError};
 use super::friction::TangentialModel;
 use super::polygon::AxisHint;
 use super::pose::{cross, dot, finite, norm, sub, Pose2, Rot2, Vec2};
-use crate::{ContactKind, ContactModel};
+use crate::contact::{ContactKind, ContactModel};
 
 /// How far a planned contact point may lie from the boundary, m.
 pub const BOUNDARY_TOLERANCE_M: f64 = 1e-3;
@@ -109,14 +113,16 @@ impl PreShape {
     }
 }
 
-/// How a finger moves to a new pre-shape.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// How a finger moves to a new pre-shape (or slides); also the plant's settings table
+/// `[preshape]`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct PreShapeMotion {
-    /// Largest speed of the axis origin and of the tip along it, m/s (> 0).
+    /// Largest speed of the axis origin and of the tip along it, m/s (> 0, default 0.1).
     pub speed_m_per_s: f64,
-    /// Largest turning rate of the axis, rad/s (> 0).
+    /// Largest turning rate of the axis, rad/s (> 0, default 2).
     pub angular_speed_rad_per_s: f64,
-    /// How far outside the planned point the tip arrives, m (>= 0).
+    /// How far outside the planned point the tip arrives, m (>= 0, default 0.002).
     pub standoff_m: f64,
 }
 
@@ -131,13 +137,14 @@ impl Default for PreShapeMotion {
 }
 
 impl PreShapeMotion {
-    pub(crate) fn validate(&self) -> Result<(), GraspError> {
-        positive("preshape_motion.speed_m_per_s", self.speed_m_per_s)?;
+    /// Both speeds finite and positive, the stand-off finite and non-negative.
+    pub fn validate(&self) -> Result<(), GraspError> {
+        positive("preshape.speed_m_per_s", self.speed_m_per_s)?;
         positive(
-            "preshape_motion.angular_speed_rad_per_s",
+            "preshape.angular_speed_rad_per_s",
             self.angular_speed_rad_per_s,
         )?;
-        non_negative("preshape_motion.standoff_m", self.standoff_m)
+        non_negative("preshape.standoff_m", self.standoff_m)
     }
 }
 
@@ -158,6 +165,33 @@ impl ClosingAxis {
             direction_world: world_from_object.rotate(preshape.inward_direction),
         }
     }
+}
+
+/// The axis a fraction `w` (0 to 1) of the way from `from` to `to`, turning by `turn_rad`:
+/// the origin on the straight line, the direction turned at a constant rate.
+fn axis_between(from: &ClosingAxis, to: &ClosingAxis, turn_rad: f64, w: f64) -> ClosingAxis {
+    let o0 = from.origin_world_m;
+    let o1 = to.origin_world_m;
+    ClosingAxis {
+        origin_world_m: [o0[0] + w * (o1[0] - o0[0]), o0[1] + w * (o1[1] - o0[1])],
+        direction_world: Rot2::new(w * turn_rad).apply(from.direction_world),
+    }
+}
+
+/// The signed angle from `from`'s direction to `to`'s, rad.
+fn turn_between(from: &ClosingAxis, to: &ClosingAxis) -> f64 {
+    let (d0, d1) = (from.direction_world, to.direction_world);
+    cross(d0, d1).atan2(dot(d0, d1))
+}
+
+/// A slide of the axis along the boundary in progress.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Slide {
+    from: ClosingAxis,
+    to: ClosingAxis,
+    turn_rad: f64,
+    elapsed_s: f64,
+    duration_s: f64,
 }
 
 /// A move to a new axis in progress.
@@ -183,6 +217,10 @@ pub(crate) struct FingerState {
     pub(crate) velocity_m_per_s: f64,
     /// A pre-shape move, while the finger is lifted clear of the object.
     pub(crate) transit: Option<Transit>,
+    /// A slide, while the finger keeps its contact.
+    pub(crate) slide: Option<Slide>,
+    /// Velocity of the axis origin while it slides, world, m/s (0 otherwise).
+    pub(crate) axis_velocity_m_per_s: Vec2,
     /// The friction anchor, a material point of the object relative to its centroid
     /// (object-frame axes); `None` out of contact.
     pub(crate) anchor_m: Option<Vec2>,
@@ -205,18 +243,23 @@ impl FingerState {
             position_m,
             velocity_m_per_s,
             transit: None,
+            slide: None,
+            axis_velocity_m_per_s: [0.0; 2],
             anchor_m: None,
             slip_m: 0.0,
             hint: AxisHint::default(),
         }
     }
 
-    /// Starts the move to `to`; the finger lets go of the object.
+    /// Whether a transit or a slide runs.
+    pub(crate) fn moving(&self) -> bool {
+        self.transit.is_some() || self.slide.is_some()
+    }
+
+    /// Starts the move to `to`; the finger lets go of the object (a slide in progress ends).
     pub(crate) fn start_transit(&mut self, to: ClosingAxis, motion: &PreShapeMotion) {
         let from = self.axis;
-        let d0 = from.direction_world;
-        let d1 = to.direction_world;
-        let turn_rad = cross(d0, d1).atan2(dot(d0, d1));
+        let turn_rad = turn_between(&from, &to);
         let to_position_m = -motion.standoff_m;
         let travel_m = norm(sub(to.origin_world_m, from.origin_world_m))
             .max((to_position_m - self.position_m).abs());
@@ -233,6 +276,48 @@ impl FingerState {
         });
         self.velocity_m_per_s = 0.0;
         self.anchor_m = None;
+        self.slide = None;
+        self.axis_velocity_m_per_s = [0.0; 2];
+    }
+
+    /// Starts the slide to `to` at the bounded speeds of `motion` (its stand-off does not
+    /// apply: the finger keeps its contact); a transit in progress ends where it is.
+    pub(crate) fn start_slide(&mut self, to: ClosingAxis, motion: &PreShapeMotion) {
+        let from = self.axis;
+        let turn_rad = turn_between(&from, &to);
+        let travel_m = norm(sub(to.origin_world_m, from.origin_world_m));
+        let duration_s =
+            (travel_m / motion.speed_m_per_s).max(turn_rad.abs() / motion.angular_speed_rad_per_s);
+        self.transit = None;
+        self.slide = Some(Slide {
+            from,
+            to,
+            turn_rad,
+            elapsed_s: 0.0,
+            duration_s,
+        });
+    }
+
+    /// Advances a slide by `h` seconds and returns the new axis (`None` if not sliding). The
+    /// caller shifts the tip along it to keep the penetration.
+    pub(crate) fn advance_slide(&mut self, h: f64) -> Option<ClosingAxis> {
+        let mut s = self.slide?;
+        s.elapsed_s += h;
+        let before = self.axis.origin_world_m;
+        if s.elapsed_s >= s.duration_s {
+            self.axis = s.to;
+            self.slide = None;
+        } else {
+            self.axis = axis_between(&s.from, &s.to, s.turn_rad, s.elapsed_s / s.duration_s);
+            self.slide = Some(s);
+        }
+        self.axis_velocity_m_per_s = if self.slide.is_some() {
+            let moved = sub(self.axis.origin_world_m, before);
+            [moved[0] / h, moved[1] / h]
+        } else {
+            [0.0; 2]
+        };
+        Some(self.axis)
     }
 
     /// Advances a move by `h` seconds (nothing if not moving).
@@ -249,12 +334,7 @@ impl FingerState {
             return;
         }
         let w = t.elapsed_s / t.duration_s;
-        let o0 = t.from.origin_world_m;
-        let o1 = t.to.origin_world_m;
-        self.axis = ClosingAxis {
-            origin_world_m: [o0[0] + w * (o1[0] - o0[0]), o0[1] + w * (o1[1] - o0[1])],
-            direction_world: Rot2::new(w * t.turn_rad).apply(t.from.direction_world),
-        };
+        self.axis = axis_between(&t.from, &t.to, t.turn_rad, w);
         self.position_m = t.from_position_m + w * (t.to_position_m - t.from_position_m);
         self.transit = Some(t);
     }

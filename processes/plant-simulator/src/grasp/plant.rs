@@ -14,6 +14,15 @@
 //! 3. Friction: the regularised Coulomb law of [`super::friction`] along the edge's tangent.
 //! 4. The object receives the contact force at the contact point; the finger, the reaction's
 //!    component along its axis (which is also what its force sensor reads).
+//! 5. A sliding finger's axis advances along its slide, and its tip is shifted along the new
+//!    axis by the change of `lambda` (where the axis enters the boundary), so the penetration
+//!    `s - lambda` stays what it was: the finger keeps pressing under its command while its
+//!    contact point moves along the boundary, and friction drags the object with at most
+//!    `mu f_n` (the axis's own velocity enters the friction's stretch rate).
+//!
+//! Support: a supported object (on its fixture or table) is kinematic and at rest. Contact
+//! forces are computed and the fingers react to them, but the body is not integrated and the
+//! verdict stays Free; [`GraspPlant::release_support`] frees it and establishes the grasp.
 //!
 //! Sub-step count: semi-implicit Euler on `M x'' = -B x' - K x` is stable when
 //! `h lambda_B + h^2 lambda_K / 2 < 2` for the largest eigenvalues of `M^-1 B` and `M^-1 K`.
@@ -81,14 +90,17 @@ pub struct GraspPlantConfig {
     /// Verdict thresholds.
     pub verdict: VerdictConfig,
     /// The grasp is established by itself the first time this many contacts push on the
-    /// object (0: only by [`GraspPlant::establish_grasp`]).
+    /// unsupported object (0: only by [`GraspPlant::establish_grasp`]).
     pub establish_min_contacts: usize,
+    /// The object starts on its support: at rest, not integrated, until
+    /// [`GraspPlant::release_support`].
+    pub supported: bool,
 }
 
 impl GraspPlantConfig {
     /// `object` and `fingers` with mu = 0.3, gravity 9.81 m/s^2 along -y, 1 kHz, at least
     /// 10 sub-steps, default pre-shape motion and verdict, no external wrench, established
-    /// by two loaded contacts.
+    /// by two loaded contacts, unsupported.
     pub fn new(object: ObjectSpec, fingers: Vec<FingerSpec>) -> Self {
         Self {
             object,
@@ -101,6 +113,7 @@ impl GraspPlantConfig {
             external_wrench: WrenchSchedule::none(),
             verdict: VerdictConfig::default(),
             establish_min_contacts: 2,
+            supported: false,
         }
     }
 }
@@ -109,7 +122,8 @@ impl GraspPlantConfig {
 /// finger senses: its position, velocity and `axial_force_n`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactTruth {
-    /// The finger is moving to a pre-shape (lifted clear of the object).
+    /// The finger's axis is moving: to a pre-shape (lifted clear of the object) or along a
+    /// slide (in contact).
     pub moving: bool,
     /// The tip is inside the object.
     pub in_contact: bool,
@@ -142,7 +156,7 @@ pub struct ContactTruth {
 impl ContactTruth {
     fn free(f: &FingerState) -> Self {
         Self {
-            moving: f.transit.is_some(),
+            moving: f.moving(),
             in_contact: false,
             penetration_m: 0.0,
             normal_force_n: 0.0,
@@ -199,6 +213,8 @@ struct ContactEval {
     slip_m: f64,
     /// Where the axis crossed the boundary.
     hint: AxisHint,
+    /// `lambda` of the pressed entry, m (`None` out of contact).
+    lambda_m: Option<f64>,
 }
 
 /// The physical grasp plant.
@@ -214,6 +230,7 @@ pub struct GraspPlant {
     external_wrench: WrenchSchedule,
     monitor: GraspMonitor,
     establish_min_contacts: usize,
+    supported: bool,
     periods: u64,
     /// The contacts evaluated at the current state.
     now: [Option<ContactEval>; MAX_FINGERS],
@@ -222,7 +239,11 @@ pub struct GraspPlant {
 impl GraspPlant {
     /// Validates `config` and builds the plant at time 0.
     pub fn new(config: GraspPlantConfig) -> Result<Self, GraspError> {
-        let object = RigidObject::new(&config.object)?;
+        let mut object = RigidObject::new(&config.object)?;
+        if config.supported {
+            object.velocity_m_per_s = [0.0; 2];
+            object.omega_rad_per_s = 0.0;
+        }
         if config.fingers.len() > MAX_FINGERS {
             return Err(GraspError::TooManyFingers {
                 count: config.fingers.len(),
@@ -279,6 +300,7 @@ impl GraspPlant {
             external_wrench: config.external_wrench,
             monitor: GraspMonitor::new(config.verdict),
             establish_min_contacts: config.establish_min_contacts,
+            supported: config.supported,
             periods: 0,
             now: [None; MAX_FINGERS],
         };
@@ -327,6 +349,12 @@ impl GraspPlant {
         &self.monitor
     }
 
+    /// Whether `finger`'s axis is moving (to a pre-shape or along a slide); false for a
+    /// finger that does not exist.
+    pub fn is_moving(&self, finger: usize) -> bool {
+        self.fingers.get(finger).is_some_and(|f| f.moving())
+    }
+
     /// One finger's contact now.
     pub fn contact(&self, finger: usize) -> Option<ContactTruth> {
         self.now.get(finger).copied().flatten().map(|e| e.truth)
@@ -348,10 +376,36 @@ impl GraspPlant {
         }
     }
 
+    /// Whether the object is still on its support.
+    pub fn is_supported(&self) -> bool {
+        self.supported
+    }
+
+    /// Takes the object off its support (the arm lifts it): from now on it moves under the
+    /// contacts and gravity, and the grasp is established now. Nothing if already free.
+    pub fn release_support(&mut self) {
+        if self.supported {
+            self.supported = false;
+            self.establish_grasp();
+        }
+    }
+
     /// Establishes the grasp now: the object's present pose becomes the verdict's reference.
     pub fn establish_grasp(&mut self) {
         let sample = self.sample();
         self.monitor.establish(&sample);
+    }
+
+    /// Checks that `preshape` is one `finger` could be sent to (or slid to): within
+    /// [`super::finger::BOUNDARY_TOLERANCE_M`] of the boundary, its direction a unit vector
+    /// into the object there.
+    pub fn check_preshape(&self, finger: usize, preshape: &PreShape) -> Result<(), GraspError> {
+        if finger >= self.fingers.len() {
+            return Err(GraspError::RejectedCommand {
+                reason: "no such finger",
+            });
+        }
+        preshape.validate(&self.object, finger)
     }
 
     /// Sends `finger` to `preshape` (object frame, mapped to the world at the object's pose
@@ -362,16 +416,29 @@ impl GraspPlant {
                 reason: "no such finger",
             });
         }
-        preshape.validate(&self.object, finger)?;
+        self.check_preshape(finger, preshape)?;
         let to = ClosingAxis::from_preshape(&self.object.world_from_object(), preshape);
         self.fingers[finger].start_transit(to, &self.preshape_motion);
         self.refresh();
         Ok(())
     }
 
+    /// Slides `finger`'s axis from where it is to `preshape`'s (object frame, mapped to the
+    /// world at the object's pose now) at the bounded speeds, without lifting: the finger
+    /// stays under its actuator command, its penetration is kept as the axis moves (module
+    /// doc, 5.) and its contact keeps acting. While it slides, its contact's sliding does not
+    /// count in the verdict (it is commanded).
+    pub fn slide(&mut self, finger: usize, preshape: &PreShape) -> Result<(), GraspError> {
+        self.check_preshape(finger, preshape)?;
+        let to = ClosingAxis::from_preshape(&self.object.world_from_object(), preshape);
+        self.fingers[finger].start_slide(to, &self.preshape_motion);
+        self.refresh();
+        Ok(())
+    }
+
     /// Advances one control period with the actuator forces `actuator_force_n` (N, one per
     /// finger, along each closing axis, inward positive) held constant over it. A finger
-    /// moving to a pre-shape ignores its command.
+    /// moving to a pre-shape ignores its command; a sliding one follows it.
     pub fn step(&mut self, actuator_force_n: &[f64]) -> Result<(), GraspError> {
         if actuator_force_n.len() != self.fingers.len() {
             return Err(GraspError::RejectedCommand {
@@ -389,6 +456,9 @@ impl GraspPlant {
             if k > 0 {
                 self.refresh();
             }
+            let rot = Rot2::new(self.object.theta_rad);
+            let centroid_m = self.object.centroid_world_m;
+            let polygon = &self.object.polygon;
             let [fx, fy, tz] = self.external_wrench.at(t0 + f64::from(k) * h);
             let mut force_n = [fx, fy];
             let mut torque_nm = tz;
@@ -404,12 +474,25 @@ impl GraspPlant {
                         finger.anchor_m = e.anchor_m;
                         finger.slip_m += e.slip_m;
                         finger.integrate(h, *u, e.truth.axial_force_n);
+                        if let Some(axis) = finger.advance_slide(h) {
+                            // Keep the penetration: shift the tip by the change of lambda.
+                            let entry = e.lambda_m.and_then(|lambda_m| {
+                                let o = rot.apply_inverse(sub(axis.origin_world_m, centroid_m));
+                                let d = rot.apply_inverse(axis.direction_world);
+                                polygon
+                                    .nearest_entry(o, d, lambda_m)
+                                    .map(|c| c.lambda_m - lambda_m)
+                            });
+                            finger.position_m += entry.unwrap_or(0.0);
+                        }
                     }
                     _ => finger.advance_transit(h),
                 }
             }
-            self.object
-                .integrate(h, force_n, torque_nm, self.gravity_m_per_s2);
+            if !self.supported {
+                self.object
+                    .integrate(h, force_n, torque_nm, self.gravity_m_per_s2);
+            }
         }
         self.periods += 1;
         self.refresh();
@@ -433,21 +516,32 @@ impl GraspPlant {
     }
 
     fn sample(&self) -> MotionSample {
-        let contacts = self.now.iter().flatten();
         MotionSample {
             time_s: self.time_s(),
             centroid_world_m: self.object.centroid_world_m,
             theta_rad: self.object.theta_rad,
-            loaded_contacts: contacts
-                .clone()
+            loaded_contacts: self
+                .now
+                .iter()
+                .flatten()
                 .filter(|e| e.truth.normal_force_n > 0.0)
                 .count(),
-            sliding_contacts: contacts.filter(|e| e.truth.sliding).count(),
+            // A commanded slide slides on purpose.
+            sliding_contacts: self
+                .now
+                .iter()
+                .zip(&self.fingers)
+                .filter(|(e, f)| f.slide.is_none() && e.is_some_and(|e| e.truth.sliding))
+                .count(),
         }
     }
 
-    /// Establishes the grasp if its condition holds for the first time, then judges.
+    /// Establishes the grasp if its condition holds for the first time, then judges (nothing
+    /// while the object is supported: the verdict stays Free).
     fn judge(&mut self) {
+        if self.supported {
+            return;
+        }
         let sample = self.sample();
         if self.monitor.established_s().is_none()
             && self.establish_min_contacts > 0
@@ -468,6 +562,7 @@ impl GraspPlant {
             anchor_m: None,
             slip_m: 0.0,
             hint: AxisHint::default(),
+            lambda_m: None,
         };
         if f.transit.is_some() {
             return none;
@@ -496,7 +591,8 @@ impl GraspPlant {
         let stretch_m = f
             .anchor_m
             .map_or(0.0, |a| dot(sub(add(c, rot.apply(a)), x), t));
-        let stretch_rate = dot(sub(v_material, scale(d, lambda_rate)), t);
+        let contact_velocity = add(scale(d, lambda_rate), f.axis_velocity_m_per_s);
+        let stretch_rate = dot(sub(v_material, contact_velocity), t);
         let friction = regularised_coulomb(
             &f.params.tangential,
             self.friction_coefficient,
@@ -508,7 +604,7 @@ impl GraspPlant {
         let force_n = add(scale(n, normal_force_n), scale(t, friction.force_n));
         ContactEval {
             truth: ContactTruth {
-                moving: false,
+                moving: f.moving(),
                 in_contact: true,
                 penetration_m,
                 normal_force_n,
@@ -528,6 +624,7 @@ impl GraspPlant {
             anchor_m: Some(rot.apply_inverse(sub(anchor_world, c))),
             slip_m: (friction.stretch_m - stretch_m).abs(),
             hint,
+            lambda_m: Some(hit.lambda_m),
         }
     }
 }

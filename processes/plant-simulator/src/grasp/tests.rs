@@ -271,11 +271,11 @@ fn an_external_force_ramp_slips_when_it_reaches_the_friction_capacity() {
     s.external_wrench = WrenchSchedule::new(vec![
         WrenchKeyframe {
             time_s: 0.0,
-            world_wrench: [0.0, 0.0, 0.0],
+            wrench: [0.0, 0.0, 0.0],
         },
         WrenchKeyframe {
             time_s: 2.0,
-            world_wrench: [0.0, 2.0, 0.0],
+            wrench: [0.0, 2.0, 0.0],
         },
     ])
     .expect("schedule");
@@ -438,4 +438,128 @@ fn the_substep_count_follows_the_stability_bound() {
     soft.finger.contact.damping_ns_per_m = 1.0;
     soft.finger.tangential.damping_ns_per_m = 1.0;
     assert_eq!(grasp_plant(&soft).expect("plant").substeps(), 10);
+}
+
+/// The 4 cm box on its support with `fingers`, under gravity.
+fn supported_box(fingers: Vec<FingerSpec>) -> GraspPlant {
+    let mut config = GraspPlantConfig::new(object(rectangle(0.02, 0.02), 0.1), fingers);
+    config.supported = true;
+    GraspPlant::new(config).expect("plant")
+}
+
+#[test]
+fn a_supported_object_stays_put_under_pressing_fingers_and_is_free() {
+    // Two antipodal fingers pressed 0.1 mm in and pushing 1 N: two loaded contacts, which
+    // would establish the grasp on a free object.
+    let finger = |x: f64, d: f64| FingerSpec {
+        params: FingerParams::thesis_default(),
+        axis: ClosingAxis {
+            origin_world_m: [x, 0.0],
+            direction_world: [d, 0.0],
+        },
+        position_m: 1e-4,
+        velocity_m_per_s: 0.0,
+    };
+    let mut plant = supported_box(vec![finger(-0.02, 1.0), finger(0.02, -1.0)]);
+    let c0 = plant.truth().centroid_world_m;
+    for _ in 0..300 {
+        plant.step(&[1.0, 1.0]).expect("step");
+        let truth = plant.truth();
+        assert_eq!(truth.centroid_world_m, c0, "the support holds it");
+        assert_eq!(truth.verdict, Verdict::Free);
+        assert!(truth.contacts[0].expect("finger").normal_force_n > 0.0);
+    }
+    assert!(plant.monitor().established_s().is_none());
+    // The fingers react to the contact: force-balanced at 1 N each, 0.1 mm in.
+    let c = plant.contact(0).expect("finger");
+    assert!((c.axial_force_n - 1.0).abs() < 0.1, "{c:?}");
+}
+
+#[test]
+fn released_without_contact_the_object_falls_at_g_and_is_dropped() {
+    let retracted = FingerSpec {
+        params: FingerParams::thesis_default(),
+        axis: ClosingAxis {
+            origin_world_m: [-0.05, 0.0],
+            direction_world: [1.0, 0.0],
+        },
+        position_m: -0.01,
+        velocity_m_per_s: 0.0,
+    };
+    let mut plant = supported_box(vec![retracted]);
+    for _ in 0..100 {
+        plant.step(&[0.0]).expect("step");
+    }
+    let c0 = plant.truth().centroid_world_m;
+    assert_eq!(c0, [0.0, 0.0]);
+    assert_eq!(plant.verdict(), Verdict::Free);
+    let t0 = plant.time_s();
+    plant.release_support();
+    assert!(!plant.is_supported());
+    assert_eq!(plant.monitor().established_s(), Some(t0));
+    for _ in 0..100 {
+        plant.step(&[0.0]).expect("step");
+        let t = plant.time_s() - t0;
+        let c = plant.truth().centroid_world_m;
+        assert!((c[1] + 0.5 * G * t * t).abs() < 1e-9, "{c:?} at {t} s");
+        assert_eq!(c[0], 0.0);
+    }
+    assert_eq!(plant.verdict(), Verdict::Dropped);
+}
+
+/// The two-finger box of [`two_finger_box`] (mu = 0.5, slip threshold m g / (2 mu) = 0.98 N)
+/// at `force_n` per finger; finger 0 slides 5 mm up its face under the eq. 4.6 force
+/// controller. Returns the plant after 0.3 s and whether finger 0 slid at the cap and stayed
+/// in contact throughout.
+fn slide_on_the_box(force_n: f64) -> (GraspPlant, bool, bool) {
+    let scenario = two_finger_box(force_n, 0.5);
+    let mut plant = grasp_plant(&scenario).expect("plant");
+    let target = PreShape {
+        point_m: [-0.02, 0.005],
+        inward_direction: [1.0, 0.0],
+    };
+    plant.slide(0, &target).expect("a reachable pre-shape");
+    assert!(plant.is_moving(0) && plant.contact(0).expect("finger").moving);
+    let (mut slid, mut kept_contact) = (false, true);
+    let mut u = [0.0; 2];
+    for _ in 0..300 {
+        for (i, u) in u.iter_mut().enumerate() {
+            let measured = plant.contact(i).map_or(0.0, |t| t.axial_force_n);
+            *u = force_control_command(measured, force_n, scenario.force_gain);
+        }
+        plant.step(&u).expect("step");
+        let c = plant.contact(0).expect("finger");
+        slid |= c.moving && c.sliding;
+        kept_contact &= c.in_contact;
+    }
+    (plant, slid, kept_contact)
+}
+
+/// With two fingers the slider's friction at the cap, `mu f_n` up one face, leaves the other
+/// contact one tangential force for both the vertical balance and the torque: the object
+/// turns in the hand until the normal forces' couple balances (a few degrees on this 4 cm
+/// box, more than the 1 deg hold tolerance, so the verdict is Slipping), but it stays in the
+/// hand, far inside the drop limits.
+#[test]
+fn a_finger_slides_5_mm_along_its_face_keeping_contact_and_the_object_in_the_hand() {
+    let (plant, slid, kept_contact) = slide_on_the_box(3.0);
+    let c = plant.contact(0).expect("finger");
+    let truth = plant.truth();
+    eprintln!("slide at 3 N: {truth:?}");
+    assert!(slid, "the sliding contact was at the friction cap");
+    assert!(kept_contact, "it never lifted");
+    assert!(!c.moving, "the slide is over (5 mm at 0.1 m/s: 50 ms)");
+    assert_eq!(c.axis.origin_world_m, [-0.02, 0.005], "the axis reached the pre-shape");
+    // Force control kept the normal force through the slide.
+    assert!((c.normal_force_n - 3.0).abs() < 0.1, "{c:?}");
+    assert_ne!(truth.verdict, Verdict::Dropped);
+    assert!(truth.max_displacement_m < 5e-3, "{truth:?}");
+    assert!(truth.max_rotation_rad < 10f64.to_radians(), "{truth:?}");
+}
+
+#[test]
+fn the_same_slide_with_too_little_normal_force_drops_the_object() {
+    let (plant, _, _) = slide_on_the_box(0.3);
+    eprintln!("slide at 0.3 N: {:?}", plant.truth());
+    assert_eq!(plant.verdict(), Verdict::Dropped);
 }

@@ -30,38 +30,40 @@ pub enum Verdict {
     Dropped,
 }
 
-/// Thresholds of the verdict.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Thresholds of the verdict; also the plant's settings table `[verdict]`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct VerdictConfig {
-    /// Largest centroid displacement that still counts as held, m.
+    /// Largest centroid displacement that still counts as held, m (default 0.001).
     pub hold_tolerance_m: f64,
-    /// Largest rotation that still counts as held, rad.
-    pub hold_tolerance_rad: f64,
-    /// Displacement past which the object counts as dropped, m.
+    /// Largest rotation that still counts as held, deg (default 1).
+    pub hold_tolerance_deg: f64,
+    /// Displacement past which the object counts as dropped, m (default 0.02).
     pub drop_limit_m: f64,
-    /// Rotation past which the object counts as dropped, rad.
-    pub drop_limit_rad: f64,
+    /// Rotation past which the object counts as dropped, deg (default 20).
+    pub drop_limit_deg: f64,
 }
 
 impl Default for VerdictConfig {
     fn default() -> Self {
         Self {
             hold_tolerance_m: 1e-3,
-            hold_tolerance_rad: 1f64.to_radians(),
+            hold_tolerance_deg: 1.0,
             drop_limit_m: 20e-3,
-            drop_limit_rad: 20f64.to_radians(),
+            drop_limit_deg: 20.0,
         }
     }
 }
 
 impl VerdictConfig {
-    pub(crate) fn validate(&self) -> Result<(), GraspError> {
+    /// Every threshold finite and positive, each drop limit at least its hold tolerance.
+    pub fn validate(&self) -> Result<(), GraspError> {
         positive("verdict.hold_tolerance_m", self.hold_tolerance_m)?;
-        positive("verdict.hold_tolerance_rad", self.hold_tolerance_rad)?;
+        positive("verdict.hold_tolerance_deg", self.hold_tolerance_deg)?;
         positive("verdict.drop_limit_m", self.drop_limit_m)?;
-        positive("verdict.drop_limit_rad", self.drop_limit_rad)?;
+        positive("verdict.drop_limit_deg", self.drop_limit_deg)?;
         if self.drop_limit_m < self.hold_tolerance_m
-            || self.drop_limit_rad < self.hold_tolerance_rad
+            || self.drop_limit_deg < self.hold_tolerance_deg
         {
             return Err(super::error::invalid(
                 "verdict",
@@ -137,11 +139,11 @@ impl GraspMonitor {
         self.verdict = if self.verdict == Verdict::Dropped
             || sample.loaded_contacts == 0
             || displacement_m > c.drop_limit_m
-            || rotation_rad > c.drop_limit_rad
+            || rotation_rad > c.drop_limit_deg.to_radians()
         {
             Verdict::Dropped
         } else if displacement_m > c.hold_tolerance_m
-            || rotation_rad > c.hold_tolerance_rad
+            || rotation_rad > c.hold_tolerance_deg.to_radians()
             || sample.sliding_contacts > 0
         {
             Verdict::Slipping

@@ -4,13 +4,16 @@
 
 use super::error::{invalid, GraspError};
 
-/// One keyframe of the external wrench.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// One keyframe of the external wrench; also an entry of the plant's settings list
+/// `[[external_wrench]]`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct WrenchKeyframe {
     /// Simulated time, s.
     pub time_s: f64,
-    /// `[fx N, fy N, tz N m]` in the world frame, the force at the centroid.
-    pub world_wrench: [f64; 3],
+    /// `[fx N, fy N, tz N m]` in the world frame (like every wrench of this module), the
+    /// force at the centroid.
+    pub wrench: [f64; 3],
 }
 
 /// A piecewise-linear external wrench; empty means none.
@@ -29,7 +32,7 @@ impl WrenchSchedule {
     pub fn constant(world_wrench: [f64; 3]) -> Result<Self, GraspError> {
         Self::new(vec![WrenchKeyframe {
             time_s: 0.0,
-            world_wrench,
+            wrench: world_wrench,
         }])
     }
 
@@ -43,9 +46,9 @@ impl WrenchSchedule {
                     "must be finite",
                 ));
             }
-            if !k.world_wrench.iter().all(|w| w.is_finite()) {
+            if !k.wrench.iter().all(|w| w.is_finite()) {
                 return Err(invalid(
-                    format!("external_wrench[{i}].world_wrench"),
+                    format!("external_wrench[{i}].wrench"),
                     "must be finite",
                 ));
             }
@@ -69,15 +72,15 @@ impl WrenchSchedule {
         let k = &self.keyframes;
         match k.len() {
             0 => [0.0; 3],
-            _ if time_s <= k[0].time_s => k[0].world_wrench,
-            n if time_s >= k[n - 1].time_s => k[n - 1].world_wrench,
+            _ if time_s <= k[0].time_s => k[0].wrench,
+            n if time_s >= k[n - 1].time_s => k[n - 1].wrench,
             _ => {
                 // k[i - 1].time_s < time_s < k[i].time_s
                 let i = k.partition_point(|f| f.time_s <= time_s);
                 let (a, b) = (k[i - 1], k[i]);
                 let w = (time_s - a.time_s) / (b.time_s - a.time_s);
                 std::array::from_fn(|j| {
-                    a.world_wrench[j] + w * (b.world_wrench[j] - a.world_wrench[j])
+                    a.wrench[j] + w * (b.wrench[j] - a.wrench[j])
                 })
             }
         }
@@ -93,11 +96,11 @@ mod tests {
         let s = WrenchSchedule::new(vec![
             WrenchKeyframe {
                 time_s: 1.0,
-                world_wrench: [0.0, 2.0, -1.0],
+                wrench: [0.0, 2.0, -1.0],
             },
             WrenchKeyframe {
                 time_s: 3.0,
-                world_wrench: [4.0, 2.0, 1.0],
+                wrench: [4.0, 2.0, 1.0],
             },
         ])
         .expect("schedule");
@@ -112,7 +115,7 @@ mod tests {
     fn unordered_or_non_finite_keyframes_are_refused() {
         let k = |t: f64, w: f64| WrenchKeyframe {
             time_s: t,
-            world_wrench: [w, 0.0, 0.0],
+            wrench: [w, 0.0, 0.0],
         };
         assert!(WrenchSchedule::new(vec![k(1.0, 0.0), k(1.0, 1.0)]).is_err());
         assert!(WrenchSchedule::new(vec![k(0.0, f64::NAN)]).is_err());
