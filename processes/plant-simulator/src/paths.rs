@@ -1,4 +1,5 @@
-//! Scripted motions: the camera's approach toward the object and the object's orientation.
+//! The camera's scripted motion: its approach toward the object (the arm's, eye in hand). The
+//! object's pose is not scripted: it is the physics' ([`crate::grasp`]).
 
 use crate::PlantError;
 
@@ -61,7 +62,7 @@ fn check_times(times: impl Iterator<Item = f64>, field: &str) -> Result<(), Plan
         if !t.is_finite() || t < previous {
             return Err(PlantError::InvalidConfig {
                 field: format!("{field}[{i}].time_s"),
-                reason: "keyframe times must be finite and non-decreasing",
+                reason: "keyframe times must be finite and non-decreasing".into(),
             });
         }
         previous = t;
@@ -69,7 +70,7 @@ fn check_times(times: impl Iterator<Item = f64>, field: &str) -> Result<(), Plan
     if count == 0 {
         return Err(PlantError::InvalidConfig {
             field: field.to_string(),
-            reason: "needs at least one keyframe",
+            reason: "needs at least one keyframe".into(),
         });
     }
     Ok(())
@@ -86,7 +87,7 @@ impl CameraPath {
             {
                 return Err(PlantError::InvalidConfig {
                     field: format!("camera_path[{i}]"),
-                    reason: "pose values must be finite",
+                    reason: "pose values must be finite".into(),
                 });
             }
         }
@@ -157,100 +158,28 @@ impl CameraPath {
     }
 }
 
-/// One orientation of the object path.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ObjectKeyframe {
-    /// When the object has this orientation, s.
-    pub time_s: f64,
-    /// Rotation about the path's axis, rad.
-    pub angle_rad: f64,
-}
+#[cfg(test)]
+mod tests {
+    use super::*;
 
-/// The object's scripted orientation: a rotation about a fixed world axis through the
-/// object's position, eased between keyframes. Turning the held object moves gravity in the
-/// object frame, which is what the force allocator must follow (DESIGN.md, Hold).
-#[derive(Debug, Clone, PartialEq)]
-pub struct ObjectPath {
-    position_m: [f64; 3],
-    yaw_rad: f64,
-    axis: [f64; 3],
-    keyframes: Vec<ObjectKeyframe>,
-}
-
-impl ObjectPath {
-    /// A path about `axis` (any non-zero vector, normalised here, in the frame of the object
-    /// turned by `yaw_rad` about the world's z axis) through `position_m`.
-    pub fn new(
-        position_m: [f64; 3],
-        yaw_rad: f64,
-        axis: [f64; 3],
-        keyframes: Vec<ObjectKeyframe>,
-    ) -> Result<Self, PlantError> {
-        check_times(keyframes.iter().map(|k| k.time_s), "object_path")?;
-        let norm = axis.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if !(norm.is_finite() && norm > 0.0) {
-            return Err(PlantError::InvalidConfig {
-                field: "object_path.axis".into(),
-                reason: "must be a finite non-zero vector",
-            });
-        }
-        if !(position_m.iter().all(|v| v.is_finite())
-            && yaw_rad.is_finite()
-            && keyframes.iter().all(|k| k.angle_rad.is_finite()))
-        {
-            return Err(PlantError::InvalidConfig {
-                field: "object_path".into(),
-                reason: "position and angles must be finite",
-            });
-        }
-        Ok(Self {
-            position_m,
-            yaw_rad,
-            axis: [axis[0] / norm, axis[1] / norm, axis[2] / norm],
-            keyframes,
-        })
-    }
-
-    /// An object that never turns, at the world origin.
-    pub fn fixed() -> Self {
-        Self {
-            position_m: [0.0; 3],
-            yaw_rad: 0.0,
-            axis: [1.0, 0.0, 0.0],
-            keyframes: vec![ObjectKeyframe {
-                time_s: 0.0,
-                angle_rad: 0.0,
-            }],
-        }
-    }
-
-    /// The rotation angle at `time_s`, rad.
-    pub fn angle_rad(&self, time_s: f64) -> f64 {
-        let (a, b, s) = segment(&self.keyframes, |k| k.time_s, time_s);
-        a.angle_rad + (b.angle_rad - a.angle_rad) * s
-    }
-
-    /// `world_from_object` at `time_s`: the yaw about the world's z axis, then Rodrigues'
-    /// rotation about the axis.
-    pub fn world_from_object(&self, time_s: f64) -> Transform {
-        let (s, c) = self.angle_rad(time_s).sin_cos();
-        let [x, y, z] = self.axis;
-        let t = 1.0 - c;
-        let r = [
-            [t * x * x + c, t * x * y - s * z, t * x * z + s * y],
-            [t * x * y + s * z, t * y * y + c, t * y * z - s * x],
-            [t * x * z - s * y, t * y * z + s * x, t * z * z + c],
-        ];
-        let (sy, cy) = self.yaw_rad.sin_cos();
-        let yaw = [[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]];
-        let mut m = [[0.0; 4]; 4];
-        for i in 0..3 {
-            for j in 0..3 {
-                m[i][j] = (0..3).map(|k| yaw[i][k] * r[k][j]).sum();
-            }
-            m[i][3] = self.position_m[i];
-        }
-        m[3][3] = 1.0;
-        m
+    #[test]
+    fn the_camera_approach_is_eased_and_ends_at_the_pre_grasp_pose() {
+        let path =
+            CameraPath::straight_approach([0.0, 0.0, 0.5], [0.0, 0.0, 0.2], 2.0).expect("path");
+        let at = |t: f64| path.world_from_camera(t);
+        assert_eq!(at(-1.0)[2][3], 0.5);
+        assert!((at(1.0)[2][3] - 0.35).abs() < 1e-12);
+        assert_eq!(at(5.0)[2][3], 0.2);
+        assert_eq!(path.end_time_s(), 2.0);
+        // Optical axis (third column) points down.
+        assert_eq!(
+            [at(0.0)[0][2], at(0.0)[1][2], at(0.0)[2][2]],
+            [0.0, 0.0, -1.0]
+        );
+        // Eased: slow at both ends.
+        let early = at(0.0)[2][3] - at(0.1)[2][3];
+        let middle = at(0.95)[2][3] - at(1.05)[2][3];
+        assert!(early < 0.2 * middle);
+        assert!(CameraPath::new(vec![]).is_err());
     }
 }
