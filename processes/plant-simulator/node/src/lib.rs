@@ -1,9 +1,15 @@
-//! The plant-simulator process: the [`Plant`] on `control/command` and `plant/state`.
+//! The plant-simulator process: the [`HandPlant`] on `control/command` and `plant/state`.
 //!
-//! Every control period the node applies the `control/command`s received, in order (one that the
-//! subscriber drops as structurally invalid, e.g. a NaN actuator force, or that the plant
-//! rejects, e.g. a wrong finger count, is counted in `rejected_commands` and the last valid
-//! command stays applied), advances the simulation by one period and publishes `plant/state`.
+//! Every control period the node applies the `control/command`s received, in order: each
+//! finger's actuator force and mode, its pre-shape motion (a new `preshape_id` starts a Place
+//! or Slide to `preshape_point_m`/`preshape_direction`, object frame), the task phase (the
+//! first Ok command in Hold or Regrasp lifts the object off its support) and the safe status
+//! (the plant's own retract servo). A command the subscriber drops as structurally invalid
+//! (e.g. a NaN actuator force) or that the plant rejects (a wrong finger count, a pre-shape
+//! off the boundary) is counted in `rejected_commands` and the last valid command stays
+//! applied. The node then advances the simulation by one period and publishes `plant/state`:
+//! the noisy fingers with their reached pre-shape, motion and slip, the verdict, the
+//! object's pose from the physics and the grasp record.
 //!
 //! Pacing: with `realtime = true` a [`Waiter`] interval of `hand.control_period_s / speedup`
 //! drives the loop (`speedup = 1` is real time, `speedup = 10` runs simulated time ten times
@@ -17,24 +23,29 @@ use std::time::{Duration, Instant};
 use dexpipe_runtime::{Transport, TransportError, Waiter, Woken};
 use dexpipe_world::{InvalidSetting, Model};
 use ipc_types::{
-    ControlCommand, ControlMode, PlantState as PlantStateMsg, ProcessState, HEARTBEAT_PERIOD,
+    CommandStatus, ControlCommand, ControlMode, PlantState as PlantStateMsg, ProcessState,
+    TaskPhase, HEARTBEAT_PERIOD,
 };
 use serde::Deserialize;
 
+use plant_simulator::grasp::{
+    GraspError, PreShape, PreShapeMotion, Verdict, VerdictConfig, WrenchKeyframe,
+    WrenchSchedule, MAX_SUBSTEPS,
+};
 use plant_simulator::{
-    CameraKeyframe, CameraPath, ContactModel, FingerCommand, FingerConfig, FingerMode, GripConfig,
-    NoiseConfig, ObjectKeyframe, ObjectPath, ObjectStatus, Plant, PlantConfig, PlantError,
-    PlantState, PlantStatus, SafeRetract, MAX_FINGERS,
+    CameraKeyframe, CameraPath, FingerCommand, FingerMode, FingerMotion, HandPhase, HandPlant,
+    HandPlantConfig, NoiseConfig, PlantError, PlantState, PlantStatus, SafeRetract, MAX_FINGERS,
 };
 
 /// The process name: its node name and its heartbeat service `health/plant-simulator`.
 pub const PROCESS_NAME: &str = "plant-simulator";
 
-/// The fingers' initial state (`[initial]`): every finger starts here on its closing axis.
+/// The fingers' initial state (`[initial]`): every finger starts here on its initial closing
+/// axis.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct InitialSettings {
-    /// Position (surface at 0, penetration > 0), m.
+    /// Position along the axis from where it enters the object, inward positive, m.
     pub position_m: f64,
     /// Velocity, m/s.
     pub velocity_m_per_s: f64,
@@ -60,23 +71,6 @@ pub struct WorldOverride {
     pub friction_coefficient: Option<f64>,
     /// The true mass, kg.
     pub mass_kg: Option<f64>,
-}
-
-/// The held/slipping decision (`[grip]`); the friction coefficient, the mass and gravity are
-/// `[world]`'s (or `[world_override]`'s).
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct GripSettings {
-    /// Fingers in contact needed to hold.
-    pub min_contacts: usize,
-}
-
-impl Default for GripSettings {
-    fn default() -> Self {
-        Self {
-            min_contacts: GripConfig::default().min_contacts,
-        }
-    }
 }
 
 /// One camera keyframe (`[[camera.keyframes]]`).
@@ -121,41 +115,8 @@ impl Default for CameraSettings {
     }
 }
 
-/// One object keyframe (`[[object.keyframes]]`).
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ObjectKeyframeSettings {
-    /// When, s.
-    pub time_s: f64,
-    /// Rotation about the axis, rad.
-    pub angle_rad: f64,
-}
-
-/// The object's scripted orientation path (`[object]`), about `axis` through `[world]`'s
-/// object position.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ObjectSettings {
-    /// Rotation axis (non-zero).
-    pub axis: [f64; 3],
-    /// Orientation keyframes (at least one).
-    pub keyframes: Vec<ObjectKeyframeSettings>,
-}
-
-impl Default for ObjectSettings {
-    fn default() -> Self {
-        Self {
-            axis: [1.0, 0.0, 0.0],
-            keyframes: vec![ObjectKeyframeSettings {
-                time_s: 0.0,
-                angle_rad: 0.0,
-            }],
-        }
-    }
-}
-
-/// The retract servo of safe commands (`[safe_retract]`); unset gains scale with the largest
-/// finger mass m: `25 m` N/m and `10 m` N s/m.
+/// The retract servo of safe commands (`[safe_retract]`); unset gains scale with the finger
+/// mass m: `25 m` N/m and `10 m` N s/m.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct SafeRetractSettings {
@@ -166,9 +127,9 @@ pub struct SafeRetractSettings {
 }
 
 /// The settings of the process (`[processes.plant-simulator.settings]`); every key is
-/// optional. The fingers, their contact, the force sensor's noise and the control period are
-/// `[hand]`'s; the object's friction, mass, position and gravity are `[world]`'s, unless
-/// `[world_override]` says the real object differs.
+/// optional. The object's shape, friction, mass, pose and gravity are `[world]`'s (unless
+/// `[world_override]` says the real object differs); the fingers, their contact, the force
+/// sensor's noise and the control period are `[hand]`'s.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlantSettings {
@@ -176,18 +137,20 @@ pub struct PlantSettings {
     pub initial: InitialSettings,
     /// The other measurement noise and the seed (the force noise is `[hand]`'s).
     pub noise: NoiseConfig,
-    /// Integrator sub-steps per control period.
+    /// Fewest integrator sub-steps per control period (the stability bound may take more).
     pub substeps: u32,
     /// The camera approach.
     pub camera: CameraSettings,
-    /// The object's scripted orientation.
-    pub object: ObjectSettings,
-    /// The held/slipping decision.
-    pub grip: GripSettings,
     /// Where the real object differs from the world's model.
     pub world_override: WorldOverride,
     /// The retract servo of safe commands.
     pub safe_retract: SafeRetractSettings,
+    /// The verdict's thresholds.
+    pub verdict: VerdictConfig,
+    /// How fingers reach pre-shapes and slide.
+    pub preshape: PreShapeMotion,
+    /// External wrench keyframes on the object, world frame (none by default).
+    pub external_wrench: Vec<WrenchKeyframe>,
     /// Paced by the wall clock (else lockstep with the controller).
     pub realtime: bool,
     /// Simulated seconds per wall-clock second when `realtime`, (0, 1000].
@@ -201,44 +164,51 @@ impl Default for PlantSettings {
             noise: NoiseConfig::default(),
             substeps: 10,
             camera: CameraSettings::default(),
-            object: ObjectSettings::default(),
-            grip: GripSettings::default(),
             world_override: WorldOverride::default(),
             safe_retract: SafeRetractSettings::default(),
+            verdict: VerdictConfig::default(),
+            preshape: PreShapeMotion::default(),
+            external_wrench: Vec::new(),
             realtime: true,
             speedup: 1.0,
         }
     }
 }
 
+/// The setting a plant error is about.
 fn from_plant(e: PlantError) -> InvalidSetting {
     match e {
         PlantError::InvalidConfig { field, reason } => InvalidSetting::new(field, reason),
+        PlantError::Grasp(e) => from_grasp(e),
         other => InvalidSetting::new("settings", other.to_string()),
     }
 }
 
+/// The setting a physics error is about (its fields are named like the settings' keys).
+fn from_grasp(e: GraspError) -> InvalidSetting {
+    match &e {
+        GraspError::InvalidParameter { field, .. } => {
+            InvalidSetting::new(field.clone(), e.to_string())
+        }
+        _ => InvalidSetting::new("settings", e.to_string()),
+    }
+}
+
 impl PlantSettings {
-    /// Checks every key (by building the plant's configuration for `model`).
+    /// Checks every key (by building the plant for `model`).
     pub fn validate(&self, model: &Model) -> Result<(), InvalidSetting> {
-        let config = self.plant_config(model)?;
-        Plant::new(config).map(|_| ()).map_err(from_plant)
+        HandPlant::new(self.plant_config(model)?)
+            .map(|_| ())
+            .map_err(from_plant)
     }
 
-    /// The plant's configuration: `model`'s hand and object with these settings.
-    pub fn plant_config(&self, model: &Model) -> Result<PlantConfig, InvalidSetting> {
+    /// The plant's configuration: `model`'s object and hand with these settings.
+    pub fn plant_config(&self, model: &Model) -> Result<HandPlantConfig, InvalidSetting> {
         let err = |key: &str, reason: String| Err(InvalidSetting::new(key, reason));
-        let (hand, world) = (&model.hand, &model.world);
-        if hand.fingers > MAX_FINGERS {
-            return err(
-                "hand.fingers",
-                format!("{} must be at most {MAX_FINGERS}", hand.fingers),
-            );
-        }
         if !(self.speedup.is_finite() && self.speedup > 0.0 && self.speedup <= 1000.0) {
             return err("speedup", format!("{} must be in (0, 1000]", self.speedup));
         }
-        let period_s = hand.control_period_s;
+        let period_s = model.hand.control_period_s;
         if period_s / self.speedup < 1e-5 {
             return err(
                 "speedup",
@@ -248,16 +218,12 @@ impl PlantSettings {
                 ),
             );
         }
-        let finger = FingerConfig {
-            mass_kg: hand.finger_mass_kg,
-            contact: ContactModel {
-                stiffness_n_per_m: hand.contact_stiffness_n_per_m,
-                damping_ns_per_m: hand.contact_damping_ns_per_m,
-                kind: hand.contact,
-            },
-            initial_position_m: self.initial.position_m,
-            initial_velocity_m_per_s: self.initial.velocity_m_per_s,
-        };
+        if !(1..=MAX_SUBSTEPS).contains(&self.substeps) {
+            return err(
+                "substeps",
+                format!("{} must be in 1..={MAX_SUBSTEPS}", self.substeps),
+            );
+        }
         let camera_path = if self.camera.keyframes.is_empty() {
             if !(self.camera.approach_s.is_finite() && self.camera.approach_s >= 0.0) {
                 return err(
@@ -285,21 +251,6 @@ impl PlantSettings {
             )
         }
         .map_err(from_plant)?;
-        let [x_m, y_m] = world.object.position_m;
-        let object_path = ObjectPath::new(
-            [x_m, y_m, 0.0],
-            world.object.yaw_rad,
-            self.object.axis,
-            self.object
-                .keyframes
-                .iter()
-                .map(|k| ObjectKeyframe {
-                    time_s: k.time_s,
-                    angle_rad: k.angle_rad,
-                })
-                .collect(),
-        )
-        .map_err(from_plant)?;
         let over = &self.world_override;
         for (key, value) in [
             (
@@ -312,35 +263,40 @@ impl PlantSettings {
                 InvalidSetting::within(key, v, 0.0, 1e3)?;
             }
         }
-        Ok(PlantConfig {
-            fingers: vec![finger; hand.fingers],
-            period_s,
-            substeps: self.substeps,
-            noise: NoiseConfig {
-                force_sigma_n: hand.force_noise_sigma_n,
-                ..self.noise
-            },
-            camera_path,
-            object_path,
-            grip: GripConfig {
-                friction_coefficient: over
-                    .friction_coefficient
-                    .unwrap_or(world.object.friction_coefficient),
-                object_mass_kg: over.mass_kg.unwrap_or(world.object.mass_kg),
-                gravity_m_per_s2: world.gravity_norm_m_per_s2(),
-                min_contacts: self.grip.min_contacts,
-            },
-            safe_retract: SafeRetract {
-                stiffness_n_per_m: self
-                    .safe_retract
-                    .stiffness_n_per_m
-                    .unwrap_or(25.0 * hand.finger_mass_kg),
-                damping_ns_per_m: self
-                    .safe_retract
-                    .damping_ns_per_m
-                    .unwrap_or(10.0 * hand.finger_mass_kg),
-            },
-        })
+        self.verdict.validate().map_err(from_grasp)?;
+        self.preshape.validate().map_err(from_grasp)?;
+        let external_wrench =
+            WrenchSchedule::new(self.external_wrench.clone()).map_err(from_grasp)?;
+        let mut config = HandPlantConfig::from_model(model).map_err(from_plant)?;
+        if let Some(mu) = over.friction_coefficient {
+            config.friction_coefficient = mu;
+        }
+        if let Some(mass_kg) = over.mass_kg {
+            config.object.mass_kg = mass_kg;
+        }
+        let default_retract = config.safe_retract;
+        config.safe_retract = SafeRetract {
+            stiffness_n_per_m: self
+                .safe_retract
+                .stiffness_n_per_m
+                .unwrap_or(default_retract.stiffness_n_per_m),
+            damping_ns_per_m: self
+                .safe_retract
+                .damping_ns_per_m
+                .unwrap_or(default_retract.damping_ns_per_m),
+        };
+        config.min_substeps = self.substeps;
+        config.initial_position_m = self.initial.position_m;
+        config.initial_velocity_m_per_s = self.initial.velocity_m_per_s;
+        config.noise = NoiseConfig {
+            force_sigma_n: model.hand.force_noise_sigma_n,
+            ..self.noise
+        };
+        config.camera_path = camera_path;
+        config.verdict = self.verdict;
+        config.preshape_motion = self.preshape;
+        config.external_wrench = external_wrench;
+        Ok(config)
     }
 
     /// Wall-clock time between two steps of `period_s` when `realtime`.
@@ -352,28 +308,49 @@ impl PlantSettings {
 /// The node's logic without the transport: commands in, `plant/state` out.
 #[derive(Debug, Clone)]
 pub struct PlantNode {
-    plant: Plant,
-    period_s: f64,
+    plant: HandPlant,
     /// Commands the subscriber dropped as invalid (counted into `rejected_commands`).
     dropped_invalid: u64,
     /// The last command handed in was dropped or rejected and no valid one followed.
     last_rejected: bool,
 }
 
+/// The plant's command for one wire finger command.
+fn finger_command(f: &ipc_types::FingerCommand) -> FingerCommand {
+    FingerCommand {
+        actuator_force_n: f.actuator_force_n,
+        position_setpoint_m: f.position_setpoint_m,
+        mode: match ControlMode::from_wire(f.mode) {
+            Some(ControlMode::Position) => FingerMode::Position,
+            Some(ControlMode::Force) => FingerMode::Force,
+            Some(ControlMode::Off) | None => FingerMode::Off,
+        },
+        motion: match ipc_types::FingerMotion::from_wire(f.motion) {
+            Some(ipc_types::FingerMotion::Place) => FingerMotion::Place,
+            Some(ipc_types::FingerMotion::Slide) => FingerMotion::Slide,
+            Some(ipc_types::FingerMotion::Hold) | None => FingerMotion::Hold,
+        },
+        preshape_id: f.preshape_id,
+        preshape: PreShape {
+            point_m: f.preshape_point_m,
+            inward_direction: f.preshape_direction,
+        },
+    }
+}
+
 impl PlantNode {
     /// A node with validated `settings`, at simulated time 0.
     pub fn new(settings: &PlantSettings, model: &Model) -> Result<Self, InvalidSetting> {
-        let plant = Plant::new(settings.plant_config(model)?).map_err(from_plant)?;
+        let plant = HandPlant::new(settings.plant_config(model)?).map_err(from_plant)?;
         Ok(Self {
             plant,
-            period_s: model.hand.control_period_s,
             dropped_invalid: 0,
             last_rejected: false,
         })
     }
 
     /// The simulated plant.
-    pub fn plant(&self) -> &Plant {
+    pub fn plant(&self) -> &HandPlant {
         &self.plant
     }
 
@@ -387,24 +364,20 @@ impl PlantNode {
     }
 
     /// Applies a received (structurally valid) command; the plant rejects one that does not
-    /// fit it (wrong number of fingers, non-finite numbers) and keeps the last valid one.
+    /// fit it (wrong number of fingers, non-finite numbers, an unreachable pre-shape) and
+    /// keeps the last valid one.
     pub fn on_command(&mut self, command: &ControlCommand) -> Result<(), PlantError> {
         let n = (command.num_fingers as usize).min(MAX_FINGERS);
         let mut fingers = [FingerCommand::default(); MAX_FINGERS];
         for (out, f) in fingers.iter_mut().zip(&command.fingers[..n]) {
-            *out = FingerCommand {
-                actuator_force_n: f.actuator_force_n,
-                position_setpoint_m: f.position_setpoint_m,
-                mode: match ControlMode::from_wire(f.mode) {
-                    Some(ControlMode::Position) => FingerMode::Position,
-                    Some(ControlMode::Force) => FingerMode::Force,
-                    Some(ControlMode::Off) | None => FingerMode::Off,
-                },
-            };
+            *out = finger_command(f);
         }
-        let safe = ipc_types::CommandStatus::from_wire(command.status)
-            == Some(ipc_types::CommandStatus::Safe);
-        let result = self.plant.apply_command(&fingers[..n], safe);
+        let phase = match TaskPhase::from_wire(command.phase) {
+            Some(TaskPhase::Hold | TaskPhase::Regrasp) => HandPhase::Holding,
+            _ => HandPhase::NotHolding,
+        };
+        let safe = CommandStatus::from_wire(command.status) == Some(CommandStatus::Safe);
+        let result = self.plant.apply_command(&fingers[..n], phase, safe);
         self.last_rejected = result.is_err();
         result
     }
@@ -416,8 +389,8 @@ impl PlantNode {
 
     /// Advances one period and returns the state to publish.
     pub fn step(&mut self) -> PlantState {
-        // The period was validated, so the step cannot fail.
-        if let Err(e) = self.plant.step(self.period_s) {
+        // Only a diverged simulation fails a step (the physics says to report it).
+        if let Err(e) = self.plant.step() {
             log::error!("step failed: {e}");
         }
         let mut state = self.plant.state();
@@ -432,10 +405,11 @@ impl PlantNode {
     pub fn fill(state: &PlantState, msg: &mut PlantStateMsg) {
         msg.sim_time_ns = state.time_ns;
         msg.num_fingers = state.num_fingers as u32;
-        msg.object_status = match state.object_status {
-            ObjectStatus::Free => ipc_types::ObjectStatus::Free,
-            ObjectStatus::Held => ipc_types::ObjectStatus::Held,
-            ObjectStatus::Slipping => ipc_types::ObjectStatus::Slipping,
+        msg.object_status = match state.verdict {
+            Verdict::Free => ipc_types::ObjectStatus::Free,
+            Verdict::Held => ipc_types::ObjectStatus::Held,
+            Verdict::Slipping => ipc_types::ObjectStatus::Slipping,
+            Verdict::Dropped => ipc_types::ObjectStatus::Dropped,
         }
         .to_wire();
         msg.status = match state.status {
@@ -454,9 +428,16 @@ impl PlantNode {
             out.velocity_m_per_s = f.velocity_m_per_s;
             out.force_n = f.force_n;
             out.in_contact = u32::from(f.in_contact);
+            out.preshape_id = f.preshape_id;
+            out.moving = u32::from(f.moving);
+            out.sliding = u32::from(f.sliding);
+            out.tangential_force_n = f.tangential_force_n;
         }
         msg.world_from_camera = state.world_from_camera;
         msg.world_from_object = state.world_from_object;
+        msg.max_displacement_m = state.max_displacement_m;
+        msg.max_rotation_rad = state.max_rotation_rad;
+        msg.first_slip_ns = state.first_slip_ns.unwrap_or(0);
     }
 
     /// The state and status text for the heartbeat.
@@ -569,28 +550,36 @@ mod node_tests {
         s.validate(&Model::default()).expect("defaults are valid");
         assert!(toml::from_str::<PlantSettings>("speeedup = 2.0").is_err());
         assert!(toml::from_str::<PlantSettings>("[initial]\nposition = 1.0").is_err());
-        // The hand's facts are not the plant's keys.
+        // The hand's facts are not the plant's keys; the old scripted object is gone.
         assert!(toml::from_str::<PlantSettings>("[noise]\nforce_sigma_n = 0.5").is_err());
         assert!(toml::from_str::<PlantSettings>("contact = \"unilateral\"").is_err());
-        let s: PlantSettings =
-            toml::from_str("speedup = 4.0\n[noise]\nposition_sigma_m = 1e-5").expect("settings");
+        assert!(toml::from_str::<PlantSettings>("[object]\naxis = [1.0, 0.0, 0.0]").is_err());
+        assert!(toml::from_str::<PlantSettings>("[grip]\nmin_contacts = 2").is_err());
+        let s: PlantSettings = toml::from_str(
+            "speedup = 4.0\n\
+             [noise]\nposition_sigma_m = 1e-5\n\
+             [verdict]\nhold_tolerance_deg = 2.0\n\
+             [preshape]\nspeed_m_per_s = 0.05\n\
+             [[external_wrench]]\ntime_s = 0.5\nwrench = [0.0, -1.0, 0.0]",
+        )
+        .expect("settings");
         s.validate(&Model::default()).expect("valid");
         assert_eq!(s.tick(1e-3), Duration::from_micros(250));
         let mut model = Model::default();
         model.hand.force_noise_sigma_n = 0.5;
         model.world.object.friction_coefficient = 0.4;
-        let over: PlantSettings =
-            toml::from_str("[world_override]\nfriction_coefficient = 0.2").expect("override");
-        let config = over.plant_config(&model).expect("config");
+        let config = s.plant_config(&model).expect("config");
         assert_eq!(config.noise.force_sigma_n, 0.5);
-        assert_eq!(config.grip.friction_coefficient, 0.2);
-        assert_eq!(
-            s.plant_config(&model)
-                .expect("config")
-                .grip
-                .friction_coefficient,
-            0.4
-        );
+        assert_eq!(config.friction_coefficient, 0.4);
+        assert_eq!(config.verdict.hold_tolerance_deg, 2.0);
+        assert_eq!(config.preshape_motion.speed_m_per_s, 0.05);
+        assert_eq!(config.external_wrench.at(1.0), [0.0, -1.0, 0.0]);
+        let over: PlantSettings =
+            toml::from_str("[world_override]\nfriction_coefficient = 0.2\nmass_kg = 0.3")
+                .expect("override");
+        let config = over.plant_config(&model).expect("config");
+        assert_eq!(config.friction_coefficient, 0.2);
+        assert_eq!(config.object.mass_kg, 0.3);
     }
 
     #[test]
@@ -603,22 +592,38 @@ mod node_tests {
                 .key
         };
         assert_eq!(key("speedup = 0.0"), "speedup");
+        assert_eq!(key("substeps = 0"), "substeps");
         assert_eq!(key("[camera]\napproach_s = -1.0"), "camera.approach_s");
         assert_eq!(
             key("[world_override]\nmass_kg = -1.0"),
             "world_override.mass_kg"
         );
+        assert_eq!(
+            key("[verdict]\ndrop_limit_m = 0.0"),
+            "verdict.drop_limit_m"
+        );
+        assert_eq!(
+            key("[preshape]\nangular_speed_rad_per_s = -2.0"),
+            "preshape.angular_speed_rad_per_s"
+        );
+        assert_eq!(
+            key("[[external_wrench]]\ntime_s = 1.0\nwrench = [0.0, 0.0, 0.0]\n\
+                 [[external_wrench]]\ntime_s = 0.5\nwrench = [0.0, 0.0, 0.0]"),
+            "external_wrench[1].time_s"
+        );
+        assert_eq!(key("[initial]\nposition_m = inf"), "initial.position_m");
     }
 
     fn command(n: u32, force: f64) -> ControlCommand {
         let mut c = ControlCommand {
             num_fingers: n,
-            status: ipc_types::CommandStatus::Ok.to_wire(),
+            status: CommandStatus::Ok.to_wire(),
+            phase: TaskPhase::Close.to_wire(),
             ..ControlCommand::default()
         };
         for f in &mut c.fingers[..n as usize] {
             f.actuator_force_n = force;
-            f.mode = ControlMode::Position.to_wire();
+            f.mode = ControlMode::Force.to_wire();
         }
         c
     }
@@ -629,11 +634,20 @@ mod node_tests {
         node.on_command(&command(3, 2.0)).expect("valid");
         assert!(node.on_command(&command(2, 2.0)).is_err());
         assert!(node.on_command(&command(3, f64::NAN)).is_err());
+        let mut off = command(3, 2.0);
+        off.fingers[0].motion = ipc_types::FingerMotion::Place.to_wire();
+        off.fingers[0].preshape_id = 1;
+        off.fingers[0].preshape_point_m = [0.5, 0.0];
+        off.fingers[0].preshape_direction = [-1.0, 0.0];
+        assert!(matches!(
+            node.on_command(&off),
+            Err(PlantError::RejectedPreShape { finger: 0, .. })
+        ));
         node.on_invalid_commands(4);
-        assert_eq!(node.rejected_commands(), 6);
+        assert_eq!(node.rejected_commands(), 7);
         let state = node.step();
         assert_eq!(state.status, PlantStatus::Fault);
-        assert_eq!(state.rejected_commands, 6);
+        assert_eq!(state.rejected_commands, 7);
         let (applied, safe) = node.plant().applied_command();
         assert!(!safe);
         assert!(applied.iter().all(|f| f.actuator_force_n == 2.0));
@@ -642,9 +656,44 @@ mod node_tests {
         msg.header.seq = 1;
         msg.header.schema_version = ipc_types::SCHEMA_VERSION;
         msg.validate().expect("a valid message");
-        assert_eq!(msg.rejected_commands, 6);
+        assert_eq!(msg.rejected_commands, 7);
         assert_eq!(msg.num_fingers, 3);
+        assert_eq!(
+            msg.object_status,
+            ipc_types::ObjectStatus::Free.to_wire(),
+            "on its support"
+        );
         node.on_command(&command(3, 1.0)).expect("valid");
         assert_eq!(node.step().status, PlantStatus::Ok);
+    }
+
+    #[test]
+    fn a_pre_shape_and_the_hold_phase_reach_the_plant_and_its_state() {
+        let mut node = PlantNode::new(&PlantSettings::default(), &Model::default()).expect("node");
+        let mut c = command(3, 0.0);
+        // Finger 0 from the top of the thesis ellipse to its right side.
+        c.phase = TaskPhase::PreShape.to_wire();
+        c.fingers[0].motion = ipc_types::FingerMotion::Place.to_wire();
+        c.fingers[0].preshape_id = 5;
+        c.fingers[0].preshape_point_m = [0.02, 0.0];
+        c.fingers[0].preshape_direction = [-1.0, 0.0];
+        node.on_command(&c).expect("valid");
+        let mut msg = PlantStateMsg::default();
+        PlantNode::fill(&node.step(), &mut msg);
+        assert_eq!((msg.fingers[0].moving, msg.fingers[0].preshape_id), (1, 0));
+        for _ in 0..1000 {
+            node.step();
+        }
+        PlantNode::fill(&node.step(), &mut msg);
+        assert_eq!((msg.fingers[0].moving, msg.fingers[0].preshape_id), (0, 5));
+        assert!(node.plant().grasp().is_supported());
+        // Hold with no finger on the object: the arm lifts it and it falls out.
+        c.phase = TaskPhase::Hold.to_wire();
+        node.on_command(&c).expect("valid");
+        let state = node.step();
+        PlantNode::fill(&state, &mut msg);
+        assert_eq!(msg.object_status, ipc_types::ObjectStatus::Dropped.to_wire());
+        assert_eq!(msg.first_slip_ns, state.time_ns);
+        assert!(msg.world_from_object[1][3] < 0.0, "it fell");
     }
 }
