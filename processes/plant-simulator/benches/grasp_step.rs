@@ -1,7 +1,8 @@
 //! Cost of one physical-plant step: one 1 ms control period of `grasp::GraspPlant` (the
 //! object and three contacts, all sub-steps) on the thesis ellipse held by three fingers
-//! under the eq. 4.6 force controller, beside the peer in the same run: one period of the
-//! 1-D `Plant` (three fingers pressing a surface at x = 0, RK4, 10 sub-steps). The ellipse is
+//! under the eq. 4.6 force controller, and one period of the `HandPlant` built from the
+//! default model (the same ellipse as a 512-vertex polygon, three fingers placed on it and
+//! pressing, the support released), `step` and `state` (noise included). The ellipse is
 //! timed at 64 and 256 vertices: on a convex polygon the axis/boundary intersection re-checks
 //! the two edges it found last time, so the cost should not depend on the vertex count; the
 //! same ellipse with one vertex dented in (no longer convex) is scanned in full at every
@@ -14,8 +15,9 @@ use std::time::Instant;
 use plant_simulator::grasp::{
     force_control_command, grasp_plant, ContactSpec, GraspScenario, ObjectSpec, Pose2, Twist2,
 };
+use plant_simulator::grasp::{PreShape, Verdict};
 use plant_simulator::{
-    ContactKind, ContactModel, FingerCommand, FingerConfig, FingerMode, Plant, PlantConfig,
+    FingerCommand, FingerMode, FingerMotion, HandPhase, HandPlant, HandPlantConfig,
 };
 
 fn stats(name: &str, per_op_ns: &mut [f64]) {
@@ -109,30 +111,60 @@ fn main() {
             "the benchmarked grasp must stay held"
         );
     }
-    let finger = FingerConfig {
-        mass_kg: 1000.0,
-        contact: ContactModel {
-            stiffness_n_per_m: 1e4,
-            damping_ns_per_m: 300.0,
-            kind: ContactKind::Unilateral,
-        },
-        initial_position_m: 5e-4,
-        initial_velocity_m_per_s: 0.0,
-    };
-    let mut config = PlantConfig::single_finger(finger);
-    config.fingers = vec![finger; 3];
-    let mut plant = Plant::new(config).expect("plant");
-    let command = [FingerCommand {
-        actuator_force_n: 5.0,
-        position_setpoint_m: 0.0,
+    hand_plant_period();
+}
+
+/// The held thesis ellipse of the `HandPlant` tests: fingers placed on the waist (1.5 m g
+/// each) and under it (0.5 m g), closed, the support released; then `step` + `state`.
+fn hand_plant_period() {
+    let mut model = dexpipe_world::Model::default();
+    model.hand.finger_mass_kg = 1.0;
+    model.hand.force_noise_sigma_n = 0.01;
+    let mut plant =
+        HandPlant::new(HandPlantConfig::from_model(&model).expect("config")).expect("plant");
+    let w = 0.1 * 9.81;
+    let placed = |point_m, inward_direction, actuator_force_n| FingerCommand {
+        actuator_force_n,
         mode: FingerMode::Force,
-    }; 3];
-    plant.apply_command(&command, false).expect("command");
+        motion: FingerMotion::Place,
+        preshape_id: 1,
+        preshape: PreShape {
+            point_m,
+            inward_direction,
+        },
+        ..FingerCommand::default()
+    };
+    let commands = [
+        placed([0.02, 0.0], [-1.0, 0.0], 1.5 * w),
+        placed([-0.02, 0.0], [1.0, 0.0], 1.5 * w),
+        placed([0.0, -0.06], [0.0, 1.0], 0.5 * w),
+    ];
+    plant
+        .apply_command(&commands, HandPhase::NotHolding, false)
+        .expect("command");
+    for _ in 0..1000 {
+        plant.step().expect("step");
+    }
+    plant
+        .apply_command(&commands, HandPhase::Holding, false)
+        .expect("command");
+    for _ in 0..500 {
+        plant.step().expect("step");
+    }
+    let substeps = plant.grasp().substeps();
     let mut t = time(2000, 10, || {
-        plant.step(black_box(1e-3)).expect("step");
+        plant.step().expect("step");
+        black_box(plant.state());
     });
     stats(
-        "peer: 1-D plant period, 3 fingers at x = 0, RK4 x 10",
+        &format!("hand plant period (step + state), ellipse 512 vertices, 3 contacts, {substeps} sub-steps"),
         &mut t,
+    );
+    let state = plant.state();
+    assert!(state.fingers[..3].iter().all(|f| f.in_contact));
+    assert_eq!(
+        state.verdict,
+        Verdict::Held,
+        "the benchmarked grasp must stay held"
     );
 }

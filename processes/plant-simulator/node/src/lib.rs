@@ -29,8 +29,8 @@ use ipc_types::{
 use serde::Deserialize;
 
 use plant_simulator::grasp::{
-    GraspError, PreShape, PreShapeMotion, Verdict, VerdictConfig, WrenchKeyframe,
-    WrenchSchedule, MAX_SUBSTEPS,
+    GraspError, PreShape, PreShapeMotion, Verdict, VerdictConfig, WrenchKeyframe, WrenchSchedule,
+    MAX_SUBSTEPS,
 };
 use plant_simulator::{
     CameraKeyframe, CameraPath, FingerCommand, FingerMode, FingerMotion, HandPhase, HandPlant,
@@ -598,17 +598,16 @@ mod node_tests {
             key("[world_override]\nmass_kg = -1.0"),
             "world_override.mass_kg"
         );
-        assert_eq!(
-            key("[verdict]\ndrop_limit_m = 0.0"),
-            "verdict.drop_limit_m"
-        );
+        assert_eq!(key("[verdict]\ndrop_limit_m = 0.0"), "verdict.drop_limit_m");
         assert_eq!(
             key("[preshape]\nangular_speed_rad_per_s = -2.0"),
             "preshape.angular_speed_rad_per_s"
         );
         assert_eq!(
-            key("[[external_wrench]]\ntime_s = 1.0\nwrench = [0.0, 0.0, 0.0]\n\
-                 [[external_wrench]]\ntime_s = 0.5\nwrench = [0.0, 0.0, 0.0]"),
+            key(
+                "[[external_wrench]]\ntime_s = 1.0\nwrench = [0.0, 0.0, 0.0]\n\
+                 [[external_wrench]]\ntime_s = 0.5\nwrench = [0.0, 0.0, 0.0]"
+            ),
             "external_wrench[1].time_s"
         );
         assert_eq!(key("[initial]\nposition_m = inf"), "initial.position_m");
@@ -692,7 +691,10 @@ mod node_tests {
         node.on_command(&c).expect("valid");
         let state = node.step();
         PlantNode::fill(&state, &mut msg);
-        assert_eq!(msg.object_status, ipc_types::ObjectStatus::Dropped.to_wire());
+        assert_eq!(
+            msg.object_status,
+            ipc_types::ObjectStatus::Dropped.to_wire()
+        );
         assert_eq!(msg.first_slip_ns, state.time_ns);
         assert!(msg.world_from_object[1][3] < 0.0, "it fell");
     }

@@ -549,7 +549,11 @@ fn a_finger_slides_5_mm_along_its_face_keeping_contact_and_the_object_in_the_han
     assert!(slid, "the sliding contact was at the friction cap");
     assert!(kept_contact, "it never lifted");
     assert!(!c.moving, "the slide is over (5 mm at 0.1 m/s: 50 ms)");
-    assert_eq!(c.axis.origin_world_m, [-0.02, 0.005], "the axis reached the pre-shape");
+    assert_eq!(
+        c.axis.origin_world_m,
+        [-0.02, 0.005],
+        "the axis reached the pre-shape"
+    );
     // Force control kept the normal force through the slide.
     assert!((c.normal_force_n - 3.0).abs() < 0.1, "{c:?}");
     assert_ne!(truth.verdict, Verdict::Dropped);

@@ -79,9 +79,7 @@ impl WrenchSchedule {
                 let i = k.partition_point(|f| f.time_s <= time_s);
                 let (a, b) = (k[i - 1], k[i]);
                 let w = (time_s - a.time_s) / (b.time_s - a.time_s);
-                std::array::from_fn(|j| {
-                    a.wrench[j] + w * (b.wrench[j] - a.wrench[j])
-                })
+                std::array::from_fn(|j| a.wrench[j] + w * (b.wrench[j] - a.wrench[j]))
             }
         }
     }

@@ -99,7 +99,10 @@ fn bad_commands_are_rejected_counted_and_the_last_valid_one_kept() {
     assert_eq!(plant.rejected_commands(), 4);
     let (applied, safe) = plant.applied_command();
     assert!(!safe && applied.iter().all(|c| *c == push(2.0)));
-    assert!(plant.grasp().is_supported(), "a rejected Hold releases nothing");
+    assert!(
+        plant.grasp().is_supported(),
+        "a rejected Hold releases nothing"
+    );
     let state = plant.state();
     assert_eq!(state.status, PlantStatus::Fault);
     assert_eq!(state.rejected_commands, 4);
@@ -128,7 +131,10 @@ fn a_safe_command_retracts_every_finger_with_the_plants_own_servo() {
     plant
         .apply_command(&[retract; 3], HandPhase::Holding, true)
         .expect("valid");
-    assert!(plant.grasp().is_supported(), "a safe command releases nothing");
+    assert!(
+        plant.grasp().is_supported(),
+        "a safe command releases nothing"
+    );
     for _ in 0..5000 {
         plant.step().expect("step");
     }
@@ -202,7 +208,10 @@ fn a_place_motion_is_reported_moving_then_reached() {
         assert!(f.moving);
     }
     let reached_s = reached_s.expect("reached");
-    assert!((reached_s - std::f64::consts::FRAC_PI_4).abs() < 2e-3, "{reached_s}");
+    assert!(
+        (reached_s - std::f64::consts::FRAC_PI_4).abs() < 2e-3,
+        "{reached_s}"
+    );
     // The same id again starts nothing.
     plant
         .apply_command(&commands, HandPhase::NotHolding, false)
