@@ -9,6 +9,8 @@
 //! - [`HandPlantConfig`] (module `config`): its configuration, from `[world]` and `[hand]`.
 //! - [`ContactModel`], [`GaussianNoise`], [`CameraPath`]: the normal contact law, the seeded
 //!   measurement noise and the camera's scripted approach.
+//! - [`ReducedFinger`] (module `reduced`): the thesis's ch. 4 reduced model, one finger on a
+//!   fixed surface, for reproducing its figures.
 //!
 //! A pure library: no clock, no IO, no global state; randomness is seeded.
 
@@ -20,6 +22,7 @@ pub mod grasp;
 mod hand_plant;
 mod noise;
 mod paths;
+mod reduced;
 
 pub use command::{FingerCommand, FingerMode, FingerMotion, HandPhase};
 pub use config::{HandPlantConfig, NoiseConfig, SafeRetract};
@@ -28,6 +31,7 @@ pub use error::PlantError;
 pub use hand_plant::{FingerMeasurement, HandPlant, PlantState, PlantStatus};
 pub use noise::GaussianNoise;
 pub use paths::{CameraKeyframe, CameraPath, Transform};
+pub use reduced::{ReducedFinger, ReducedTruth};
 
 /// Most fingers of one hand (the `plant/state` capacity).
 pub const MAX_FINGERS: usize = 4;

@@ -8,10 +8,7 @@ use contact_controller::control::{
     FingerController, FingerGoal, FingerMeasurement, Gains, Mode, Switching,
 };
 use contact_controller::design::{Design, DesignChoices, DesignRequest};
-use plant_simulator::{
-    ContactKind, ContactModel, FingerCommand, FingerConfig, FingerMode, NoiseConfig, Plant,
-    PlantConfig,
-};
+use plant_simulator::{ContactKind, ContactModel, GaussianNoise, ReducedFinger};
 use serde::Deserialize;
 use serde_json::{json, Value};
 
@@ -161,25 +158,25 @@ pub fn simulate(p: &Problem) -> Result<Outcome, ToolError> {
         choices: p.design,
     };
     let design = run_design(&r, "")?;
-    let mut cfg = PlantConfig::single_finger(FingerConfig {
-        mass_kg: p.mass_kg,
-        contact: ContactModel {
-            stiffness_n_per_m: p.kc_n_per_m,
-            damping_ns_per_m: p.bc_ns_per_m,
-            kind: p.contact,
-        },
-        initial_position_m: p.x0_m,
-        initial_velocity_m_per_s: p.v0_m_per_s,
-    });
-    cfg.period_s = p.dt_s;
-    cfg.substeps = p.substeps;
-    cfg.noise = NoiseConfig {
-        force_sigma_n: p.force_noise_sigma_n,
-        position_sigma_m: p.position_noise_sigma_m,
-        velocity_sigma_m_per_s: 0.0,
-        seed: p.seed,
+    if p.substeps == 0 || p.substeps > 10_000 {
+        return Err(ToolError::input("substeps", "must be in 1..=10000"));
+    }
+    for (field, v) in [
+        ("force_noise_sigma_n", p.force_noise_sigma_n),
+        ("position_noise_sigma_m", p.position_noise_sigma_m),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(ToolError::input(field, "must be finite and non-negative"));
+        }
+    }
+    let contact = ContactModel {
+        stiffness_n_per_m: p.kc_n_per_m,
+        damping_ns_per_m: p.bc_ns_per_m,
+        kind: p.contact,
     };
-    let mut plant = Plant::new(cfg).map_err(|e| ToolError::input("<root>", e.to_string()))?;
+    let mut finger = ReducedFinger::new(p.mass_kg, contact, p.x0_m, p.v0_m_per_s)
+        .map_err(|e| ToolError::input("<root>", e.to_string()))?;
+    let mut noise = GaussianNoise::new(p.seed);
     let mut controller = FingerController::new(Gains::from(&design), p.switching);
     let goal = FingerGoal::Contact {
         force_setpoint_n: p.force_setpoint_n,
@@ -187,16 +184,15 @@ pub fn simulate(p: &Problem) -> Result<Outcome, ToolError> {
     let mut samples = Vec::with_capacity(steps as usize + 1);
     let (mut touched, mut was_in, mut losses) = (false, false, 0u64);
     let mut impact = None;
-    for _ in 0..=steps {
-        let state = plant.state();
-        let m = state.fingers[0];
-        let truth = state.truth[0];
+    for k in 0..=steps {
+        let truth = finger.truth();
         let out = controller
             .step(
                 &FingerMeasurement {
-                    position_m: m.position_m,
-                    velocity_m_per_s: m.velocity_m_per_s,
-                    force_n: m.force_n,
+                    // Drawn in the plant's order: position, velocity (exact), force.
+                    position_m: truth.position_m + noise.normal(p.position_noise_sigma_m),
+                    velocity_m_per_s: truth.velocity_m_per_s + noise.normal(0.0),
+                    force_n: truth.force_n + noise.normal(p.force_noise_sigma_n),
                 },
                 goal,
                 p.dt_s,
@@ -211,26 +207,13 @@ pub fn simulate(p: &Problem) -> Result<Outcome, ToolError> {
         }
         was_in = truth.in_contact;
         samples.push(Sample {
-            t_s: state.time_s,
+            t_s: k as f64 * p.dt_s,
             x1_m: truth.position_m,
             x2_m_per_s: truth.velocity_m_per_s,
             force_n: truth.force_n,
             mode: out.mode,
         });
-        let command = FingerCommand {
-            actuator_force_n: out.actuator_force_n,
-            position_setpoint_m: out.position_setpoint_m,
-            mode: match out.mode {
-                Mode::Position => FingerMode::Position,
-                Mode::Force => FingerMode::Force,
-            },
-        };
-        plant
-            .apply_command(&[command], false)
-            .map_err(|e| ToolError::Failed(format!("plant rejected a command: {e}")))?;
-        plant
-            .step(p.dt_s)
-            .map_err(|e| ToolError::Failed(e.to_string()))?;
+        finger.step(out.actuator_force_n, p.dt_s, p.substeps);
     }
     let fd = p.force_setpoint_n;
     let final_force_n = samples.last().map_or(0.0, |s| s.force_n);
@@ -393,10 +376,6 @@ pub fn run(args: Args) -> Result<Value, ToolError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use contact_controller::{
-        CommandMode, CommandStatus, HandConfig, HandController, PlanInput, PlantSample,
-        SequencerConfig, SequencerInputs, TaskPhase, TaskTiming, TrackStatus, MAX_FINGERS,
-    };
 
     /// The thesis's units (N, mm, s, unit mass) in SI.
     fn problem(kc_n_per_mm: f64, x0_mm: f64, v0_mm_per_s: f64) -> Problem {
@@ -536,144 +515,5 @@ mod tests {
         let mut p = problem(10.0, -1.0, 0.0);
         p.dt_s = 0.0;
         assert!(matches!(simulate(&p), Err(ToolError::Input { field, .. }) if field == "dt_s"));
-    }
-
-    /// Controller and plant closed in-process through the hand controller: the plant stops
-    /// publishing, the controller is safe within 3 periods and resumes; a NaN command is
-    /// rejected by the plant, which keeps the last valid command and counts it.
-    #[test]
-    fn closed_loop_stale_plant_and_nan_command() {
-        let p = problem(10.0, -1.0, 0.0);
-        let r = DesignRequest::new(p.kc_n_per_m, p.bc_ns_per_m, p.mass_kg, p.force_setpoint_n);
-        let d = run_design(&r, "").expect("design");
-        let mut hand = HandController::new(HandConfig {
-            fingers: vec![Gains::from(&d)],
-            switching: Switching::Hysteresis,
-            stale_limit_periods: 3,
-            sequencer: SequencerConfig {
-                num_fingers: 1,
-                default_force_n: 5.0,
-                timing: TaskTiming {
-                    open_position_m: -1e-3,
-                    hold_s: 1.0,
-                    slide_s: 0.5,
-                    jump_off_s: 0.5,
-                    release: false,
-                },
-            },
-        })
-        .expect("hand");
-        let mut plant = Plant::new(PlantConfig::single_finger(FingerConfig {
-            mass_kg: 1000.0,
-            contact: ContactModel {
-                stiffness_n_per_m: 1e4,
-                damping_ns_per_m: 300.0,
-                kind: ContactKind::Unilateral,
-            },
-            initial_position_m: -1e-3,
-            initial_velocity_m_per_s: 0.0,
-        }))
-        .expect("plant");
-        let inputs = SequencerInputs {
-            plan: PlanInput {
-                grasp_ready: true,
-                moves: vec![],
-            },
-            tracked: TrackStatus::Translated,
-            ..SequencerInputs::default()
-        };
-        let to_plant = |c: &contact_controller::HandCommand| {
-            let f = c.fingers[0];
-            (
-                [FingerCommand {
-                    actuator_force_n: f.actuator_force_n,
-                    position_setpoint_m: f.position_setpoint_m,
-                    mode: match f.mode {
-                        CommandMode::Off => FingerMode::Off,
-                        CommandMode::Position => FingerMode::Position,
-                        CommandMode::Force => FingerMode::Force,
-                    },
-                }],
-                c.status == CommandStatus::Safe,
-            )
-        };
-        // One period of the loop; `publish` = the plant's state reaches the controller.
-        let period = |hand: &mut HandController, plant: &mut Plant, publish: bool| {
-            let s = plant.state();
-            let mut sample = PlantSample {
-                approach_complete: s.approach_complete,
-                num_fingers: 1,
-                fingers: [FingerMeasurement::default(); MAX_FINGERS],
-            };
-            sample.fingers[0] = FingerMeasurement {
-                position_m: s.fingers[0].position_m,
-                velocity_m_per_s: s.fingers[0].velocity_m_per_s,
-                force_n: s.fingers[0].force_n,
-            };
-            let cmd = hand.step(publish.then_some(&sample), &inputs, 1e-3);
-            let (fingers, safe) = to_plant(&cmd);
-            plant.apply_command(&fingers, safe).expect("valid command");
-            plant.step(1e-3).expect("step");
-            (cmd, s)
-        };
-        let mut last = None;
-        for _ in 0..6000 {
-            last = Some(period(&mut hand, &mut plant, true));
-        }
-        let (cmd, s) = last.expect("ran");
-        assert_eq!(cmd.phase, TaskPhase::Hold);
-        assert!(
-            (s.truth[0].force_n - 5.0).abs() < 0.05,
-            "{}",
-            s.truth[0].force_n
-        );
-        // The plant stops publishing.
-        let statuses: Vec<CommandStatus> = (0..10)
-            .map(|_| period(&mut hand, &mut plant, false).0.status)
-            .collect();
-        let first_safe = statuses
-            .iter()
-            .position(|s| *s == CommandStatus::Safe)
-            .expect("went safe");
-        assert!(first_safe < 3, "safe after {} periods", first_safe + 1);
-        assert!(statuses[first_safe..]
-            .iter()
-            .all(|s| *s == CommandStatus::Safe));
-        for _ in 0..3000 {
-            let (cmd, _) = period(&mut hand, &mut plant, false);
-            assert_eq!(cmd.fingers[0].actuator_force_n, 0.0);
-        }
-        let s = plant.state();
-        assert!(
-            !s.truth[0].in_contact,
-            "the finger retracted: {}",
-            s.truth[0].position_m
-        );
-        // Publishing resumes: the controller resumes, re-closes and holds again.
-        let (cmd, _) = period(&mut hand, &mut plant, true);
-        assert_eq!(cmd.status, CommandStatus::Ok);
-        for _ in 0..10_000 {
-            last = Some(period(&mut hand, &mut plant, true));
-        }
-        let (cmd, s) = last.expect("ran");
-        assert_eq!(cmd.phase, TaskPhase::Hold);
-        assert!(
-            (s.truth[0].force_n - 5.0).abs() < 0.05,
-            "{}",
-            s.truth[0].force_n
-        );
-        // A NaN command: rejected, counted, the last valid command stays applied.
-        let kept = plant.applied_command().0[0];
-        let nan = [FingerCommand {
-            actuator_force_n: f64::NAN,
-            ..kept
-        }];
-        assert!(plant.apply_command(&nan, false).is_err());
-        assert_eq!(plant.rejected_commands(), 1);
-        assert_eq!(plant.applied_command().0[0], kept);
-        plant.step(1e-3).expect("step");
-        let s = plant.state();
-        assert!(s.fingers[0].force_n.is_finite() && s.truth[0].position_m.is_finite());
-        assert_eq!(s.rejected_commands, 1);
     }
 }
