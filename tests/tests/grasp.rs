@@ -103,5 +103,8 @@ fn an_object_more_slippery_than_modelled_slips_and_fails_the_run() {
             && (output.contains("slipp") || output.contains("dropped at t =")),
         "{output}"
     );
-    assert!(output.contains("sliding") || output.contains("moved"), "{output}");
+    assert!(
+        output.contains("sliding") || output.contains("moved"),
+        "{output}"
+    );
 }

@@ -112,6 +112,17 @@ fn hold(
         }
         plant.step(&u).expect("step");
     }
+    for i in 0..contacts.len() {
+        if let Some(t) = plant.contact(i) {
+            eprintln!(
+                "  contact {i}: f_n {:.3} N, f_t {:.3} N (ratio {:.3}), sliding {}",
+                t.normal_force_n,
+                t.tangential_force_n,
+                t.tangential_force_n / t.normal_force_n,
+                t.sliding
+            );
+        }
+    }
     let m = plant.monitor();
     (m.verdict(), m.max_displacement_m(), m.first_slip_s())
 }
@@ -140,4 +151,3 @@ fn an_allocation_for_an_external_wrench_holds_and_70_percent_of_it_does_not() {
     assert_ne!(verdict, Verdict::Held);
     assert!(slip.is_some());
 }
-

@@ -104,7 +104,10 @@ impl PlantState {
         flag("approach_complete", self.approach_complete)?;
         finite_rows("world_from_camera", &self.world_from_camera)?;
         finite_rows("world_from_object", &self.world_from_object)?;
-        finite("max_displacement_m", &[self.max_displacement_m, self.max_rotation_rad])?;
+        finite(
+            "max_displacement_m",
+            &[self.max_displacement_m, self.max_rotation_rad],
+        )?;
         Ok(())
     }
 }

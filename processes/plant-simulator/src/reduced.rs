@@ -110,7 +110,7 @@ mod tests {
             damping_ns_per_m: 300.0,
             kind: ContactKind::KelvinVoigt,
         };
-        let mut f = ReducedFinger::new(1000.0, contact, -1e-3, 0.0).expect("finger");
+        let mut f = ReducedFinger::new(1.0, contact, -1e-3, 0.0).expect("finger");
         for _ in 0..20_000 {
             f.step(5.0, 1e-3, 10);
         }

@@ -334,7 +334,10 @@ impl Tapped for PlantState {
             "plant/tangential_force_n",
             fingers.iter().map(|f| f.tangential_force_n),
         )?;
-        tap.scalars("plant/sliding", fingers.iter().map(|f| f64::from(f.sliding)))?;
+        tap.scalars(
+            "plant/sliding",
+            fingers.iter().map(|f| f64::from(f.sliding)),
+        )?;
         let m = &self.world_from_object;
         tap.scalars(
             "plant/object_pose",

@@ -13,8 +13,8 @@ use ipc_types::{ControlCommand, Health, PlantState, ProcessState};
 use crate::child::{self, Ending, LaunchContext, Running};
 use crate::config::PipelineConfig;
 use crate::console::Console;
-use crate::task::TaskReport;
 use crate::machine::{Action, Event, Machine, Observation, Outcome, Signal, Status, Time, Timing};
+use crate::task::TaskReport;
 
 /// The supervisor's own node name.
 pub const SUPERVISOR_NODE: &str = "dexpipe";

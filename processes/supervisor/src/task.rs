@@ -157,10 +157,7 @@ impl TaskReport {
             r_rad.to_degrees()
         );
         if let Some(s) = &self.first_slip {
-            line += &format!(
-                "; first not held at t = {:.3} s: {}",
-                s.time_s, s.reason
-            );
+            line += &format!("; first not held at t = {:.3} s: {}", s.time_s, s.reason);
         }
         line
     }

@@ -52,6 +52,10 @@ use crate::MAX_FINGERS;
 /// Smallest `d . n` used to turn the object's normal velocity into the axial penetration rate.
 const MIN_AXIS_NORMAL_COS: f64 = 0.5;
 
+/// Slip speed of a contact at the friction cap below which it counts as sticking, m/s (0.1
+/// mm/s: far below any slip the verdict's 1 mm tolerance could see within a run).
+const MIN_SLIDING_SPEED_M_PER_S: f64 = 1e-4;
+
 /// Most sub-steps per period the plant accepts.
 pub const MAX_SUBSTEPS: u32 = 100_000;
 
@@ -452,6 +456,10 @@ impl GraspPlant {
         }
         let h = self.period_s / f64::from(self.substeps);
         let t0 = self.time_s();
+        let mut slip_before_m = [0.0; MAX_FINGERS];
+        for (before, f) in slip_before_m.iter_mut().zip(&self.fingers) {
+            *before = f.slip_m;
+        }
         for k in 0..self.substeps {
             if k > 0 {
                 self.refresh();
@@ -496,6 +504,14 @@ impl GraspPlant {
         }
         self.periods += 1;
         self.refresh();
+        // At the cap is sliding only when the contact point also moved on the object in this
+        // period: a contact at the cap that holds still (impending slip) is not sliding.
+        let min_slip_m = MIN_SLIDING_SPEED_M_PER_S * self.period_s;
+        for ((now, f), before) in self.now.iter_mut().zip(&self.fingers).zip(slip_before_m) {
+            if let Some(e) = now {
+                e.truth.sliding &= f.slip_m - before > min_slip_m;
+            }
+        }
         if !self.object.is_finite() {
             return Err(GraspError::Diverged {
                 time_s: self.time_s(),

@@ -8,7 +8,11 @@
 //! - Dropped (final): no contact pushes on the object any more, or it moved or turned past the
 //!   drop limits (default 20 mm, 20 deg);
 //! - Slipping: it moved or turned past the hold tolerance (default 1 mm, 1 deg), or some
-//!   contact is sliding (at the friction cap) at the end of the period;
+//!   contact keeps sliding: contacts at the friction cap at the end of every period for at
+//!   least `slide_persistence_s` (default 20 ms). A contact that touches the cap for a few
+//!   periods while the load redistributes (the statically indeterminate tangential forces
+//!   settle on the contacts' stiffness, not on the allocator's split) and sticks again is
+//!   not a slip; one that stays at the cap is, and the motion limits catch the rest;
 //! - Held otherwise.
 //!
 //! Before that it is Free (never grasped). The first time the verdict is not Held is the first
@@ -42,6 +46,9 @@ pub struct VerdictConfig {
     pub drop_limit_m: f64,
     /// Rotation past which the object counts as dropped, deg (default 20).
     pub drop_limit_deg: f64,
+    /// How long contacts must stay at the friction cap to count as sliding, s (default
+    /// 0.02; 0: at once).
+    pub slide_persistence_s: f64,
 }
 
 impl Default for VerdictConfig {
@@ -51,6 +58,7 @@ impl Default for VerdictConfig {
             hold_tolerance_deg: 1.0,
             drop_limit_m: 20e-3,
             drop_limit_deg: 20.0,
+            slide_persistence_s: 0.02,
         }
     }
 }
@@ -62,6 +70,12 @@ impl VerdictConfig {
         positive("verdict.hold_tolerance_deg", self.hold_tolerance_deg)?;
         positive("verdict.drop_limit_m", self.drop_limit_m)?;
         positive("verdict.drop_limit_deg", self.drop_limit_deg)?;
+        if !(self.slide_persistence_s.is_finite() && self.slide_persistence_s >= 0.0) {
+            return Err(super::error::invalid(
+                "verdict.slide_persistence_s",
+                "must be finite and non-negative",
+            ));
+        }
         if self.drop_limit_m < self.hold_tolerance_m
             || self.drop_limit_deg < self.hold_tolerance_deg
         {
@@ -99,6 +113,8 @@ pub struct GraspMonitor {
     max_displacement_m: f64,
     max_rotation_rad: f64,
     first_slip_s: Option<f64>,
+    /// Since when some contact has been at the friction cap without a break, s.
+    sliding_since_s: Option<f64>,
 }
 
 impl GraspMonitor {
@@ -112,6 +128,7 @@ impl GraspMonitor {
             max_displacement_m: 0.0,
             max_rotation_rad: 0.0,
             first_slip_s: None,
+            sliding_since_s: None,
         }
     }
 
@@ -124,6 +141,7 @@ impl GraspMonitor {
         self.max_displacement_m = 0.0;
         self.max_rotation_rad = 0.0;
         self.first_slip_s = None;
+        self.sliding_since_s = None;
     }
 
     /// Judges `sample` and returns the verdict.
@@ -136,6 +154,15 @@ impl GraspMonitor {
         self.max_displacement_m = self.max_displacement_m.max(displacement_m);
         self.max_rotation_rad = self.max_rotation_rad.max(rotation_rad);
         let c = &self.config;
+        self.sliding_since_s = match (sample.sliding_contacts, self.sliding_since_s) {
+            (0, _) => None,
+            (_, None) => Some(sample.time_s),
+            (_, since) => since,
+        };
+        // The period's own length counts: a slide seen at one sample has lasted a period.
+        let keeps_sliding = self
+            .sliding_since_s
+            .is_some_and(|since| sample.time_s - since >= c.slide_persistence_s - 1e-12);
         self.verdict = if self.verdict == Verdict::Dropped
             || sample.loaded_contacts == 0
             || displacement_m > c.drop_limit_m
@@ -144,14 +171,18 @@ impl GraspMonitor {
             Verdict::Dropped
         } else if displacement_m > c.hold_tolerance_m
             || rotation_rad > c.hold_tolerance_deg.to_radians()
-            || sample.sliding_contacts > 0
+            || keeps_sliding
         {
             Verdict::Slipping
         } else {
             Verdict::Held
         };
         if self.verdict != Verdict::Held && self.first_slip_s.is_none() {
-            self.first_slip_s = Some(sample.time_s);
+            // A persistent slide started when the contacts reached the cap.
+            self.first_slip_s = Some(match (keeps_sliding, self.sliding_since_s) {
+                (true, Some(since)) => since,
+                _ => sample.time_s,
+            });
         }
         self.verdict
     }
@@ -201,9 +232,38 @@ mod tests {
         }
     }
 
+    fn instant() -> VerdictConfig {
+        VerdictConfig {
+            slide_persistence_s: 0.0,
+            ..VerdictConfig::default()
+        }
+    }
+
+    #[test]
+    fn a_contact_that_stays_at_the_cap_is_a_slip_and_a_brief_touch_of_it_is_not() {
+        let mut m = GraspMonitor::new(VerdictConfig::default());
+        m.establish(&sample(0.0, 0.0, 0.0, 3, 0));
+        // 10 ms at the cap, then sticking again: held throughout.
+        for k in 1..=10 {
+            assert_eq!(
+                m.update(&sample(k as f64 * 1e-3, 0.0, 0.0, 3, 1)),
+                Verdict::Held
+            );
+        }
+        assert_eq!(m.update(&sample(0.011, 0.0, 0.0, 3, 0)), Verdict::Held);
+        assert_eq!(m.first_slip_s(), None);
+        // At the cap from 0.1 s on: slipping once it lasted 20 ms, dated from its start.
+        let verdicts: Vec<Verdict> = (0..=25)
+            .map(|k| m.update(&sample(0.1 + k as f64 * 1e-3, 0.0, 0.0, 3, 2)))
+            .collect();
+        assert_eq!(verdicts[19], Verdict::Held);
+        assert_eq!(verdicts[20], Verdict::Slipping);
+        assert_eq!(m.first_slip_s(), Some(0.1));
+    }
+
     #[test]
     fn free_until_established_then_judged_by_motion() {
-        let mut m = GraspMonitor::new(VerdictConfig::default());
+        let mut m = GraspMonitor::new(instant());
         assert_eq!(m.update(&sample(0.0, 0.0, 0.0, 3, 0)), Verdict::Free);
         m.establish(&sample(0.1, 0.0, 0.0, 3, 0));
         assert_eq!(m.update(&sample(0.2, -0.5e-3, 0.0, 3, 0)), Verdict::Held);
@@ -242,7 +302,7 @@ mod tests {
 
     #[test]
     fn no_loaded_contact_is_a_drop() {
-        let mut m = GraspMonitor::new(VerdictConfig::default());
+        let mut m = GraspMonitor::new(instant());
         m.establish(&sample(0.0, 0.0, 0.0, 2, 0));
         assert_eq!(m.update(&sample(0.001, 0.0, 0.0, 0, 0)), Verdict::Dropped);
         assert_eq!(m.first_slip_s(), Some(0.001));
