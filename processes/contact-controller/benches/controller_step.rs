@@ -6,8 +6,8 @@ use std::time::Instant;
 
 use contact_controller::{
     design, DesignRequest, FingerController, FingerGoal, FingerMeasurement, Gains, HandConfig,
-    HandController, PlanInput, PlantSample, SequencerConfig, SequencerInputs, Switching,
-    TaskTiming, TrackStatus, MAX_FINGERS,
+    HandController, PlanInput, PlantProgress, PlantSample, SequencerConfig, SequencerInputs,
+    Switching, TaskTiming, TrackStatus, MAX_FINGERS,
 };
 
 struct Lcg(u64);
@@ -82,10 +82,7 @@ fn main() {
         default_force_n: 5.0,
         timing: TaskTiming {
             open_position_m: -5e-3,
-            hold_s: 1.0,
-            slide_s: 0.5,
-            jump_off_s: 0.5,
-            release: false,
+            ..TaskTiming::default()
         },
     };
     let mut hand = HandController::new(HandConfig {
@@ -96,10 +93,9 @@ fn main() {
     })
     .expect("hand");
     let seq_inputs = SequencerInputs {
-        approach_complete: true,
         plan: PlanInput {
             grasp_ready: true,
-            moves: vec![],
+            ..PlanInput::default()
         },
         tracked: TrackStatus::Translated,
         normal_forces_n: Some([5.0; MAX_FINGERS]),
@@ -110,9 +106,12 @@ fn main() {
             let mut fingers = [FingerMeasurement::default(); MAX_FINGERS];
             fingers.copy_from_slice(c);
             PlantSample {
-                approach_complete: true,
                 num_fingers: MAX_FINGERS,
                 fingers,
+                progress: PlantProgress {
+                    approach_complete: true,
+                    ..PlantProgress::default()
+                },
             }
         })
         .collect();

@@ -2,7 +2,10 @@
 //! [`StaleInputWatchdog`], stepped once per control period.
 
 use crate::control::{FingerController, FingerGoal, FingerMeasurement, Gains, Mode, Switching};
-use crate::sequencer::{Sequencer, SequencerConfig, SequencerInputs, TaskPhase};
+use crate::sequencer::{
+    Awaiting, AxisCommand, FingerMotion, PlantProgress, RegraspMove, Sequencer, SequencerConfig,
+    SequencerInputs, TaskPhase,
+};
 use crate::watchdog::{InputHealth, StaleInputWatchdog};
 use crate::{ControlError, MAX_FINGERS};
 
@@ -37,10 +40,14 @@ pub struct HandFingerCommand {
     pub force_setpoint_n: f64,
     /// Mode.
     pub mode: CommandMode,
+    /// The closing axis's pre-shape and how it moves there.
+    pub axis: AxisCommand,
+    /// The allocator's forces are to include this finger's contact.
+    pub bears_load: bool,
 }
 
 /// The hand's command for one period (the `control/command` payload).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct HandCommand {
     /// Ok or safe.
     pub status: CommandStatus,
@@ -50,17 +57,23 @@ pub struct HandCommand {
     pub num_fingers: usize,
     /// Per finger commands.
     pub fingers: [HandFingerCommand; MAX_FINGERS],
+    /// Regrasp steps of the current plan completed so far.
+    pub completed_steps: usize,
+    /// The regrasp move executed now.
+    pub active_move: Option<RegraspMove>,
+    /// What the sequencer waits for (`Nothing` in the safe state).
+    pub awaiting: Awaiting,
 }
 
 /// A fresh `plant/state`, reduced to what the controller reads.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PlantSample {
-    /// The camera is at the pre-grasp pose.
-    pub approach_complete: bool,
     /// Valid entries of `fingers`.
     pub num_fingers: usize,
     /// Measured fingers.
     pub fingers: [FingerMeasurement; MAX_FINGERS],
+    /// The approach, the pre-shapes reached and the contacts (the sequencer's evidence).
+    pub progress: PlantProgress,
 }
 
 /// Configuration of the hand controller.
@@ -103,6 +116,24 @@ impl HandController {
                 reason: "must be finite",
             });
         }
+        let timing = config.sequencer.timing;
+        if !(timing.unload_s.is_finite() && timing.unload_s >= 0.0) {
+            return Err(ControlError::InvalidConfig {
+                field: "sequencer.unload_s",
+                reason: "must be finite and >= 0",
+            });
+        }
+        if !config
+            .fingers
+            .iter()
+            .all(|g| timing.touch_force_n.is_finite() && timing.touch_force_n > g.gamma1_n)
+        {
+            return Err(ControlError::InvalidConfig {
+                field: "sequencer.touch_force_n",
+                reason:
+                    "must be finite and above every finger's gamma1 (force mode is left at gamma1)",
+            });
+        }
         let mut seq = config.sequencer;
         seq.num_fingers = n;
         Ok(Self {
@@ -140,8 +171,7 @@ impl HandController {
     }
 
     /// One control period. `plant` is the plant state received in this period, if any;
-    /// `inputs` the latest of the other streams (its `approach_complete` is taken from the
-    /// plant sample).
+    /// `inputs` the latest of the other streams.
     pub fn step(
         &mut self,
         plant: Option<&PlantSample>,
@@ -161,17 +191,31 @@ impl HandController {
         if let Some(p) = valid {
             self.last = Some(*p);
         }
-        let safe = HandFingerCommand {
+        // Safe: no force, open, each axis where it was commanded (no new motion).
+        let open_position_m = self.open_position_m;
+        let safe = move |axis: AxisCommand| HandFingerCommand {
             actuator_force_n: 0.0,
-            position_setpoint_m: self.open_position_m,
+            position_setpoint_m: open_position_m,
             force_setpoint_n: 0.0,
             mode: CommandMode::Off,
+            axis: AxisCommand {
+                motion: FingerMotion::Hold,
+                ..axis
+            },
+            bears_load: true,
         };
+        let mut fingers = [safe(AxisCommand::default()); MAX_FINGERS];
+        for (f, axis) in fingers.iter_mut().zip(self.sequencer.axes()) {
+            *f = safe(*axis);
+        }
         let mut out = HandCommand {
             status: CommandStatus::Safe,
             phase: self.sequencer.phase(),
             num_fingers: n,
-            fingers: [safe; MAX_FINGERS],
+            fingers,
+            completed_steps: self.sequencer.completed_steps(),
+            active_move: None,
+            awaiting: Awaiting::Nothing,
         };
         let sample = match (health, valid, self.last) {
             (InputHealth::Stale, _, _) => {
@@ -196,11 +240,14 @@ impl HandController {
         }
         let plan = self
             .sequencer
-            .update(inputs, sample.approach_complete, &modes[..n], dt_s);
+            .update(inputs, &sample.progress, &modes[..n], dt_s);
         out.phase = plan.phase;
         out.status = CommandStatus::Ok;
+        out.completed_steps = plan.completed_steps;
+        out.active_move = plan.active_move;
         for (i, finger) in self.fingers.iter_mut().enumerate() {
-            let goal: FingerGoal = plan.goals[i];
+            let task = plan.fingers[i];
+            let goal: FingerGoal = task.goal;
             out.fingers[i] = match finger.step(&sample.fingers[i], goal, dt_s) {
                 Ok(o) => HandFingerCommand {
                     actuator_force_n: o.actuator_force_n,
@@ -210,10 +257,13 @@ impl HandController {
                         Mode::Position => CommandMode::Position,
                         Mode::Force => CommandMode::Force,
                     },
+                    axis: task.axis,
+                    bears_load: task.bears_load,
                 },
-                Err(_) => safe,
+                Err(_) => safe(task.axis),
             };
         }
+        out.awaiting = plan.awaiting;
         out
     }
 }

@@ -12,8 +12,11 @@
 //!   [`DesignError::Infeasible`] naming the one that fails. With p2/p1 = 1/400 it reproduces
 //!   the k_f and x2* columns of Table 4.1 (the row k_c = 10 N/mm is inconsistent in the
 //!   thesis; see the tests).
-//! - [`sequencer`]: approach, close, hold, regrasp moves (slides keep contact, jumps detach
-//!   and re-contact), release, over plain input structs.
+//! - [`sequencer`]: approach, pre-shape onto the planned contacts, close, hold, regrasp
+//!   moves (a jump unloads, lifts, is placed on its new axis and re-contacts; a slide moves
+//!   its axis along the boundary under force control), release, over plain input structs;
+//!   every step advances on the plant's evidence (pre-shapes reached, contacts), not on a
+//!   timer.
 //! - [`watchdog`]: periods without a fresh plant state -> safe command and fault status,
 //!   resumed when input returns.
 //! - [`hand`]: the [`HandController`] that a process steps once per control period.
@@ -52,8 +55,9 @@ pub use hand::{
     PlantSample,
 };
 pub use sequencer::{
-    MoveKind, PlanInput, RegraspMove, Sequencer, SequencerConfig, SequencerInputs, TaskPhase,
-    TaskTiming, TrackStatus,
+    Awaiting, AxisCommand, FingerMotion, FingerProgress, FingerTask, MoveKind, MoveStage,
+    PlanInput, PlanarContact, PlantProgress, RegraspMove, Sequencer, SequencerConfig,
+    SequencerInputs, SequencerOutput, TaskPhase, TaskTiming, TrackStatus,
 };
 pub use watchdog::{InputHealth, StaleInputWatchdog};
 

@@ -1,7 +1,43 @@
-//! The task phase sequencer of DESIGN.md: approach, close, hold, regrasp steps, release.
+//! The task phase sequencer of DESIGN.md, executed on the plant's evidence: approach,
+//! pre-shape onto the planned contacts, close, hold, the planned regrasp moves, release.
+//!
+//! A regrasp step of finger `f` is staged:
+//! - [`MoveStage::Unload`]: `f` bears no load (the allocator re-allocates for the others)
+//!   while its force set-point ramps linearly from its value at the stage start to
+//!   `touch_force_n` over `unload_s`;
+//! - [`MoveStage::Move`]: a jump commands `Place` onto the target with a new pre-shape id
+//!   (goal retract); a slide commands `Slide` with a new id and keeps force control at
+//!   `touch_force_n`; a slide is complete when the plant reports the id reached and `f` in
+//!   contact;
+//! - [`MoveStage::Close`] (a jump only): `f` closes at `touch_force_n` on its new axis; complete
+//!   when the hysteresis detects the contact (force mode) and the plant says it touches;
+//! - [`MoveStage::Acknowledge`]: the step counts as completed; `f` still bears no load until the
+//!   plan's `current_step` passes it (the planner re-published the new contacts, so the
+//!   allocator solves on the new geometry); then the next step starts.
+//!
+//! No step advances on a timer: only the unload ramp and the hold are timed (by the `dt`
+//! given). A plan that changes under a step (another plan id, or a step that no longer
+//! matches) lets the current stage finish where it must (a motion under way, a re-contact),
+//! then the fingers close on their current axes and the sequence follows the new plan's
+//! `current_step`.
+
+use std::fmt;
 
 use crate::control::{FingerGoal, Mode};
 use crate::MAX_FINGERS;
+
+/// The stage of one regrasp move.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MoveStage {
+    /// The moving finger's force ramps down to the touch force; it bears no load.
+    Unload,
+    /// Its axis moves to the target (lifted for a jump, in contact for a slide).
+    Move,
+    /// A jump's finger closes on its new axis.
+    Close,
+    /// The step is complete; waiting for the plan to acknowledge it.
+    Acknowledge,
+}
 
 /// The task phase.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -10,6 +46,8 @@ pub enum TaskPhase {
     Idle,
     /// The camera approaches; fingers stay open.
     Approach,
+    /// The fingers' axes move onto the planned contacts, fingers open.
+    PreShape,
     /// Fingers close onto their contacts.
     Close,
     /// The object is held.
@@ -18,6 +56,8 @@ pub enum TaskPhase {
     Regrasp {
         /// Index into the plan's sequence.
         step: usize,
+        /// Where the move is.
+        stage: MoveStage,
     },
     /// Fingers open.
     Release,
@@ -34,22 +74,50 @@ pub enum MoveKind {
     Jump,
 }
 
+impl fmt::Display for MoveKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            MoveKind::Slide => "slide",
+            MoveKind::Jump => "jump",
+        })
+    }
+}
+
+/// A contact in the object's plane: the point a finger's closing axis passes through and the
+/// closing direction.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PlanarContact {
+    /// Contact point, object frame, m.
+    pub point_m: [f64; 2],
+    /// Inward unit normal (the closing direction), object frame.
+    pub normal: [f64; 2],
+}
+
 /// One regrasp move.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RegraspMove {
     /// Finger that moves.
     pub finger: usize,
     /// Slide or jump.
     pub kind: MoveKind,
+    /// The finger's contact after the move.
+    pub target: PlanarContact,
 }
 
 /// What `grasp/plan` says, reduced to what the sequencer needs.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct PlanInput {
-    /// A force-closure grasp is planned.
+    /// A force-closure grasp is planned (or no plan is required).
     pub grasp_ready: bool,
+    /// Names the plan (a different id is a different plan).
+    pub plan_id: u64,
+    /// The current contact of each finger (entry i is finger i's); fewer entries than
+    /// fingers: no pre-shape, the fingers close on their initial axes.
+    pub contacts: Vec<PlanarContact>,
     /// The regrasp sequence (empty if none).
     pub moves: Vec<RegraspMove>,
+    /// The planner's current step: the steps before it are acknowledged.
+    pub current_step: usize,
 }
 
 /// Status of `grasp/tracked`.
@@ -64,11 +132,9 @@ pub enum TrackStatus {
     Translated,
 }
 
-/// Everything the sequencer reads in one period.
+/// The latest of the streams other than the plant's, as the sequencer reads them.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct SequencerInputs {
-    /// From `plant/state`: the camera is at the pre-grasp pose.
-    pub approach_complete: bool,
     /// From `grasp/plan`.
     pub plan: PlanInput,
     /// From `grasp/tracked`.
@@ -78,21 +144,201 @@ pub struct SequencerInputs {
     pub normal_forces_n: Option<[f64; MAX_FINGERS]>,
 }
 
-/// The task's timing and the open position: also the controller's settings table
+/// What the plant reports of one finger's axis and contact.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct FingerProgress {
+    /// Id of the last commanded pre-shape whose motion is complete (0 before any).
+    pub preshape_id: u32,
+    /// The axis moves to a commanded pre-shape.
+    pub moving: bool,
+    /// The finger touches the object.
+    pub in_contact: bool,
+}
+
+/// The plant's evidence for the sequencer, from the latest `plant/state`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct PlantProgress {
+    /// The camera is at the pre-grasp pose.
+    pub approach_complete: bool,
+    /// Per finger (first `num_fingers` valid).
+    pub fingers: [FingerProgress; MAX_FINGERS],
+}
+
+/// How a finger's closing axis moves to its pre-shape.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FingerMotion {
+    /// The axis stays where it is.
+    #[default]
+    Hold,
+    /// Lift clear, move the axis to the pre-shape, arrive retracted.
+    Place,
+    /// Move the axis along the boundary keeping contact.
+    Slide,
+}
+
+/// The axis command of one finger: repeated every period; a new `preshape_id` starts a new
+/// motion.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AxisCommand {
+    /// How the axis moves (`Hold` once the plant reports the pre-shape reached).
+    pub motion: FingerMotion,
+    /// The pre-shape's id (0: the initial axis).
+    pub preshape_id: u32,
+    /// The pre-shape (zero for the initial axis).
+    pub preshape: PlanarContact,
+}
+
+/// One finger's part of the sequencer's output.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FingerTask {
+    /// The controller's goal.
+    pub goal: FingerGoal,
+    /// The axis command.
+    pub axis: AxisCommand,
+    /// The allocator's forces are to include this finger's contact.
+    pub bears_load: bool,
+}
+
+/// What the sequencer waits for now (for the heartbeat's text).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Awaiting {
+    /// The camera's approach, a ready plan and a track (those still missing are true).
+    Approach {
+        /// The camera is not at the pre-grasp pose yet.
+        camera: bool,
+        /// No ready plan yet.
+        plan: bool,
+        /// No track yet.
+        track: bool,
+    },
+    /// The plant to report these fingers' pre-shapes reached.
+    PreShapes {
+        /// `(finger, id)` still moving.
+        pending: Vec<(usize, u32)>,
+    },
+    /// Contact (force mode) on these fingers.
+    Contact {
+        /// Fingers not in force mode yet.
+        fingers: Vec<usize>,
+    },
+    /// The hold to last this much longer, s.
+    Hold {
+        /// Time left, s.
+        remaining_s: f64,
+    },
+    /// The unloading ramp to end, s.
+    Unload {
+        /// Time left, s.
+        remaining_s: f64,
+    },
+    /// The plant to report a pre-shape reached.
+    PreShape {
+        /// Finger.
+        finger: usize,
+        /// Id.
+        id: u32,
+    },
+    /// A finger to leave contact (force mode) before it closes again.
+    Lift {
+        /// Finger.
+        finger: usize,
+    },
+    /// A finger's contact (force mode and the plant's contact flag).
+    Touch {
+        /// Finger.
+        finger: usize,
+    },
+    /// The plan's `current_step` to reach this count.
+    Acknowledge {
+        /// Completed steps the plan has not acknowledged yet.
+        completed_steps: usize,
+    },
+    /// A step that cannot be executed (its finger is not on this hand).
+    Unexecutable {
+        /// Step index.
+        step: usize,
+        /// Its finger.
+        finger: usize,
+    },
+    /// Every finger to open.
+    Open,
+    /// Nothing: holding for good, or done.
+    Nothing,
+}
+
+impl fmt::Display for Awaiting {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let list = |v: &[usize]| {
+            v.iter()
+                .map(|i| i.to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        match self {
+            Awaiting::Approach {
+                camera,
+                plan,
+                track,
+            } => {
+                let missing: Vec<&str> = [
+                    (*camera, "the camera's approach"),
+                    (*plan, "a plan"),
+                    (*track, "a track"),
+                ]
+                .iter()
+                .filter(|(m, _)| *m)
+                .map(|(_, s)| *s)
+                .collect();
+                write!(f, "waiting for {}", missing.join(", "))
+            }
+            Awaiting::PreShapes { pending } => {
+                let p: Vec<String> = pending
+                    .iter()
+                    .map(|(finger, id)| format!("{id} (finger {finger})"))
+                    .collect();
+                write!(f, "waiting for pre-shapes {}", p.join(", "))
+            }
+            Awaiting::Contact { fingers } => {
+                write!(f, "waiting for contact of fingers {}", list(fingers))
+            }
+            Awaiting::Hold { remaining_s } => write!(f, "holding, {remaining_s:.2} s left"),
+            Awaiting::Unload { remaining_s } => write!(f, "unloading, {remaining_s:.2} s left"),
+            Awaiting::PreShape { id, .. } => write!(f, "waiting for pre-shape {id}"),
+            Awaiting::Lift { .. } => write!(f, "waiting for the finger to leave contact"),
+            Awaiting::Touch { .. } => write!(f, "waiting for contact"),
+            Awaiting::Acknowledge { completed_steps } => write!(
+                f,
+                "waiting for the plan to acknowledge {completed_steps} completed steps"
+            ),
+            Awaiting::Unexecutable { step, finger } => write!(
+                f,
+                "step {step} moves finger {finger}, which this hand does not have"
+            ),
+            Awaiting::Open => write!(f, "waiting for every finger to open"),
+            Awaiting::Nothing => write!(f, "nothing to do"),
+        }
+    }
+}
+
+/// The task's timing, forces and open position: also the controller's settings table
 /// `[processes.contact-controller.settings.task]` (every key optional).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TaskTiming {
     /// Where open fingers wait (the retract point of the safe state), m (negative: outside
-    /// the surface).
+    /// the surface). Default -1e-3.
     pub open_position_m: f64,
-    /// Time in Hold before the regrasp sequence (or release) starts, s.
+    /// Time in Hold before the regrasp sequence (or release) starts, s. Default 1.
     pub hold_s: f64,
-    /// Duration of a slide, s.
-    pub slide_s: f64,
-    /// Time a jumping finger stays off the object, s.
-    pub jump_off_s: f64,
-    /// Release after the hold (and the regrasp sequence); otherwise hold forever.
+    /// Duration of a moving finger's unloading ramp, s. Default 0.3.
+    pub unload_s: f64,
+    /// The force a moving finger keeps while it bears no load (end of the unloading ramp,
+    /// a slide, a jump's re-contact), N; above the design's gamma1, where the hysteresis
+    /// leaves force mode, so that the finger stays in force control. Small: the allocator
+    /// does not count it. Default 0.5.
+    pub touch_force_n: f64,
+    /// Release after the hold (and the regrasp sequence); otherwise hold for good. Default
+    /// false.
     pub release: bool,
 }
 
@@ -101,8 +347,8 @@ impl Default for TaskTiming {
         Self {
             open_position_m: -1e-3,
             hold_s: 1.0,
-            slide_s: 0.5,
-            jump_off_s: 0.5,
+            unload_s: 0.3,
+            touch_force_n: 0.5,
             release: false,
         }
     }
@@ -115,34 +361,51 @@ pub struct SequencerConfig {
     pub num_fingers: usize,
     /// Normal force when `force/setpoint` has none, N.
     pub default_force_n: f64,
-    /// The timing and the open position.
+    /// The timing, forces and the open position.
     pub timing: TaskTiming,
 }
 
-/// Phase and per-finger goals for one period.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Phase and per-finger tasks for one period.
+#[derive(Debug, Clone, PartialEq)]
 pub struct SequencerOutput {
     /// Phase now.
     pub phase: TaskPhase,
-    /// Goal of each finger (first `num_fingers` valid).
-    pub goals: [FingerGoal; MAX_FINGERS],
+    /// Each finger's task (first `num_fingers` valid).
+    pub fingers: [FingerTask; MAX_FINGERS],
+    /// Regrasp steps of the current plan completed so far.
+    pub completed_steps: usize,
+    /// The move executed now (in [`TaskPhase::Regrasp`]).
+    pub active_move: Option<RegraspMove>,
+    /// What the sequencer waits for.
+    pub awaiting: Awaiting,
 }
 
+/// The move being executed, as it was when it started.
 #[derive(Debug, Clone, Copy, PartialEq)]
-enum JumpStage {
-    Lift,
-    Off,
-    Place,
+struct ActiveMove {
+    plan_id: u64,
+    mv: RegraspMove,
+    /// The moving finger's force set-point when unloading started, N.
+    unload_from_n: f64,
+    /// The pre-shape id of the move (0 until it is commanded).
+    preshape_id: u32,
 }
 
-/// The phase machine. It reads plain inputs and the fingers' modes q; it never touches the
-/// transport or a clock (time advances by the `dt` given).
+/// The phase machine. It reads plain inputs, the plant's evidence and the fingers' modes q;
+/// it never touches the transport or a clock (time advances by the `dt` given).
 #[derive(Debug, Clone)]
 pub struct Sequencer {
     config: SequencerConfig,
     phase: TaskPhase,
     phase_time_s: f64,
-    jump: JumpStage,
+    axes: [AxisCommand; MAX_FINGERS],
+    last_preshape_id: u32,
+    completed_steps: usize,
+    /// The plan `completed_steps` counts for.
+    steps_plan_id: u64,
+    active: Option<ActiveMove>,
+    /// Each finger's force set-point in the last output (0 when not in contact), N.
+    last_force_n: [f64; MAX_FINGERS],
 }
 
 impl Sequencer {
@@ -154,7 +417,12 @@ impl Sequencer {
             config,
             phase: TaskPhase::Idle,
             phase_time_s: 0.0,
-            jump: JumpStage::Lift,
+            axes: [AxisCommand::default(); MAX_FINGERS],
+            last_preshape_id: 0,
+            completed_steps: 0,
+            steps_plan_id: 0,
+            active: None,
+            last_force_n: [0.0; MAX_FINGERS],
         }
     }
 
@@ -163,40 +431,146 @@ impl Sequencer {
         self.phase
     }
 
+    /// Each finger's axis command now (the last commanded pre-shape).
+    pub fn axes(&self) -> &[AxisCommand] {
+        &self.axes[..self.config.num_fingers]
+    }
+
+    /// Regrasp steps of the current plan completed so far.
+    pub fn completed_steps(&self) -> usize {
+        self.completed_steps
+    }
+
     fn enter(&mut self, phase: TaskPhase) {
         self.phase = phase;
         self.phase_time_s = 0.0;
-        self.jump = JumpStage::Lift;
     }
 
-    /// Back to closing (after the inputs were stale and the fingers retracted); a sequencer
-    /// still approaching stays there.
+    /// A new pre-shape of `finger`: a fresh id (never reused, nonzero).
+    fn command_axis(&mut self, finger: usize, motion: FingerMotion, to: PlanarContact) -> u32 {
+        self.last_preshape_id = self.last_preshape_id.wrapping_add(1).max(1);
+        self.axes[finger] = AxisCommand {
+            motion,
+            preshape_id: self.last_preshape_id,
+            preshape: to,
+        };
+        self.last_preshape_id
+    }
+
+    /// Back to closing on the current axes (after the inputs were stale and the fingers
+    /// retracted); a sequencer still approaching or pre-shaping stays there.
     pub fn recover(&mut self) {
         if matches!(
             self.phase,
             TaskPhase::Hold | TaskPhase::Regrasp { .. } | TaskPhase::Close
         ) {
+            self.active = None;
             self.enter(TaskPhase::Close);
         }
     }
 
-    /// One period: the inputs, whether the camera is at the pre-grasp pose (the plant state's
-    /// flag; `inputs.approach_complete` is not read here) and the fingers' modes now.
+    /// Whether the active move still is the plan's step `step`.
+    fn plan_matches(plan: &PlanInput, active: &ActiveMove, step: usize) -> bool {
+        plan.plan_id == active.plan_id && plan.moves.get(step) == Some(&active.mv)
+    }
+
+    /// One period: the other streams' latest inputs, the plant's evidence and the fingers'
+    /// modes now.
     pub fn update(
         &mut self,
         inputs: &SequencerInputs,
-        approach_complete: bool,
+        plant: &PlantProgress,
         modes: &[Mode],
         dt_s: f64,
     ) -> SequencerOutput {
         let n = self.config.num_fingers.min(modes.len());
-        let all_force = n > 0 && modes[..n].iter().all(|&q| q == Mode::Force);
-        let all_position = modes[..n].iter().all(|&q| q == Mode::Position);
+        let timing = self.config.timing;
+        let plan = &inputs.plan;
+        let reached = |finger: usize, id: u32| {
+            let p = plant.fingers[finger];
+            p.preshape_id == id && !p.moving
+        };
+        if dt_s.is_finite() && dt_s > 0.0 {
+            self.phase_time_s += dt_s;
+        }
+        let t = self.phase_time_s;
+        let awaiting = match self.phase {
+            TaskPhase::Idle => {
+                self.enter(TaskPhase::Approach);
+                Awaiting::Approach {
+                    camera: !plant.approach_complete,
+                    plan: !plan.grasp_ready,
+                    track: inputs.tracked == TrackStatus::Lost,
+                }
+            }
+            TaskPhase::Approach => {
+                let tracked = inputs.tracked != TrackStatus::Lost;
+                if plant.approach_complete && plan.grasp_ready && tracked {
+                    if plan.contacts.len() >= n {
+                        for (i, c) in plan.contacts.iter().enumerate().take(n) {
+                            self.command_axis(i, FingerMotion::Place, *c);
+                        }
+                        self.enter(TaskPhase::PreShape);
+                    } else {
+                        self.enter(TaskPhase::Close);
+                    }
+                }
+                Awaiting::Approach {
+                    camera: !plant.approach_complete,
+                    plan: !plan.grasp_ready,
+                    track: !tracked,
+                }
+            }
+            TaskPhase::PreShape => {
+                let pending: Vec<(usize, u32)> = (0..n)
+                    .map(|i| (i, self.axes[i].preshape_id))
+                    .filter(|&(i, id)| !reached(i, id))
+                    .collect();
+                if pending.is_empty() {
+                    self.enter(TaskPhase::Close);
+                }
+                Awaiting::PreShapes { pending }
+            }
+            TaskPhase::Close => {
+                let fingers: Vec<usize> = (0..n).filter(|&i| modes[i] != Mode::Force).collect();
+                if fingers.is_empty() {
+                    self.enter(TaskPhase::Hold);
+                }
+                Awaiting::Contact { fingers }
+            }
+            TaskPhase::Hold => self.hold(plan, t),
+            TaskPhase::Regrasp { step, stage } => match self.active {
+                None => {
+                    // Not reachable (a step always starts with its move); close safely.
+                    self.enter(TaskPhase::Close);
+                    Awaiting::Contact {
+                        fingers: (0..n).collect(),
+                    }
+                }
+                Some(active) => self.regrasp(plan, plant, modes, step, stage, active),
+            },
+            TaskPhase::Release => {
+                let closed: Vec<usize> = (0..n).filter(|&i| modes[i] != Mode::Position).collect();
+                if closed.is_empty() {
+                    self.enter(TaskPhase::Done);
+                    Awaiting::Nothing
+                } else {
+                    Awaiting::Open
+                }
+            }
+            TaskPhase::Done => Awaiting::Nothing,
+        };
+        // Axes whose pre-shape is reached hold where they are.
+        for i in 0..n {
+            if self.axes[i].preshape_id != 0 && reached(i, self.axes[i].preshape_id) {
+                self.axes[i].motion = FingerMotion::Hold;
+            }
+        }
         let open = FingerGoal::Retract {
-            position_m: self.config.timing.open_position_m,
+            position_m: timing.open_position_m,
         };
         let default_force_n = self.config.default_force_n;
-        let force = move |i: usize| {
+        let allocated = |i: usize| {
             let f = inputs
                 .normal_forces_n
                 .and_then(|f| f.get(i).copied())
@@ -206,100 +580,233 @@ impl Sequencer {
                 force_setpoint_n: f,
             }
         };
-        if dt_s.is_finite() && dt_s > 0.0 {
-            self.phase_time_s += dt_s;
-        }
-        let t = self.phase_time_s;
-        match self.phase {
-            TaskPhase::Idle => self.enter(TaskPhase::Approach),
-            TaskPhase::Approach => {
-                if approach_complete
-                    && inputs.plan.grasp_ready
-                    && inputs.tracked != TrackStatus::Lost
-                {
-                    self.enter(TaskPhase::Close);
-                }
-            }
-            TaskPhase::Close => {
-                if all_force {
-                    self.enter(TaskPhase::Hold);
-                }
-            }
-            TaskPhase::Hold => {
-                if t >= self.config.timing.hold_s {
-                    if !inputs.plan.moves.is_empty() {
-                        self.enter(TaskPhase::Regrasp { step: 0 });
-                    } else if self.config.timing.release {
-                        self.enter(TaskPhase::Release);
-                    }
-                }
-            }
-            TaskPhase::Regrasp { step } => {
-                let finished = match inputs.plan.moves.get(step) {
-                    None => true,
-                    Some(mv) if mv.finger >= n => true,
-                    Some(RegraspMove {
-                        kind: MoveKind::Slide,
-                        ..
-                    }) => t >= self.config.timing.slide_s,
-                    Some(RegraspMove {
-                        finger,
-                        kind: MoveKind::Jump,
-                    }) => {
-                        let q = modes[*finger];
-                        match self.jump {
-                            JumpStage::Lift if q == Mode::Position => {
-                                self.jump = JumpStage::Off;
-                                self.phase_time_s = 0.0;
-                                false
+        let touch = FingerGoal::Contact {
+            force_setpoint_n: timing.touch_force_n,
+        };
+        let mut fingers = [FingerTask {
+            goal: open,
+            axis: AxisCommand::default(),
+            bears_load: true,
+        }; MAX_FINGERS];
+        for (i, task) in fingers.iter_mut().enumerate().take(n) {
+            task.axis = self.axes[i];
+            task.goal = match self.phase {
+                TaskPhase::Idle
+                | TaskPhase::Approach
+                | TaskPhase::PreShape
+                | TaskPhase::Release
+                | TaskPhase::Done => open,
+                TaskPhase::Close | TaskPhase::Hold => allocated(i),
+                TaskPhase::Regrasp { stage, .. } => match self.active {
+                    Some(a) if a.mv.finger == i => {
+                        task.bears_load = false;
+                        match (stage, a.mv.kind) {
+                            (MoveStage::Unload, _) => {
+                                let share = if timing.unload_s > 0.0 {
+                                    (self.phase_time_s / timing.unload_s).clamp(0.0, 1.0)
+                                } else {
+                                    1.0
+                                };
+                                FingerGoal::Contact {
+                                    force_setpoint_n: a.unload_from_n
+                                        + (timing.touch_force_n - a.unload_from_n) * share,
+                                }
                             }
-                            JumpStage::Off if t >= self.config.timing.jump_off_s => {
-                                self.jump = JumpStage::Place;
-                                false
-                            }
-                            JumpStage::Place => q == Mode::Force,
-                            _ => false,
+                            (MoveStage::Move, MoveKind::Jump) => open,
+                            _ => touch,
                         }
                     }
-                };
-                if finished {
-                    if step + 1 < inputs.plan.moves.len() {
-                        self.enter(TaskPhase::Regrasp { step: step + 1 });
-                    } else if self.config.timing.release {
-                        self.enter(TaskPhase::Release);
-                    } else {
-                        self.enter(TaskPhase::Hold);
-                        // Do not restart the sequence: stay in Hold for good.
-                        self.phase_time_s = f64::NEG_INFINITY;
-                    }
-                }
-            }
-            TaskPhase::Release => {
-                if all_position {
-                    self.enter(TaskPhase::Done);
-                }
-            }
-            TaskPhase::Done => {}
-        }
-        let mut goals = [open; MAX_FINGERS];
-        for (i, goal) in goals.iter_mut().enumerate().take(n) {
-            *goal = match self.phase {
-                TaskPhase::Idle | TaskPhase::Approach | TaskPhase::Release | TaskPhase::Done => {
-                    open
-                }
-                TaskPhase::Close | TaskPhase::Hold => force(i),
-                TaskPhase::Regrasp { step } => match inputs.plan.moves.get(step) {
-                    Some(RegraspMove {
-                        finger,
-                        kind: MoveKind::Jump,
-                    }) if *finger == i && self.jump != JumpStage::Place => open,
-                    _ => force(i),
+                    _ => allocated(i),
                 },
+            };
+            self.last_force_n[i] = match task.goal {
+                FingerGoal::Contact { force_setpoint_n } => force_setpoint_n,
+                FingerGoal::Retract { .. } => 0.0,
             };
         }
         SequencerOutput {
             phase: self.phase,
-            goals,
+            fingers,
+            completed_steps: self.completed_steps,
+            active_move: match self.phase {
+                TaskPhase::Regrasp { .. } => self.active.map(|a| a.mv),
+                _ => None,
+            },
+            awaiting,
+        }
+    }
+
+    /// Hold: after `hold_s`, the plan's next step (once it has acknowledged every completed
+    /// one), else release or hold for good.
+    fn hold(&mut self, plan: &PlanInput, t: f64) -> Awaiting {
+        let timing = self.config.timing;
+        if t < timing.hold_s {
+            return Awaiting::Hold {
+                remaining_s: timing.hold_s - t,
+            };
+        }
+        let unacknowledged =
+            plan.plan_id == self.steps_plan_id && plan.current_step < self.completed_steps;
+        if unacknowledged && plan.current_step < plan.moves.len() {
+            return Awaiting::Acknowledge {
+                completed_steps: self.completed_steps,
+            };
+        }
+        let step = plan.current_step;
+        match plan.moves.get(step) {
+            Some(mv) if mv.finger >= self.config.num_fingers => Awaiting::Unexecutable {
+                step,
+                finger: mv.finger,
+            },
+            Some(mv) => {
+                self.start_step(plan, step, *mv);
+                Awaiting::Unload {
+                    remaining_s: timing.unload_s,
+                }
+            }
+            None if timing.release => {
+                self.enter(TaskPhase::Release);
+                Awaiting::Open
+            }
+            None => Awaiting::Nothing,
+        }
+    }
+
+    fn start_step(&mut self, plan: &PlanInput, step: usize, mv: RegraspMove) {
+        self.completed_steps = step;
+        self.steps_plan_id = plan.plan_id;
+        self.active = Some(ActiveMove {
+            plan_id: plan.plan_id,
+            mv,
+            unload_from_n: self.last_force_n[mv.finger],
+            preshape_id: 0,
+        });
+        self.enter(TaskPhase::Regrasp {
+            step,
+            stage: MoveStage::Unload,
+        });
+    }
+
+    /// The plan changed under the move: close on the current axes (then hold and follow the
+    /// new plan's `current_step`).
+    fn abandon(&mut self) -> Awaiting {
+        self.active = None;
+        self.enter(TaskPhase::Close);
+        Awaiting::Contact {
+            fingers: (0..self.config.num_fingers).collect(),
+        }
+    }
+
+    fn regrasp(
+        &mut self,
+        plan: &PlanInput,
+        plant: &PlantProgress,
+        modes: &[Mode],
+        step: usize,
+        stage: MoveStage,
+        active: ActiveMove,
+    ) -> Awaiting {
+        let timing = self.config.timing;
+        let t = self.phase_time_s;
+        let f = active.mv.finger;
+        let mode = modes.get(f).copied().unwrap_or_default();
+        let evidence = plant.fingers[f];
+        let reached = evidence.preshape_id == active.preshape_id && !evidence.moving;
+        let next = |stage| TaskPhase::Regrasp { step, stage };
+        match stage {
+            MoveStage::Unload => {
+                if !Self::plan_matches(plan, &active, step) {
+                    return self.abandon();
+                }
+                if t < timing.unload_s {
+                    return Awaiting::Unload {
+                        remaining_s: timing.unload_s - t,
+                    };
+                }
+                let motion = match active.mv.kind {
+                    MoveKind::Jump => FingerMotion::Place,
+                    MoveKind::Slide => FingerMotion::Slide,
+                };
+                let id = self.command_axis(f, motion, active.mv.target);
+                self.active = Some(ActiveMove {
+                    preshape_id: id,
+                    ..active
+                });
+                self.enter(next(MoveStage::Move));
+                Awaiting::PreShape { finger: f, id }
+            }
+            MoveStage::Move => match active.mv.kind {
+                MoveKind::Jump if !reached => Awaiting::PreShape {
+                    finger: f,
+                    id: active.preshape_id,
+                },
+                MoveKind::Jump if mode == Mode::Force => Awaiting::Lift { finger: f },
+                MoveKind::Jump => {
+                    self.enter(next(MoveStage::Close));
+                    Awaiting::Touch { finger: f }
+                }
+                MoveKind::Slide if !reached => Awaiting::PreShape {
+                    finger: f,
+                    id: active.preshape_id,
+                },
+                MoveKind::Slide if !evidence.in_contact => Awaiting::Touch { finger: f },
+                MoveKind::Slide => self.complete(step),
+            },
+            MoveStage::Close => {
+                if mode == Mode::Force && evidence.in_contact && reached {
+                    self.complete(step)
+                } else {
+                    Awaiting::Touch { finger: f }
+                }
+            }
+            MoveStage::Acknowledge => {
+                if !Self::plan_matches(plan, &active, step) {
+                    return self.abandon();
+                }
+                if plan.current_step <= step {
+                    return Awaiting::Acknowledge {
+                        completed_steps: self.completed_steps,
+                    };
+                }
+                self.active = None;
+                let following = plan.current_step;
+                match plan.moves.get(following) {
+                    Some(mv) if mv.finger < self.config.num_fingers => {
+                        self.start_step(plan, following, *mv);
+                        Awaiting::Unload {
+                            remaining_s: timing.unload_s,
+                        }
+                    }
+                    Some(mv) => {
+                        // Held: Hold reports the step that cannot be executed.
+                        let finger = mv.finger;
+                        self.enter(TaskPhase::Hold);
+                        Awaiting::Unexecutable {
+                            step: following,
+                            finger,
+                        }
+                    }
+                    None if timing.release => {
+                        self.enter(TaskPhase::Release);
+                        Awaiting::Open
+                    }
+                    None => {
+                        self.enter(TaskPhase::Hold);
+                        Awaiting::Nothing
+                    }
+                }
+            }
+        }
+    }
+
+    fn complete(&mut self, step: usize) -> Awaiting {
+        self.completed_steps = step + 1;
+        self.enter(TaskPhase::Regrasp {
+            step,
+            stage: MoveStage::Acknowledge,
+        });
+        Awaiting::Acknowledge {
+            completed_steps: self.completed_steps,
         }
     }
 }

@@ -377,116 +377,518 @@ fn seq_config() -> SequencerConfig {
         timing: TaskTiming {
             open_position_m: -5e-3,
             hold_s: 0.5,
-            slide_s: 0.2,
-            jump_off_s: 0.3,
+            unload_s: 0.2,
+            touch_force_n: 0.5,
             release: true,
         },
     }
 }
 
+const DT_S: f64 = 0.01;
+const OPEN: FingerGoal = FingerGoal::Retract { position_m: -5e-3 };
+const TOUCH: FingerGoal = FingerGoal::Contact {
+    force_setpoint_n: 0.5,
+};
+
+/// A contact on the circle of radius 0.04 m at angle `theta`, its normal toward the centre.
+fn on_circle(theta: f64) -> PlanarContact {
+    let (s, c) = theta.sin_cos();
+    PlanarContact {
+        point_m: [0.04 * c, 0.04 * s],
+        normal: [-c, -s],
+    }
+}
+
+/// Three contacts and two moves: finger 0 jumps, then finger 2 slides.
+fn two_move_plan() -> PlanInput {
+    PlanInput {
+        grasp_ready: true,
+        plan_id: 7,
+        contacts: vec![on_circle(0.0), on_circle(2.0), on_circle(4.0)],
+        moves: vec![
+            RegraspMove {
+                finger: 0,
+                kind: MoveKind::Jump,
+                target: on_circle(1.0),
+            },
+            RegraspMove {
+                finger: 2,
+                kind: MoveKind::Slide,
+                target: on_circle(4.2),
+            },
+        ],
+        current_step: 0,
+    }
+}
+
+/// The sequencer and the plant's scripted evidence.
+struct Run {
+    s: Sequencer,
+    inputs: SequencerInputs,
+    plant: PlantProgress,
+    modes: [Mode; 3],
+}
+
+impl Run {
+    fn new(plan: PlanInput) -> Self {
+        Self {
+            s: Sequencer::new(seq_config()),
+            inputs: SequencerInputs {
+                plan,
+                tracked: TrackStatus::Translated,
+                normal_forces_n: Some([3.0, 4.0, 5.0, 0.0]),
+            },
+            plant: PlantProgress {
+                approach_complete: true,
+                ..PlantProgress::default()
+            },
+            modes: [Mode::Position; 3],
+        }
+    }
+
+    fn step(&mut self) -> SequencerOutput {
+        self.s.update(&self.inputs, &self.plant, &self.modes, DT_S)
+    }
+
+    /// Steps `periods` times; returns the last output.
+    fn steps(&mut self, periods: usize) -> SequencerOutput {
+        let mut out = self.step();
+        for _ in 1..periods {
+            out = self.step();
+        }
+        out
+    }
+
+    /// Steps until the phase is `phase` (at most `max` periods); returns that output and the
+    /// periods it took.
+    fn until(&mut self, phase: TaskPhase, max: usize) -> (SequencerOutput, usize) {
+        for periods in 1..=max {
+            let out = self.step();
+            if out.phase == phase {
+                return (out, periods);
+            }
+        }
+        panic!("not in {phase:?} after {max} periods: {:?}", self.s.phase());
+    }
+
+    /// The plant reports finger `i`'s commanded pre-shape reached.
+    fn reach(&mut self, i: usize) {
+        self.plant.fingers[i].preshape_id = self.s.axes()[i].preshape_id;
+        self.plant.fingers[i].moving = false;
+    }
+
+    /// Approach, pre-shape and close with every piece of evidence: the first period of Hold.
+    fn close_and_hold(&mut self) {
+        assert_eq!(self.steps(2).phase, TaskPhase::PreShape);
+        for i in 0..3 {
+            self.reach(i);
+            self.plant.fingers[i].in_contact = true;
+        }
+        assert_eq!(self.step().phase, TaskPhase::Close);
+        self.modes = [Mode::Force; 3];
+        assert_eq!(self.step().phase, TaskPhase::Hold);
+    }
+}
+
+fn force_of(goal: FingerGoal) -> f64 {
+    match goal {
+        FingerGoal::Contact { force_setpoint_n } => force_setpoint_n,
+        FingerGoal::Retract { .. } => f64::NAN,
+    }
+}
+
 #[test]
-fn sequencer_runs_the_task_phases() {
-    let mut s = Sequencer::new(seq_config());
-    let dt = 0.01;
-    let mut inputs = SequencerInputs {
-        plan: PlanInput {
-            grasp_ready: true,
-            moves: vec![
-                RegraspMove {
-                    finger: 1,
-                    kind: MoveKind::Slide,
-                },
-                RegraspMove {
-                    finger: 2,
-                    kind: MoveKind::Jump,
-                },
-            ],
-        },
-        normal_forces_n: Some([3.0, 4.0, f64::NAN, 0.0]),
-        ..SequencerInputs::default()
-    };
-    let pos = [Mode::Position; 3];
-    let force = [Mode::Force; 3];
-    assert_eq!(
-        s.update(&inputs, inputs.approach_complete, &pos, dt).phase,
-        TaskPhase::Approach
+fn sequencer_without_plan_contacts_closes_on_the_initial_axes() {
+    let mut run = Run::new(PlanInput {
+        grasp_ready: true,
+        ..PlanInput::default()
+    });
+    run.inputs.normal_forces_n = Some([3.0, 4.0, f64::NAN, 0.0]);
+    run.inputs.tracked = TrackStatus::Lost;
+    run.plant.approach_complete = false;
+    assert_eq!(run.step().phase, TaskPhase::Approach);
+    run.plant.approach_complete = true;
+    let out = run.step();
+    assert_eq!(out.phase, TaskPhase::Approach, "nothing tracked yet");
+    assert_eq!(out.fingers[0].goal, OPEN);
+    assert!(
+        out.awaiting.to_string().contains("a track"),
+        "{}",
+        out.awaiting
     );
-    inputs.approach_complete = true;
+    run.inputs.tracked = TrackStatus::Synthesised;
+    let out = run.step();
+    assert_eq!(out.phase, TaskPhase::Close, "no contacts: no pre-shape");
     assert_eq!(
-        s.update(&inputs, inputs.approach_complete, &pos, dt).phase,
-        TaskPhase::Approach,
-        "nothing tracked yet"
-    );
-    inputs.tracked = TrackStatus::Translated;
-    let out = s.update(&inputs, inputs.approach_complete, &pos, dt);
-    assert_eq!(out.phase, TaskPhase::Close);
-    assert_eq!(
-        out.goals[0],
+        out.fingers[0].goal,
         FingerGoal::Contact {
             force_setpoint_n: 3.0
         }
     );
     assert_eq!(
-        out.goals[2],
+        out.fingers[2].goal,
         FingerGoal::Contact {
             force_setpoint_n: 2.0
         },
         "NaN set-point -> default"
     );
+    assert!(out.fingers[..3]
+        .iter()
+        .all(|f| f.axis == AxisCommand::default() && f.bears_load));
+    run.modes = [Mode::Force, Mode::Position, Mode::Force];
+    assert_eq!(run.step().phase, TaskPhase::Close);
+    run.modes = [Mode::Force; 3];
+    assert_eq!(run.step().phase, TaskPhase::Hold);
+    // No moves: release after the hold, done when every finger is in position mode.
+    let (_, periods) = run.until(TaskPhase::Release, 100);
+    assert!((49..=51).contains(&periods), "{periods}");
+    assert_eq!(run.step().fingers[1].goal, OPEN);
+    run.modes = [Mode::Position; 3];
+    assert_eq!(run.step().phase, TaskPhase::Done);
+}
+
+#[test]
+fn pre_shape_waits_for_every_finger_to_report_its_id() {
+    let mut run = Run::new(two_move_plan());
+    let out = run.steps(2);
+    assert_eq!(out.phase, TaskPhase::PreShape);
+    let ids: Vec<u32> = out.fingers[..3]
+        .iter()
+        .map(|f| f.axis.preshape_id)
+        .collect();
+    assert!(ids.iter().all(|&id| id != 0), "{ids:?}");
+    assert!(
+        ids[0] != ids[1] && ids[1] != ids[2] && ids[0] != ids[2],
+        "{ids:?}"
+    );
+    for (i, f) in out.fingers[..3].iter().enumerate() {
+        assert_eq!(f.axis.motion, FingerMotion::Place);
+        assert_eq!(f.axis.preshape, two_move_plan().contacts[i]);
+        assert_eq!(f.goal, OPEN);
+    }
+    // Two of three reached, the third reached but still moving: no close.
+    run.reach(0);
+    run.reach(1);
+    run.reach(2);
+    run.plant.fingers[2].moving = true;
+    let out = run.steps(500);
+    assert_eq!(out.phase, TaskPhase::PreShape);
+    assert_eq!(out.fingers[0].axis.motion, FingerMotion::Hold, "arrived");
     assert_eq!(
-        s.update(
-            &inputs,
-            inputs.approach_complete,
-            &[Mode::Force, Mode::Position, Mode::Force],
-            dt
+        out.fingers[2].axis.motion,
+        FingerMotion::Place,
+        "still moving"
+    );
+    assert_eq!(
+        out.awaiting,
+        Awaiting::PreShapes {
+            pending: vec![(2, ids[2])]
+        }
+    );
+    // An old id is no evidence either.
+    run.plant.fingers[2] = FingerProgress {
+        preshape_id: ids[2] - 1,
+        ..FingerProgress::default()
+    };
+    assert_eq!(run.steps(10).phase, TaskPhase::PreShape);
+    run.reach(2);
+    let out = run.step();
+    assert_eq!(out.phase, TaskPhase::Close);
+    assert!(out.fingers[..3]
+        .iter()
+        .all(|f| matches!(f.goal, FingerGoal::Contact { .. }) && f.bears_load));
+}
+
+/// To the jump's Move stage; then `periods` periods with finger 0 lifted (position mode),
+/// its pre-shape reported reached or not.
+fn jump_with_evidence(report_reached: bool, periods: usize) -> (TaskPhase, usize) {
+    let mut run = Run::new(two_move_plan());
+    run.close_and_hold();
+    run.until(
+        TaskPhase::Regrasp {
+            step: 0,
+            stage: MoveStage::Move,
+        },
+        200,
+    );
+    run.modes[0] = Mode::Position;
+    run.plant.fingers[0].moving = true;
+    run.plant.fingers[0].in_contact = false;
+    run.steps(periods);
+    if report_reached {
+        run.reach(0);
+    }
+    let out = run.steps(periods);
+    run.modes[0] = Mode::Force;
+    run.plant.fingers[0].in_contact = true;
+    let out = if out.phase
+        == (TaskPhase::Regrasp {
+            step: 0,
+            stage: MoveStage::Close,
+        }) {
+        run.step()
+    } else {
+        run.steps(periods)
+    };
+    (out.phase, out.completed_steps)
+}
+
+#[test]
+fn a_jump_whose_finger_never_reports_its_pre_shape_stays_in_move() {
+    let acknowledge = TaskPhase::Regrasp {
+        step: 0,
+        stage: MoveStage::Acknowledge,
+    };
+    assert_eq!(jump_with_evidence(true, 10), (acknowledge, 1));
+    // The same run without the plant's report: no progress however long it waits, even with
+    // the finger in contact again.
+    assert_eq!(
+        jump_with_evidence(false, 10_000),
+        (
+            TaskPhase::Regrasp {
+                step: 0,
+                stage: MoveStage::Move
+            },
+            0
         )
-        .phase,
-        TaskPhase::Close
     );
+}
+
+#[test]
+fn two_move_plan_runs_in_order_on_the_plants_evidence() {
+    let mut run = Run::new(two_move_plan());
+    run.close_and_hold();
+    let out = run.step();
+    assert_eq!(out.phase, TaskPhase::Hold);
     assert_eq!(
-        s.update(&inputs, inputs.approach_complete, &force, dt)
-            .phase,
-        TaskPhase::Hold
+        out.fingers[0].goal,
+        FingerGoal::Contact {
+            force_setpoint_n: 3.0
+        }
     );
-    let mut phase = TaskPhase::Hold;
-    for _ in 0..60 {
-        phase = s
-            .update(&inputs, inputs.approach_complete, &force, dt)
-            .phase;
+    // Step 0, the jump of finger 0, after hold_s: unload from its allocated 3 N to the touch
+    // force.
+    let (out, periods) = run.until(
+        TaskPhase::Regrasp {
+            step: 0,
+            stage: MoveStage::Unload,
+        },
+        100,
+    );
+    assert!((48..=50).contains(&periods), "{periods}");
+    assert_eq!(out.completed_steps, 0);
+    assert_eq!(out.active_move, Some(two_move_plan().moves[0]));
+    let loads = |o: &SequencerOutput| -> Vec<bool> {
+        o.fingers[..3].iter().map(|f| f.bears_load).collect()
+    };
+    assert_eq!(loads(&out), [false, true, true]);
+    // The allocator re-allocates without finger 0 (its force drops to 0 there).
+    run.inputs.normal_forces_n = Some([0.0, 4.5, 5.5, 0.0]);
+    let mut ramp = vec![force_of(out.fingers[0].goal)];
+    let mut out = run.step();
+    while out.phase
+        == (TaskPhase::Regrasp {
+            step: 0,
+            stage: MoveStage::Unload,
+        })
+    {
+        ramp.push(force_of(out.fingers[0].goal));
+        assert_eq!(
+            out.fingers[1].goal,
+            FingerGoal::Contact {
+                force_setpoint_n: 4.5
+            }
+        );
+        out = run.step();
     }
-    assert_eq!(phase, TaskPhase::Regrasp { step: 0 });
-    for _ in 0..25 {
-        phase = s
-            .update(&inputs, inputs.approach_complete, &force, dt)
-            .phase;
-    }
-    assert_eq!(phase, TaskPhase::Regrasp { step: 1 });
-    // The jumping finger is told to open; once it is in position mode and has been off for
-    // jump_off_s it is told to re-contact; the step ends when it is in force mode again.
-    let out = s.update(&inputs, inputs.approach_complete, &force, dt);
-    assert_eq!(out.goals[2], FingerGoal::Retract { position_m: -5e-3 });
-    assert!(matches!(out.goals[0], FingerGoal::Contact { .. }));
-    let lifted = [Mode::Force, Mode::Force, Mode::Position];
-    for _ in 0..40 {
-        s.update(&inputs, inputs.approach_complete, &lifted, dt);
-    }
-    let out = s.update(&inputs, inputs.approach_complete, &lifted, dt);
-    assert!(matches!(out.goals[2], FingerGoal::Contact { .. }));
-    assert_eq!(out.phase, TaskPhase::Regrasp { step: 1 });
-    assert_eq!(
-        s.update(&inputs, inputs.approach_complete, &force, dt)
-            .phase,
-        TaskPhase::Release
+    // Linear from 3 N at the stage start, down to the touch force at unload_s (0.2 s).
+    let slope_n = -(3.0 - 0.5) * DT_S / 0.2;
+    assert_eq!(ramp[0], 3.0, "{ramp:?}");
+    assert!(
+        ramp.windows(2)
+            .all(|w| (w[1] - w[0] - slope_n).abs() < 1e-9),
+        "{ramp:?}"
     );
+    assert!((19..=21).contains(&ramp.len()), "{ramp:?}");
+    assert!(ramp[ramp.len() - 1] >= 0.5, "{ramp:?}");
+    // Move: placed onto the target with a new id, retracted meanwhile.
     assert_eq!(
-        s.update(&inputs, inputs.approach_complete, &force, dt)
-            .goals[0],
-        FingerGoal::Retract { position_m: -5e-3 }
+        out.phase,
+        TaskPhase::Regrasp {
+            step: 0,
+            stage: MoveStage::Move
+        }
     );
+    let jump_id = out.fingers[0].axis.preshape_id;
+    assert!(
+        jump_id
+            > out.fingers[1]
+                .axis
+                .preshape_id
+                .max(out.fingers[2].axis.preshape_id)
+    );
+    assert_eq!(out.fingers[0].axis.motion, FingerMotion::Place);
+    assert_eq!(out.fingers[0].axis.preshape, on_circle(1.0));
+    assert_eq!(out.fingers[0].goal, OPEN);
     assert_eq!(
-        s.update(&inputs, inputs.approach_complete, &pos, dt).phase,
-        TaskPhase::Done
+        out.awaiting,
+        Awaiting::PreShape {
+            finger: 0,
+            id: jump_id
+        }
     );
+    run.plant.fingers[0] = FingerProgress {
+        moving: true,
+        ..run.plant.fingers[0]
+    };
+    run.modes[0] = Mode::Position;
+    assert_eq!(
+        run.steps(100).awaiting,
+        Awaiting::PreShape {
+            finger: 0,
+            id: jump_id
+        }
+    );
+    run.reach(0);
+    run.plant.fingers[0].in_contact = false;
+    let out = run.step();
+    assert_eq!(
+        out.phase,
+        TaskPhase::Regrasp {
+            step: 0,
+            stage: MoveStage::Close
+        }
+    );
+    assert_eq!(out.fingers[0].goal, TOUCH);
+    assert_eq!(out.fingers[0].axis.motion, FingerMotion::Hold);
+    // In force mode but the plant says no contact: not yet.
+    run.modes[0] = Mode::Force;
+    assert_eq!(run.steps(10).completed_steps, 0);
+    run.plant.fingers[0].in_contact = true;
+    let out = run.step();
+    assert_eq!(
+        out.phase,
+        TaskPhase::Regrasp {
+            step: 0,
+            stage: MoveStage::Acknowledge
+        }
+    );
+    assert_eq!(out.completed_steps, 1);
+    // Finger 0 bears no load until the plan acknowledges the step.
+    let out = run.steps(1000);
+    assert_eq!(
+        out.phase,
+        TaskPhase::Regrasp {
+            step: 0,
+            stage: MoveStage::Acknowledge
+        }
+    );
+    assert_eq!(loads(&out), [false, true, true]);
+    assert_eq!(out.fingers[0].goal, TOUCH);
+    run.inputs.plan.current_step = 1;
+    run.inputs.plan.contacts[0] = on_circle(1.0);
+    run.inputs.normal_forces_n = Some([3.2, 4.0, 5.0, 0.0]);
+    let out = run.step();
+    // Step 1, the slide of finger 2.
+    assert_eq!(
+        out.phase,
+        TaskPhase::Regrasp {
+            step: 1,
+            stage: MoveStage::Unload
+        }
+    );
+    assert_eq!(out.completed_steps, 1);
+    assert_eq!(loads(&out), [true, true, false]);
+    assert_eq!(
+        out.fingers[0].goal,
+        FingerGoal::Contact {
+            force_setpoint_n: 3.2
+        }
+    );
+    let (out, _) = run.until(
+        TaskPhase::Regrasp {
+            step: 1,
+            stage: MoveStage::Move,
+        },
+        30,
+    );
+    let slide_id = out.fingers[2].axis.preshape_id;
+    assert!(slide_id > jump_id);
+    assert_eq!(out.fingers[2].axis.motion, FingerMotion::Slide);
+    assert_eq!(out.fingers[2].axis.preshape, on_circle(4.2));
+    assert_eq!(out.fingers[2].goal, TOUCH, "force control throughout");
+    // Reached but the contact is lost: not complete.
+    run.reach(2);
+    run.plant.fingers[2].in_contact = false;
+    assert_eq!(run.steps(100).completed_steps, 1);
+    run.plant.fingers[2].in_contact = true;
+    let out = run.step();
+    assert_eq!(out.completed_steps, 2);
+    assert_eq!(loads(&out), [true, true, false]);
+    assert_eq!(
+        run.steps(100).phase,
+        TaskPhase::Regrasp {
+            step: 1,
+            stage: MoveStage::Acknowledge
+        }
+    );
+    run.inputs.plan.current_step = 2;
+    let out = run.step();
+    assert_eq!(out.phase, TaskPhase::Release);
+    assert_eq!(out.completed_steps, 2);
+    assert_eq!(out.fingers[0].goal, OPEN);
+    run.modes = [Mode::Position; 3];
+    assert_eq!(run.step().phase, TaskPhase::Done);
+}
+
+#[test]
+fn a_plan_changed_under_a_step_is_followed_safely() {
+    let mut run = Run::new(two_move_plan());
+    run.close_and_hold();
+    run.until(
+        TaskPhase::Regrasp {
+            step: 0,
+            stage: MoveStage::Unload,
+        },
+        100,
+    );
+    // A new plan whose current step is its second move (finger 1 slides).
+    let mut other = two_move_plan();
+    other.plan_id = 8;
+    other.moves[1] = RegraspMove {
+        finger: 1,
+        kind: MoveKind::Slide,
+        target: on_circle(2.2),
+    };
+    other.current_step = 1;
+    run.inputs.plan = other;
+    let out = run.step();
+    assert_eq!(out.phase, TaskPhase::Close, "unloading abandoned");
+    assert!(out.fingers[..3].iter().all(|f| f.bears_load));
+    assert_eq!(
+        out.fingers[0].goal,
+        FingerGoal::Contact {
+            force_setpoint_n: 3.0
+        }
+    );
+    assert_eq!(run.step().phase, TaskPhase::Hold);
+    let (out, _) = run.until(
+        TaskPhase::Regrasp {
+            step: 1,
+            stage: MoveStage::Unload,
+        },
+        100,
+    );
+    assert_eq!(out.active_move.map(|m| m.finger), Some(1));
+    assert_eq!(out.completed_steps, 1);
+    // Stale inputs: back to closing on the current axes.
+    let axes: Vec<AxisCommand> = run.s.axes().to_vec();
+    run.s.recover();
+    assert_eq!(run.s.phase(), TaskPhase::Close);
+    let out = run.step();
+    assert_eq!(out.phase, TaskPhase::Hold, "every finger in force mode");
+    assert!(out.fingers[..3].iter().all(|f| f.bears_load));
+    assert_eq!(run.s.axes(), &axes[..]);
 }
 
 #[test]
@@ -500,14 +902,17 @@ fn hand_goes_safe_on_stale_input_and_resumes() {
     })
     .expect("hand");
     let sample = PlantSample {
-        approach_complete: true,
         num_fingers: 2,
         fingers: [meas(-1e-3, 0.0); MAX_FINGERS],
+        progress: PlantProgress {
+            approach_complete: true,
+            ..PlantProgress::default()
+        },
     };
     let inputs = SequencerInputs {
         plan: PlanInput {
             grasp_ready: true,
-            moves: vec![],
+            ..PlanInput::default()
         },
         tracked: TrackStatus::Synthesised,
         ..SequencerInputs::default()
@@ -545,6 +950,21 @@ fn hand_goes_safe_on_stale_input_and_resumes() {
     let back = hand.step(Some(&sample), &inputs, 1e-3);
     assert_eq!(back.status, CommandStatus::Ok);
     assert_eq!(back.fingers[0].mode, CommandMode::Position);
+    // A touch force at or below gamma1 would let the hysteresis leave force mode.
+    let mut low_touch = seq_config();
+    low_touch.timing.touch_force_n = d.gamma1_n;
+    assert!(matches!(
+        HandController::new(HandConfig {
+            fingers: vec![Gains::from(&d); 2],
+            switching: Switching::Hysteresis,
+            stale_limit_periods: 3,
+            sequencer: low_touch,
+        }),
+        Err(ControlError::InvalidConfig {
+            field: "sequencer.touch_force_n",
+            ..
+        })
+    ));
     assert!(HandController::new(HandConfig {
         fingers: vec![],
         switching: Switching::Hysteresis,
