@@ -507,18 +507,28 @@ impl Sequencer {
                 let tracked = inputs.tracked != TrackStatus::Lost;
                 if plant.approach_complete && plan.grasp_ready && tracked {
                     if plan.contacts.len() >= n {
-                        for (i, c) in plan.contacts.iter().enumerate().take(n) {
-                            self.command_axis(i, FingerMotion::Place, *c);
-                        }
+                        let pending = (0..n)
+                            .map(|i| {
+                                (
+                                    i,
+                                    self.command_axis(i, FingerMotion::Place, plan.contacts[i]),
+                                )
+                            })
+                            .collect();
                         self.enter(TaskPhase::PreShape);
+                        Awaiting::PreShapes { pending }
                     } else {
                         self.enter(TaskPhase::Close);
+                        Awaiting::Contact {
+                            fingers: (0..n).collect(),
+                        }
                     }
-                }
-                Awaiting::Approach {
-                    camera: !plant.approach_complete,
-                    plan: !plan.grasp_ready,
-                    track: !tracked,
+                } else {
+                    Awaiting::Approach {
+                        camera: !plant.approach_complete,
+                        plan: !plan.grasp_ready,
+                        track: !tracked,
+                    }
                 }
             }
             TaskPhase::PreShape => {
@@ -528,15 +538,23 @@ impl Sequencer {
                     .collect();
                 if pending.is_empty() {
                     self.enter(TaskPhase::Close);
+                    Awaiting::Contact {
+                        fingers: (0..n).collect(),
+                    }
+                } else {
+                    Awaiting::PreShapes { pending }
                 }
-                Awaiting::PreShapes { pending }
             }
             TaskPhase::Close => {
                 let fingers: Vec<usize> = (0..n).filter(|&i| modes[i] != Mode::Force).collect();
                 if fingers.is_empty() {
                     self.enter(TaskPhase::Hold);
+                    Awaiting::Hold {
+                        remaining_s: timing.hold_s,
+                    }
+                } else {
+                    Awaiting::Contact { fingers }
                 }
-                Awaiting::Contact { fingers }
             }
             TaskPhase::Hold => self.hold(plan, t),
             TaskPhase::Regrasp { step, stage } => match self.active {
@@ -792,7 +810,9 @@ impl Sequencer {
                     }
                     None => {
                         self.enter(TaskPhase::Hold);
-                        Awaiting::Nothing
+                        Awaiting::Hold {
+                            remaining_s: timing.hold_s,
+                        }
                     }
                 }
             }

@@ -13,23 +13,30 @@
 //! With `require_plan = false` and `require_tracking = false` (the defaults) a missing or
 //! not-ready plan or track does not hold the task in its approach, so that the controller and
 //! the plant run on their own (`config/contact.toml`).
+//!
+//! A ready plan's contacts (contact i is finger i's) are the pre-shapes the fingers are placed
+//! on before they close, and its steps' targets those of the regrasp moves; the plant's
+//! `preshape_id`, `moving` and `in_contact` are the evidence the sequencer advances on. The
+//! command carries each finger's axis (motion, pre-shape id, point, direction), whether the
+//! allocator is to count its contact (`bears_load`) and the steps completed, on which the
+//! planner advances the plan's `current_step`.
 
 use std::time::{Duration, Instant};
 
 use dexpipe_runtime::{Transport, TransportError, Waiter, Woken};
 use dexpipe_world::{Hand, InvalidSetting};
 use ipc_types::{
-    AllocationStatus, CommandStatus as WireStatus, ControlCommand, ControlMode, ForceSetpoint,
-    GraspPlan, PlanStatus, PlantState, ProcessState, TaskPhase as WirePhase, TrackedGrasp,
-    HEARTBEAT_PERIOD,
+    AllocationStatus, CommandStatus as WireStatus, ControlCommand, ControlMode,
+    FingerMotion as WireMotion, ForceSetpoint, GraspPlan, PlanStatus, PlantState, ProcessState,
+    TaskPhase as WirePhase, TrackedGrasp, HEARTBEAT_PERIOD,
 };
 use serde::Deserialize;
 
 use contact_controller::{
     design, CommandMode, CommandStatus, DesignChoices, DesignError, DesignRequest,
-    FingerMeasurement, Gains, HandCommand, HandConfig, HandController, MoveKind, PlanInput,
-    PlantSample, RegraspMove, SequencerConfig, SequencerInputs, Switching, TaskPhase, TaskTiming,
-    TrackStatus, MAX_FINGERS,
+    FingerMeasurement, FingerMotion, FingerProgress, Gains, HandCommand, HandConfig,
+    HandController, MoveKind, PlanInput, PlanarContact, PlantProgress, PlantSample, RegraspMove,
+    SequencerConfig, SequencerInputs, Switching, TaskPhase, TaskTiming, TrackStatus, MAX_FINGERS,
 };
 
 /// The process name: its node name and its heartbeat service `health/contact-controller`.
@@ -116,8 +123,7 @@ impl ControllerSettings {
         for (key, v) in [
             ("task.open_position_m", task.open_position_m),
             ("task.hold_s", task.hold_s),
-            ("task.slide_s", task.slide_s),
-            ("task.jump_off_s", task.jump_off_s),
+            ("task.unload_s", task.unload_s),
         ] {
             if !v.is_finite() || (key != "task.open_position_m" && v < 0.0) {
                 return err(key, format!("{v} must be finite (and >= 0 for a time)"));
@@ -129,6 +135,17 @@ impl ControllerSettings {
             }
             infeasible => InvalidSetting::new("design", infeasible.to_string()),
         })?;
+        // Force mode is left at gamma1: a finger that keeps touching must stay above it.
+        if !(task.touch_force_n.is_finite() && task.touch_force_n > d.gamma1_n) {
+            return err(
+                "task.touch_force_n",
+                format!(
+                    "{} N must be above the design's gamma1 = {:.4} N (the hysteresis would \
+                     leave force mode)",
+                    task.touch_force_n, d.gamma1_n
+                ),
+            );
+        }
         Ok(HandConfig {
             fingers: vec![Gains::from(&d); hand.fingers],
             switching: self.switching,
@@ -158,7 +175,6 @@ pub struct ControllerNode {
     inputs: SequencerInputs,
     /// `seq` and stamp of the newest plant state seen.
     last_state: Option<(u64, u64)>,
-    completed_steps: u32,
     last_command: Option<HandCommand>,
     /// `[hand]`'s control period, s.
     period_s: f64,
@@ -176,7 +192,6 @@ impl ControllerNode {
             hand,
             inputs: SequencerInputs::default(),
             last_state: None,
-            completed_steps: 0,
             last_command: None,
         };
         node.inputs.plan = node.default_plan();
@@ -189,7 +204,7 @@ impl ControllerNode {
     fn default_plan(&self) -> PlanInput {
         PlanInput {
             grasp_ready: !self.settings.require_plan,
-            moves: Vec::new(),
+            ..PlanInput::default()
         }
     }
 
@@ -203,25 +218,48 @@ impl ControllerNode {
         &self.inputs
     }
 
-    /// Takes a `grasp/plan`.
+    /// Takes a `grasp/plan`: the plan (named by its contour's `seq`), its current contacts
+    /// (contact i is finger i's, in the object's plane) when it is a ready force-closure
+    /// grasp, every step's move and target, and its current step. A contact or target whose
+    /// normal is not a direction ends the list there (no pre-shape onto it).
     pub fn on_plan(&mut self, plan: &GraspPlan) {
         let status = PlanStatus::from_wire(plan.status);
         let ready = matches!(status, Some(PlanStatus::Planned | PlanStatus::Done))
             && plan.force_closure == 1;
+        let num_contacts = (plan.num_contacts as usize).min(plan.contacts.len());
+        let contacts = if ready {
+            plan.contacts[..num_contacts]
+                .iter()
+                .map_while(|c| {
+                    planar_contact(
+                        [c.position_m[0], c.position_m[1]],
+                        [c.normal[0], c.normal[1]],
+                    )
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
         let n = (plan.num_steps as usize).min(plan.steps.len());
         let moves = plan.steps[..n]
             .iter()
-            .map(|s| RegraspMove {
-                finger: s.finger as usize,
-                kind: match ipc_types::MoveKind::from_wire(s.kind) {
-                    Some(ipc_types::MoveKind::Jump) => MoveKind::Jump,
-                    _ => MoveKind::Slide,
-                },
+            .map_while(|s| {
+                Some(RegraspMove {
+                    finger: s.finger as usize,
+                    kind: match ipc_types::MoveKind::from_wire(s.kind) {
+                        Some(ipc_types::MoveKind::Jump) => MoveKind::Jump,
+                        _ => MoveKind::Slide,
+                    },
+                    target: planar_contact(s.point_m, s.normal)?,
+                })
             })
             .collect();
         self.inputs.plan = PlanInput {
             grasp_ready: ready || !self.settings.require_plan,
+            plan_id: plan.contour_seq,
+            contacts,
             moves,
+            current_step: plan.current_step as usize,
         };
     }
 
@@ -261,32 +299,33 @@ impl ControllerNode {
             self.last_state = Some((s.header.seq, s.header.stamp_ns));
             let n = (s.num_fingers as usize).min(MAX_FINGERS);
             let mut fingers = [FingerMeasurement::default(); MAX_FINGERS];
-            for (out, f) in fingers.iter_mut().zip(&s.fingers[..n]) {
+            let mut progress = PlantProgress {
+                approach_complete: s.approach_complete == 1,
+                ..PlantProgress::default()
+            };
+            for ((out, p), f) in fingers
+                .iter_mut()
+                .zip(&mut progress.fingers)
+                .zip(&s.fingers[..n])
+            {
                 *out = FingerMeasurement {
                     position_m: f.position_m,
                     velocity_m_per_s: f.velocity_m_per_s,
                     force_n: f.force_n,
                 };
+                *p = FingerProgress {
+                    preshape_id: f.preshape_id,
+                    moving: f.moving == 1,
+                    in_contact: f.in_contact == 1,
+                };
             }
-            self.inputs.approach_complete = s.approach_complete == 1;
             PlantSample {
-                approach_complete: s.approach_complete == 1,
                 num_fingers: n,
                 fingers,
+                progress,
             }
         });
-        let before = self.hand.phase();
         let command = self.hand.step(sample.as_ref(), &self.inputs, self.period_s);
-        match (before, command.phase) {
-            (_, TaskPhase::Regrasp { step }) => {
-                self.completed_steps = self.completed_steps.max(step as u32);
-            }
-            (TaskPhase::Regrasp { step }, _) if command.status == CommandStatus::Ok => {
-                self.completed_steps = self.completed_steps.max(step as u32 + 1);
-            }
-            _ => {}
-        }
-        self.last_command = Some(command);
         let (seq, stamp) = self.last_state.unwrap_or((0, 0));
         let mut msg = ControlCommand {
             state_seq: seq,
@@ -297,7 +336,7 @@ impl ControllerNode {
             }
             .to_wire(),
             num_fingers: command.num_fingers as u32,
-            completed_steps: self.completed_steps,
+            completed_steps: u32::try_from(command.completed_steps).unwrap_or(u32::MAX),
             ..ControlCommand::default()
         };
         for (out, f) in msg
@@ -314,11 +353,24 @@ impl ControllerNode {
                 CommandMode::Force => ControlMode::Force,
             }
             .to_wire();
+            out.motion = match f.axis.motion {
+                FingerMotion::Hold => WireMotion::Hold,
+                FingerMotion::Place => WireMotion::Place,
+                FingerMotion::Slide => WireMotion::Slide,
+            }
+            .to_wire();
+            out.preshape_id = f.axis.preshape_id;
+            out.preshape_point_m = f.axis.preshape.point_m;
+            out.preshape_direction = f.axis.preshape.normal;
+            out.bears_load = u32::from(f.bears_load);
         }
+        self.last_command = Some(command);
         (msg, stamp)
     }
 
-    /// The state and status text for the heartbeat: `Fault` while the command is safe.
+    /// The state and status text for the heartbeat: `Fault` while the command is safe; the
+    /// stage and what it waits for otherwise (`regrasp 3/9 jump finger 0: waiting for
+    /// pre-shape 7`).
     pub fn health(&self) -> (ProcessState, String) {
         let phase = wire_phase(self.hand.phase());
         match &self.last_command {
@@ -339,12 +391,23 @@ impl ControllerNode {
                         CommandMode::Force => "force",
                     })
                     .collect();
+                let stage = match (c.phase, c.active_move) {
+                    (TaskPhase::Regrasp { step, .. }, Some(mv)) => format!(
+                        "regrasp {}/{} {} finger {}",
+                        step + 1,
+                        self.inputs.plan.moves.len(),
+                        mv.kind,
+                        mv.finger
+                    ),
+                    _ => format!("phase {phase}"),
+                };
                 (
                     ProcessState::Running,
                     format!(
-                        "phase {phase}, modes {}, {} regrasp steps done",
+                        "{stage}: {}; modes {}, {} regrasp steps done",
+                        c.awaiting,
                         modes.join("/"),
-                        self.completed_steps
+                        c.completed_steps
                     ),
                 )
             }
@@ -356,12 +419,25 @@ fn wire_phase(phase: TaskPhase) -> WirePhase {
     match phase {
         TaskPhase::Idle => WirePhase::Idle,
         TaskPhase::Approach => WirePhase::Approach,
+        TaskPhase::PreShape => WirePhase::PreShape,
         TaskPhase::Close => WirePhase::Close,
         TaskPhase::Hold => WirePhase::Hold,
         TaskPhase::Regrasp { .. } => WirePhase::Regrasp,
         TaskPhase::Release => WirePhase::Release,
         TaskPhase::Done => WirePhase::Done,
     }
+}
+
+/// A contact in the object's plane with its normal made a unit vector; `None` when the
+/// normal is not a direction.
+fn planar_contact(point_m: [f64; 2], normal: [f64; 2]) -> Option<PlanarContact> {
+    let length = normal[0].hypot(normal[1]);
+    (length.is_finite() && length > 1e-9 && point_m.iter().all(|v| v.is_finite())).then(|| {
+        PlanarContact {
+            point_m,
+            normal: normal.map(|v| v / length),
+        }
+    })
 }
 
 /// Why the node stopped other than by a signal.
@@ -480,6 +556,13 @@ mod node_tests {
         assert_eq!(key("force_setpoint_n = -1.0"), "force_setpoint_n");
         assert_eq!(key("[design]\np2 = -1.0"), "design.p2");
         assert_eq!(key("[task]\nhold_s = -1.0"), "task.hold_s");
+        assert_eq!(key("[task]\nunload_s = -0.1"), "task.unload_s");
+        // The default design's gamma1 is about 0.35 N.
+        assert_eq!(key("[task]\ntouch_force_n = 0.3"), "task.touch_force_n");
+        let s: ControllerSettings = toml::from_str("[task]\ntouch_force_n = 0.4").expect("parse");
+        s.validate(&Hand::default()).expect("above gamma1");
+        // The move timers are gone: moves advance on the plant's evidence.
+        assert!(toml::from_str::<ControllerSettings>("[task]\nslide_s = 0.5").is_err());
         assert!(toml::from_str::<ControllerSettings>("hold_s = 1.0").is_err());
         // A design input that is the hand's is named as the hand's key.
         let soft = Hand {
@@ -574,8 +657,17 @@ mod node_tests {
         };
         plan.steps[0].kind = ipc_types::MoveKind::Jump.to_wire();
         plan.steps[0].finger = 2;
+        plan.steps[0].point_m = [0.01, 0.02];
+        plan.steps[0].normal = [0.0, -2.0];
         node.on_plan(&plan);
-        assert_eq!(node.inputs().plan.moves[0].kind, MoveKind::Jump);
+        let mv = node.inputs().plan.moves[0];
+        assert_eq!((mv.kind, mv.finger), (MoveKind::Jump, 2));
+        assert_eq!(mv.target.point_m, [0.01, 0.02]);
+        assert_eq!(mv.target.normal, [0.0, -1.0], "normalised");
+        assert!(
+            node.inputs().plan.contacts.is_empty(),
+            "the plan has no contacts"
+        );
         node.step(Some(&state(11, -1e-3)));
         assert_eq!(node.hand().phase(), TaskPhase::Approach, "no track yet");
         node.on_tracked(&TrackedGrasp {
@@ -590,6 +682,119 @@ mod node_tests {
         free.step(Some(&state(1, -1e-3)));
         free.step(Some(&state(2, -1e-3)));
         assert_eq!(free.hand().phase(), TaskPhase::Close);
+    }
+
+    /// A force-closure plan of three contacts on a circle, finger 0 jumps, then finger 2
+    /// slides.
+    fn two_move_plan() -> GraspPlan {
+        let mut plan = GraspPlan {
+            status: PlanStatus::Planned.to_wire(),
+            force_closure: 1,
+            num_contacts: 3,
+            num_steps: 2,
+            contour_seq: 5,
+            ..empty_plan()
+        };
+        for (i, c) in plan.contacts[..3].iter_mut().enumerate() {
+            let (sin, cos) = (2.0 * i as f64).sin_cos();
+            c.finger = i as u32;
+            c.position_m = [0.04 * cos, 0.04 * sin, 0.0];
+            c.normal = [-cos, -sin, 0.0];
+        }
+        plan.steps[0].finger = 0;
+        plan.steps[0].kind = ipc_types::MoveKind::Jump.to_wire();
+        plan.steps[0].point_m = [0.04 * 1f64.cos(), 0.04 * 1f64.sin()];
+        plan.steps[0].normal = [-(1f64.cos()), -(1f64.sin())];
+        plan.steps[1].finger = 2;
+        plan.steps[1].kind = ipc_types::MoveKind::Slide.to_wire();
+        plan.steps[1].point_m = [0.04 * 4.2f64.cos(), 0.04 * 4.2f64.sin()];
+        plan.steps[1].normal = [-(4.2f64.cos()), -(4.2f64.sin())];
+        plan
+    }
+
+    #[test]
+    fn commands_carry_pre_shapes_loads_and_the_stage() {
+        let mut node =
+            ControllerNode::new(ControllerSettings::default(), &Hand::default()).expect("node");
+        node.on_plan(&two_move_plan());
+        assert_eq!(node.inputs().plan.contacts.len(), 3);
+        assert_eq!(node.inputs().plan.plan_id, 5);
+        node.step(Some(&state(1, -1e-3)));
+        let (cmd, _) = node.step(Some(&state(2, -1e-3)));
+        assert_eq!(cmd.phase, WirePhase::PreShape.to_wire());
+        let mut sent = cmd;
+        sent.header.seq = 1;
+        sent.header.stamp_ns = 1;
+        sent.header.schema_version = ipc_types::SCHEMA_VERSION;
+        assert_eq!(sent.validate(), Ok(()));
+        let ids: Vec<u32> = cmd.fingers[..3].iter().map(|f| f.preshape_id).collect();
+        for (i, f) in cmd.fingers[..3].iter().enumerate() {
+            assert_eq!(f.motion, WireMotion::Place.to_wire());
+            assert_ne!(f.preshape_id, 0);
+            assert_eq!(f.bears_load, 1);
+            let c = two_move_plan().contacts[i];
+            assert_eq!(f.preshape_point_m, [c.position_m[0], c.position_m[1]]);
+            assert!((f.preshape_direction[0] - c.normal[0]).abs() < 1e-12);
+        }
+        let text = node.health().1;
+        assert!(text.contains("waiting for pre-shapes"), "{text}");
+        // The plant reports the pre-shapes reached, then the fingers touch.
+        let reached = |seq: u64, force_n: f64| {
+            let mut s = state(seq, 1e-4);
+            for (f, id) in s.fingers[..3].iter_mut().zip(&ids) {
+                f.preshape_id = *id;
+                f.force_n = force_n;
+                f.in_contact = u32::from(force_n > 0.0);
+            }
+            s
+        };
+        let (cmd, _) = node.step(Some(&reached(3, 0.0)));
+        assert_eq!(cmd.phase, WirePhase::Close.to_wire());
+        assert_eq!(cmd.fingers[0].motion, WireMotion::Hold.to_wire(), "arrived");
+        let mut seq = 4;
+        let mut next = |node: &mut ControllerNode| {
+            seq += 1;
+            node.step(Some(&reached(seq, 5.0))).0
+        };
+        next(&mut node);
+        assert_eq!(next(&mut node).phase, WirePhase::Hold.to_wire());
+        // After hold_s (1 s at 1 kHz) the jump of finger 0 unloads it.
+        let mut cmd = next(&mut node);
+        for _ in 0..1100 {
+            if cmd.phase == WirePhase::Regrasp.to_wire() {
+                break;
+            }
+            cmd = next(&mut node);
+        }
+        assert_eq!(cmd.phase, WirePhase::Regrasp.to_wire());
+        let loads: Vec<u32> = cmd.fingers[..3].iter().map(|f| f.bears_load).collect();
+        assert_eq!(loads, [0, 1, 1]);
+        assert_eq!(cmd.completed_steps, 0);
+        let text = node.health().1;
+        assert!(
+            text.starts_with("regrasp 1/2 jump finger 0: unloading"),
+            "{text}"
+        );
+        // After unload_s it is placed onto its new contact with a new id.
+        for _ in 0..310 {
+            cmd = next(&mut node);
+        }
+        let jump = cmd.fingers[0];
+        assert_eq!(jump.motion, WireMotion::Place.to_wire());
+        assert!(jump.preshape_id > ids.iter().copied().max().unwrap_or(0));
+        assert_eq!(jump.preshape_point_m, two_move_plan().steps[0].point_m);
+        let text = node.health().1;
+        assert!(
+            text.starts_with(&format!(
+                "regrasp 1/2 jump finger 0: waiting for pre-shape {}",
+                jump.preshape_id
+            )),
+            "{text}"
+        );
+        assert_eq!(
+            cmd.completed_steps, 0,
+            "no step without the plant's evidence"
+        );
     }
 
     fn empty_plan() -> GraspPlan {
