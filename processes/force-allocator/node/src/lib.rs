@@ -1,7 +1,8 @@
 //! The force-allocator process: the thin IPC adapter over the library.
 //!
 //! [`AllocatorNode`] is plain data in, message out and knows nothing of the transport: it takes
-//! `grasp/plan` and `plant/state` messages and returns the `force/setpoint` message to publish,
+//! `grasp/plan`, `plant/state` and `control/command` messages and returns the
+//! `force/setpoint` message to publish,
 //! so it is tested without IPC. [`run`] is the loop that feeds it from the subscribers (woken
 //! through a [`Waiter`], never busy-polling), publishes the setpoints and keeps the heartbeat.
 //!
@@ -20,11 +21,22 @@
 //! setpoint's forces satisfy `G f = -w_ext`. Before the first plant state `R` is the identity
 //! (the object frame taken as the world frame) and the heartbeat says so.
 //!
+//! # Which contacts bear the load
+//!
+//! Contact i of the plan is finger i's. The latest `control/command` says per finger whether
+//! its contact bears load (`bears_load`: 0 while a regrasp move unloads, moves or re-contacts
+//! that finger); until a command is seen, every contact does. The forces are allocated over
+//! the contacts that bear load alone, so that they balance the wrench without the others;
+//! the others get zero force in their slots, which are kept (`num_contacts` is the plan's, a
+//! slot's index is its finger). No contact bearing load is published as `NoContacts` with
+//! zero forces.
+//!
 //! # When it publishes
 //!
 //! With contacts: every control period (`rate_hz`, the loop's own interval) and at once when
-//! the contacts (or the friction coefficient) change, warm-started from the previous solve (one
-//! [`Allocator`] kept across periods, reset when the number of contacts changes). Without
+//! the contacts (or the friction coefficient) or the set of contacts bearing load change,
+//! warm-started from the previous solve (one [`Allocator`] kept across periods, reset when
+//! the set of contacts solved for changes). Without
 //! contacts (no plan yet, or a plan without usable contacts): a `NoContacts` setpoint once per
 //! [`HEARTBEAT_PERIOD`], and at once when the contacts go away.
 //!
@@ -40,8 +52,8 @@ use std::time::{Duration, Instant};
 use dexpipe_runtime::{Transport, TransportError, Waiter, Woken};
 use dexpipe_world::{InvalidSetting, World};
 use ipc_types::{
-    AllocationStatus, ForceSetpoint, GraspPlan, PlanContact, PlantState, ProcessState,
-    HEARTBEAT_PERIOD, MAX_CONTACTS,
+    AllocationStatus, ControlCommand, ForceSetpoint, GraspPlan, PlanContact, PlantState,
+    ProcessState, HEARTBEAT_PERIOD, MAX_CONTACTS,
 };
 
 use force_allocator::{Allocator, Contact, Method, Status, MAX_FACES, MIN_FACES};
@@ -172,8 +184,10 @@ pub struct AllocatorNode {
     input: Input,
     /// `seq` of the last plan received.
     plan_seq: u64,
-    /// Contacts of the allocator's last problem (its warm start is for that count).
-    solved_contacts: usize,
+    /// Indices of the contacts of the allocator's last problem (its warm start is for them).
+    solved_contacts: Vec<usize>,
+    /// Whether contact i bears load (finger i's `bears_load` in the latest command).
+    bears_load: [bool; MAX_CONTACTS],
     /// Rotation of `world_from_object` (row-major), from the last accepted plant state.
     world_from_object: [[f64; 3]; 3],
     /// Stamp of the last accepted plant state.
@@ -199,7 +213,8 @@ impl AllocatorNode {
             settings,
             input: Input::NoPlan,
             plan_seq: 0,
-            solved_contacts: 0,
+            solved_contacts: Vec::new(),
+            bears_load: [true; MAX_CONTACTS],
             world_from_object: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
             state_stamp_ns: None,
             warned_pose: false,
@@ -223,6 +238,31 @@ impl AllocatorNode {
             Input::Grasp(g) => g.contacts.len(),
             _ => 0,
         }
+    }
+
+    /// Indices of the contacts that bear load now (all of the plan's until a command says
+    /// otherwise).
+    pub fn loaded_contacts(&self) -> Vec<usize> {
+        (0..self.contact_count())
+            .filter(|&i| self.bears_load[i])
+            .collect()
+    }
+
+    /// Takes a `control/command`: which fingers' contacts bear load (fingers past its
+    /// `num_fingers` do). Returns true when that changed: the caller re-solves and publishes
+    /// at once.
+    pub fn on_command(&mut self, command: &ControlCommand) -> bool {
+        let n = (command.num_fingers as usize).min(command.fingers.len());
+        let mut mask = [true; MAX_CONTACTS];
+        for (slot, f) in mask.iter_mut().zip(&command.fingers[..n]) {
+            *slot = f.bears_load == 1;
+        }
+        let changed = mask != self.bears_load;
+        if changed {
+            log::debug!("contacts bearing load: {mask:?}");
+            self.bears_load = mask;
+        }
+        changed
     }
 
     /// Stamp of the last accepted plant state: the setpoints' origin.
@@ -346,23 +386,30 @@ impl AllocatorNode {
             return message;
         };
         let n = grasp.contacts.len();
-        if n != self.solved_contacts {
-            self.allocator.reset();
-            self.solved_contacts = n;
-        }
         message.num_contacts = n as u32;
+        let active: Vec<usize> = (0..n).filter(|&i| self.bears_load[i]).collect();
+        if active.is_empty() {
+            message.status = AllocationStatus::NoContacts.to_wire();
+            self.outcome = None;
+            return message;
+        }
+        if active != self.solved_contacts {
+            self.allocator.reset();
+            self.solved_contacts.clone_from(&active);
+        }
+        let contacts: Vec<Contact> = active.iter().map(|&i| grasp.contacts[i]).collect();
         let started = Instant::now();
         let result = self
             .allocator
-            .solve(&grasp.contacts, grasp.mu, self.settings.faces, wrench);
+            .solve(&contacts, grasp.mu, self.settings.faces, wrench);
         message.solve_ns = u64::try_from(started.elapsed().as_nanos()).unwrap_or(u64::MAX);
         let outcome = match result {
             Ok(solution) => {
                 message.iterations = u32::try_from(solution.iterations).unwrap_or(u32::MAX);
                 match solution.status {
                     Status::Optimal => {
-                        for (slot, f) in message.forces_n.iter_mut().zip(&solution.forces_n) {
-                            *slot = *f;
+                        for (&i, f) in active.iter().zip(&solution.forces_n) {
+                            message.forces_n[i] = *f;
                         }
                         message.norm_n = solution.norm_n;
                         Outcome::Optimal
@@ -387,7 +434,7 @@ impl AllocatorNode {
         }
         .to_wire();
         if self.outcome.as_ref() != Some(&outcome) {
-            let text = outcome.text(n);
+            let text = outcome.text(active.len());
             match &outcome {
                 Outcome::Optimal => log::info!("plan {}: {text}", self.plan_seq),
                 Outcome::IterationLimit { iterations } => log::warn!(
@@ -403,19 +450,31 @@ impl AllocatorNode {
 
     /// The state and status text for the heartbeat.
     pub fn health(&self) -> (ProcessState, String) {
-        let n = self.contact_count();
+        let loaded = self.loaded_contacts();
+        let n = loaded.len();
         let (state, mut text) = match (&self.input, &self.outcome) {
             (Input::NoPlan, _) => (
                 ProcessState::Degraded,
                 "waiting for a grasp plan".to_string(),
             ),
             (Input::Unusable(why), _) => (ProcessState::Degraded, why.clone()),
+            (Input::Grasp(_), _) if n == 0 => (
+                ProcessState::Degraded,
+                "no contact bears load: zero forces".to_string(),
+            ),
             (Input::Grasp(_), None) => (ProcessState::Degraded, "not solved yet".to_string()),
             (Input::Grasp(_), Some(Outcome::Optimal)) => {
                 (ProcessState::Running, Outcome::Optimal.text(n))
             }
             (Input::Grasp(_), Some(other)) => (ProcessState::Degraded, other.text(n)),
         };
+        let unloaded: Vec<String> = (0..self.contact_count())
+            .filter(|i| !loaded.contains(i))
+            .map(|i| i.to_string())
+            .collect();
+        if !unloaded.is_empty() {
+            text.push_str(&format!("; unloaded: contacts {}", unloaded.join(", ")));
+        }
         if self.has_contacts() && self.state_stamp_ns.is_none() {
             text.push_str("; no plant/state yet: object frame = world");
             return (ProcessState::Degraded, text);
@@ -487,8 +546,8 @@ pub enum NodeError {
     Transport(#[from] TransportError),
 }
 
-/// The process loop: subscribes `grasp/plan` and `plant/state`, publishes `force/setpoint`
-/// and the heartbeat, until SIGINT or SIGTERM.
+/// The process loop: subscribes `grasp/plan`, `plant/state` and `control/command`, publishes
+/// `force/setpoint` and the heartbeat, until SIGINT or SIGTERM.
 pub fn run(
     settings: AllocatorSettings,
     world: &World,
@@ -498,9 +557,11 @@ pub fn run(
     let mut node = AllocatorNode::new(settings, world)?;
     let plans = transport.subscriber::<GraspPlan>()?;
     let states = transport.subscriber::<PlantState>()?;
+    let commands = transport.subscriber::<ControlCommand>()?;
     let mut setpoints = transport.publisher::<ForceSetpoint>()?;
     let waiter = Waiter::new()?;
     let on_plan = waiter.attach(&plans)?;
+    let on_command = waiter.attach(&commands)?;
     let control = waiter.every(period)?;
     // A cycle is one solve (timed by the solver itself), held to the control period.
     let cycles = transport.cycle_timer(Some(period));
@@ -514,6 +575,11 @@ pub fn run(
         if woken.fired(&on_plan) {
             while let Some(plan) = plans.receive() {
                 changed |= node.on_plan(&plan);
+            }
+        }
+        if woken.fired(&on_command) {
+            if let Some(command) = commands.latest() {
+                changed |= node.on_command(&command);
             }
         }
         if tick || changed {

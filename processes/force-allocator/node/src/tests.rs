@@ -506,3 +506,88 @@ fn plan_contacts_get_the_planar_frame() {
     };
     assert!(contact_from_plan(&up).is_some());
 }
+
+/// A command in which finger i bears load when `loads[i]`.
+fn command(loads: &[bool]) -> ControlCommand {
+    let mut c = ControlCommand {
+        num_fingers: loads.len() as u32,
+        ..ControlCommand::default()
+    };
+    for (f, &load) in c.fingers.iter_mut().zip(loads) {
+        f.bears_load = u32::from(load);
+    }
+    c
+}
+
+/// Contact 1 on top, contacts 0 and 2 below it: turned by 60° the two below can hold the
+/// weight alone, but the top one helps (the minimum-norm forces use it).
+fn cradle() -> Vec<PlanContact> {
+    [7.0 * PI / 6.0, PI / 2.0, 11.0 * PI / 6.0]
+        .into_iter()
+        .map(on_ellipse)
+        .collect()
+}
+
+#[test]
+fn an_unloaded_finger_gets_no_force_and_the_others_balance_the_wrench() {
+    let mut node =
+        AllocatorNode::new(AllocatorSettings::default(), &World::default()).expect("node");
+    let contacts = cradle();
+    assert!(node.on_plan(&plan(1, &contacts, 0.5)));
+    assert!(node.on_state(&state(3, PI / 3.0, 0.0)));
+    // Until a command says otherwise every contact bears load: the old behaviour.
+    assert_eq!(node.loaded_contacts(), [0, 1, 2]);
+    let all = node.setpoint();
+    assert_eq!(status(&all), AllocationStatus::Optimal);
+    assert!(residual(&contacts, &all) < 1e-9);
+    assert!(
+        all.forces_n[1][0] > 1e-3,
+        "the top finger pushes: {:?}",
+        all.forces_n
+    );
+    // The same mask again is no change.
+    assert!(!node.on_command(&command(&[true, true, true])));
+    // Finger 1 unloads: re-solve at once, over contacts 0 and 2 alone.
+    assert!(node.on_command(&command(&[true, false, true])));
+    assert_eq!(node.loaded_contacts(), [0, 2]);
+    let two = node.setpoint();
+    assert_eq!(status(&two), AllocationStatus::Optimal);
+    assert!(valid(&two));
+    assert_eq!(two.num_contacts, 3, "slots kept: index = finger");
+    assert_eq!(two.forces_n[1], [0.0; 3]);
+    let active = [contacts[0], contacts[2]];
+    let g = GraspMap::from_contacts(&library_contacts(&active)).expect("grasp map");
+    let w = g
+        .wrench_of(&[two.forces_n[0], two.forces_n[2]])
+        .expect("wrench");
+    let scale: f64 = two.wrench.iter().map(|v| v * v).sum::<f64>().sqrt();
+    assert!(
+        w.iter()
+            .zip(&two.wrench)
+            .all(|(a, b)| (a + b).abs() <= 1e-9 * scale),
+        "G_active f = {w:?}, w_ext = {:?}",
+        two.wrench
+    );
+    // The full set's forces without contact 1 would not balance it: the mask matters.
+    let w_all = g
+        .wrench_of(&[all.forces_n[0], all.forces_n[2]])
+        .expect("wrench");
+    assert!(w_all
+        .iter()
+        .zip(&all.wrench)
+        .any(|(a, b)| (a + b).abs() > 1e-3 * scale));
+    let text = node.health().1;
+    assert!(text.contains("unloaded: contacts 1"), "{text}");
+    // Loaded again: the three-contact answer again (the warm start was reset).
+    assert!(node.on_command(&command(&[true, true, true])));
+    let back = node.setpoint();
+    assert_eq!(status(&back), AllocationStatus::Optimal);
+    assert!((back.norm_n - all.norm_n).abs() <= 1e-9 * all.norm_n);
+    // No finger bearing load: zero forces, no contacts to allocate for.
+    assert!(node.on_command(&command(&[false, false, false])));
+    let none = node.setpoint();
+    assert_eq!(status(&none), AllocationStatus::NoContacts);
+    assert_eq!(none.forces_n, [[0.0; 3]; MAX_CONTACTS]);
+    assert!(valid(&none));
+    assert_eq!(node.health().0, ProcessState::Degraded);
+}
