@@ -394,8 +394,9 @@ pub fn run(args: Args) -> Result<Value, ToolError> {
 mod tests {
     use super::*;
     use contact_controller::{
-        CommandMode, CommandStatus, HandConfig, HandController, PlanInput, PlantSample,
-        SequencerConfig, SequencerInputs, TaskPhase, TaskTiming, TrackStatus, MAX_FINGERS,
+        CommandMode, CommandStatus, HandConfig, HandController, PlanInput, PlantProgress,
+        PlantSample, SequencerConfig, SequencerInputs, TaskPhase, TaskTiming, TrackStatus,
+        MAX_FINGERS,
     };
 
     /// The thesis's units (N, mm, s, unit mass) in SI.
@@ -556,9 +557,8 @@ mod tests {
                 timing: TaskTiming {
                     open_position_m: -1e-3,
                     hold_s: 1.0,
-                    slide_s: 0.5,
-                    jump_off_s: 0.5,
                     release: false,
+                    ..TaskTiming::default()
                 },
             },
         })
@@ -577,7 +577,7 @@ mod tests {
         let inputs = SequencerInputs {
             plan: PlanInput {
                 grasp_ready: true,
-                moves: vec![],
+                ..PlanInput::default()
             },
             tracked: TrackStatus::Translated,
             ..SequencerInputs::default()
@@ -601,9 +601,12 @@ mod tests {
         let period = |hand: &mut HandController, plant: &mut Plant, publish: bool| {
             let s = plant.state();
             let mut sample = PlantSample {
-                approach_complete: s.approach_complete,
                 num_fingers: 1,
                 fingers: [FingerMeasurement::default(); MAX_FINGERS],
+                progress: PlantProgress {
+                    approach_complete: s.approach_complete,
+                    ..PlantProgress::default()
+                },
             };
             sample.fingers[0] = FingerMeasurement {
                 position_m: s.fingers[0].position_m,
@@ -620,7 +623,7 @@ mod tests {
         for _ in 0..6000 {
             last = Some(period(&mut hand, &mut plant, true));
         }
-        let (cmd, s) = last.expect("ran");
+        let (cmd, s) = last.take().expect("ran");
         assert_eq!(cmd.phase, TaskPhase::Hold);
         assert!(
             (s.truth[0].force_n - 5.0).abs() < 0.05,
