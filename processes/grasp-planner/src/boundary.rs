@@ -351,6 +351,39 @@ fn clean_closed_polyline(points: &[[f64; 2]]) -> Result<Vec<[f64; 2]>, PlannerEr
 }
 
 /// Shoelace signed area (positive counter-clockwise) and area centroid of a closed polygon.
+/// The closed contour `points` (in the object frame) made counter-clockwise and started where
+/// it crosses the frame's `+x` axis (`y = 0`, `x > 0`; the crossing farthest out when there
+/// are several), the crossing point itself first. Resampled by [`Boundary::from_contour`], the
+/// samples then name the same boundary points on every view of the object, whatever pixel the
+/// border follower started at: sample 0 on the `+x` axis, indices counter-clockwise (as
+/// [`Boundary::ellipse`]'s). A contour that never crosses the axis is only reoriented.
+pub fn canonical_contour(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let mut pts = points.to_vec();
+    if signed_area_and_centroid(&pts).0 < 0.0 {
+        pts.reverse();
+    }
+    let m = pts.len();
+    let mut start: Option<(f64, usize)> = None;
+    for i in 0..m {
+        let (a, b) = (pts[i], pts[(i + 1) % m]);
+        // Counter-clockwise, the curve crosses the +x axis upward.
+        if a[1] <= 0.0 && b[1] > 0.0 {
+            let x = a[0] + (b[0] - a[0]) * (-a[1] / (b[1] - a[1]));
+            if x > 0.0 && start.is_none_or(|(best, _)| x > best) {
+                start = Some((x, i));
+            }
+        }
+    }
+    let Some((x, i)) = start else {
+        return pts;
+    };
+    let mut out = Vec::with_capacity(m + 1);
+    out.push([x, 0.0]);
+    out.extend_from_slice(&pts[i + 1..]);
+    out.extend_from_slice(&pts[..=i]);
+    out
+}
+
 fn signed_area_and_centroid(points: &[[f64; 2]]) -> (f64, [f64; 2]) {
     let n = points.len();
     if n == 0 {
@@ -390,6 +423,34 @@ fn wrap_angle(a: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_canonical_contour_samples_the_same_points_whatever_its_start_and_direction() {
+        // The thesis ellipse as a fine polygon, started at an arbitrary vertex, clockwise.
+        let n = 360;
+        let ring: Vec<[f64; 2]> = (0..n)
+            .map(|i| {
+                let t = 2.0 * PI * (i as f64 + 0.3) / n as f64;
+                [0.02 * t.cos(), 0.06 * t.sin()]
+            })
+            .collect();
+        let reference = Boundary::from_contour(&canonical_contour(&ring), 40, None).unwrap();
+        let mut shifted: Vec<[f64; 2]> = ring[137..].iter().chain(&ring[..137]).copied().collect();
+        shifted.reverse();
+        let other = Boundary::from_contour(&canonical_contour(&shifted), 40, None).unwrap();
+        for (a, b) in reference.points_m().iter().zip(other.points_m()) {
+            assert!(
+                (a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9,
+                "{a:?} {b:?}"
+            );
+        }
+        // Sample 0 on the +x axis, sample N/4 near the top: counter-clockwise.
+        assert!((reference.points_m()[0][1]).abs() < 1e-12 && reference.points_m()[0][0] > 0.0);
+        assert!(reference.points_m()[10][1] > 0.05);
+        // Without the canonical start the samples depend on where the contour started.
+        let raw = Boundary::from_contour(&shifted, 40, None).unwrap();
+        assert!((raw.points_m()[0][0] - reference.points_m()[0][0]).abs() > 1e-3);
+    }
 
     fn angle_diff(a: f64, b: f64) -> f64 {
         wrap_angle(a - b).abs()

@@ -35,7 +35,7 @@ mod closure;
 mod grids;
 mod regrasp;
 
-pub use boundary::{plane_from_image, Boundary, MAX_BOUNDARY_POINTS};
+pub use boundary::{canonical_contour, plane_from_image, Boundary, MAX_BOUNDARY_POINTS};
 pub use closure::{
     epsilon_quality, force_closure, force_closure_2, force_closure_3, Contact, Friction,
 };

@@ -28,8 +28,8 @@ use ipc_types::{
 };
 
 use grasp_planner::{
-    plane_from_image, Boundary, Friction, MoveCosts, MoveKind, PlanExecutor, PlanStatus,
-    ProgressReport, RegraspPlan, RegraspPlanner, MAX_GRID_POINTS,
+    canonical_contour, plane_from_image, Boundary, Friction, MoveCosts, MoveKind, PlanExecutor,
+    PlanStatus, ProgressReport, RegraspPlan, RegraspPlanner, MAX_GRID_POINTS,
 };
 
 /// The process name: its node name and its heartbeat service `health/grasp-planner`.
@@ -278,10 +278,14 @@ impl PlannerNode {
         };
         // The plan is made in the object frame (what the hand's pre-shapes and the allocator
         // read): the first contour sees the object at rest at its declared pose.
-        let object: Vec<[f64; 2]> = plane
-            .iter()
-            .map(|&p| self.world_object.object_from_plane(p))
-            .collect();
+        // Sample 0 on the object frame's +x axis, counter-clockwise: `goal` names the same
+        // boundary points on every run, whatever pixel the contour started at.
+        let object = canonical_contour(
+            &plane
+                .iter()
+                .map(|&p| self.world_object.object_from_plane(p))
+                .collect::<Vec<_>>(),
+        );
         let boundary = Boundary::from_contour(&object, self.settings.boundary_points, None)
             .map_err(|e| e.to_string())?;
         let planner = RegraspPlanner::new(boundary, self.mu).map_err(|e| e.to_string())?;

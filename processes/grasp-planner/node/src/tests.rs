@@ -90,8 +90,10 @@ fn reference_planner(c: &Contour, settings: &PlannerSettings) -> RegraspPlanner 
         .map(|p| [f64::from(p[0]), f64::from(p[1])])
         .collect();
     let plane = plane_from_image(&Homography::from(c.image_from_plane), &px).expect("map");
+    // The default world object rests at the origin: the plane is its frame.
     let boundary =
-        Boundary::from_contour(&plane, settings.boundary_points, None).expect("boundary");
+        Boundary::from_contour(&canonical_contour(&plane), settings.boundary_points, None)
+            .expect("boundary");
     RegraspPlanner::new(boundary, World::default().object.friction_coefficient).expect("planner")
 }
 
