@@ -14,7 +14,7 @@ use plant_simulator::GaussianNoise;
 const G: f64 = 9.81;
 const MASS_KG: f64 = 0.1;
 const MU: f64 = 0.3;
-/// The allocator node's default `friction_safety_factor`: it plans with mu / 2.
+/// The planner's default `friction_safety_factor`: the plan (and so the allocator) takes mu / 2.
 const SAFETY_FACTOR: f64 = 2.0;
 
 /// The thesis ellipse (s = 0.02 m: semi-axes 0.02 m and 0.06 m) as the plant's polygon.

@@ -231,6 +231,12 @@ pub enum Awaiting {
         /// Time left, s.
         remaining_s: f64,
     },
+    /// Nothing: the allocator has no forces for the other fingers alone (with the plan's
+    /// friction margin), so `finger` does not jump; it stays loaded and the task holds.
+    Allocation {
+        /// Finger.
+        finger: usize,
+    },
     /// The plant to report a pre-shape reached.
     PreShape {
         /// Finger.
@@ -305,6 +311,11 @@ impl fmt::Display for Awaiting {
             Awaiting::Unload { remaining_s } => write!(f, "unloading, {remaining_s:.2} s left"),
             Awaiting::PreShape { id, .. } => write!(f, "waiting for pre-shape {id}"),
             Awaiting::Lift { .. } => write!(f, "waiting for the finger to leave contact"),
+            Awaiting::Allocation { .. } => write!(
+                f,
+                "blocked: the other fingers cannot hold the object alone with the plan's \
+                 friction margin, so the jump is not made"
+            ),
             Awaiting::Touch { .. } => write!(f, "waiting for contact"),
             Awaiting::Acknowledge { completed_steps } => write!(
                 f,
@@ -340,6 +351,10 @@ pub struct TaskTiming {
     /// Release after the hold (and the regrasp sequence); otherwise hold for good. Default
     /// false.
     pub release: bool,
+    /// Fastest change of a held finger's force set-point, N/s: a new allocation (the plan's
+    /// next grasp, the object turning) is followed by a ramp, not a step, which would jerk
+    /// the contacts into sliding. Default 20.
+    pub force_rate_n_per_s: f64,
 }
 
 impl Default for TaskTiming {
@@ -350,6 +365,7 @@ impl Default for TaskTiming {
             unload_s: 0.3,
             touch_force_n: 0.5,
             release: false,
+            force_rate_n_per_s: 20.0,
         }
     }
 }
@@ -389,6 +405,9 @@ struct ActiveMove {
     unload_from_n: f64,
     /// The pre-shape id of the move (0 until it is commanded).
     preshape_id: u32,
+    /// The allocator found no forces for the other fingers alone: the jump is not made, the
+    /// finger stays loaded and the task holds.
+    blocked: bool,
 }
 
 /// The phase machine. It reads plain inputs, the plant's evidence and the fingers' modes q;
@@ -565,7 +584,10 @@ impl Sequencer {
                         fingers: (0..n).collect(),
                     }
                 }
-                Some(active) => self.regrasp(plan, plant, modes, step, stage, active),
+                Some(active) => {
+                    let allocated = inputs.normal_forces_n.is_some();
+                    self.regrasp(plan, plant, modes, allocated, step, stage, active)
+                }
             },
             TaskPhase::Release => {
                 let closed: Vec<usize> = (0..n).filter(|&i| modes[i] != Mode::Position).collect();
@@ -616,7 +638,9 @@ impl Sequencer {
                 | TaskPhase::Done => open,
                 TaskPhase::Close | TaskPhase::Hold => allocated(i),
                 TaskPhase::Regrasp { stage, .. } => match self.active {
-                    Some(a) if a.mv.finger == i => {
+                    // A slide keeps its contact loaded throughout (the grasp stays a
+                    // three-contact force-closure grasp); a blocked jump is not made.
+                    Some(a) if a.mv.finger == i && a.mv.kind == MoveKind::Jump && !a.blocked => {
                         task.bears_load = false;
                         match (stage, a.mv.kind) {
                             (MoveStage::Unload, _) => {
@@ -637,6 +661,18 @@ impl Sequencer {
                     _ => allocated(i),
                 },
             };
+            // While the object is held a set-point moves at the bounded rate.
+            if let (
+                TaskPhase::Hold | TaskPhase::Regrasp { .. },
+                FingerGoal::Contact { force_setpoint_n },
+            ) = (self.phase, &mut task.goal)
+            {
+                let last = self.last_force_n[i];
+                if last > 0.0 && dt_s.is_finite() && dt_s > 0.0 {
+                    let step = timing.force_rate_n_per_s * dt_s;
+                    *force_setpoint_n = force_setpoint_n.clamp(last - step, last + step);
+                }
+            }
             self.last_force_n[i] = match task.goal {
                 FingerGoal::Contact { force_setpoint_n } => force_setpoint_n,
                 FingerGoal::Retract { .. } => 0.0,
@@ -698,6 +734,7 @@ impl Sequencer {
             mv,
             unload_from_n: self.last_force_n[mv.finger],
             preshape_id: 0,
+            blocked: false,
         });
         self.enter(TaskPhase::Regrasp {
             step,
@@ -715,11 +752,15 @@ impl Sequencer {
         }
     }
 
+    /// One period of a regrasp move; `allocated`: the allocator has an optimal answer for the
+    /// fingers bearing load now.
+    #[allow(clippy::too_many_arguments)]
     fn regrasp(
         &mut self,
         plan: &PlanInput,
         plant: &PlantProgress,
         modes: &[Mode],
+        allocated: bool,
         step: usize,
         stage: MoveStage,
         active: ActiveMove,
@@ -736,7 +777,19 @@ impl Sequencer {
                 if !Self::plan_matches(plan, &active, step) {
                     return self.abandon();
                 }
-                if t < timing.unload_s {
+                if active.blocked {
+                    return Awaiting::Allocation { finger: f };
+                }
+                // (Until the allocator answers the new load mask, its last answer is the
+                // optimum with every finger.)
+                if active.mv.kind == MoveKind::Jump && !allocated {
+                    self.active = Some(ActiveMove {
+                        blocked: true,
+                        ..active
+                    });
+                    return Awaiting::Allocation { finger: f };
+                }
+                if active.mv.kind == MoveKind::Jump && t < timing.unload_s {
                     return Awaiting::Unload {
                         remaining_s: timing.unload_s - t,
                     };

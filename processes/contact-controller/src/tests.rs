@@ -380,6 +380,8 @@ fn seq_config() -> SequencerConfig {
             unload_s: 0.2,
             touch_force_n: 0.5,
             release: true,
+            // Set-points follow the allocation at once here (the ramp has its own test).
+            force_rate_n_per_s: 1e9,
         },
     }
 }
@@ -488,6 +490,10 @@ impl Run {
         self.modes = [Mode::Force; 3];
         assert_eq!(self.step().phase, TaskPhase::Hold);
     }
+}
+
+fn loads(o: &SequencerOutput) -> Vec<bool> {
+    o.fingers[..3].iter().map(|f| f.bears_load).collect()
 }
 
 fn force_of(goal: FingerGoal) -> f64 {
@@ -678,9 +684,6 @@ fn two_move_plan_runs_in_order_on_the_plants_evidence() {
     assert!((48..=50).contains(&periods), "{periods}");
     assert_eq!(out.completed_steps, 0);
     assert_eq!(out.active_move, Some(two_move_plan().moves[0]));
-    let loads = |o: &SequencerOutput| -> Vec<bool> {
-        o.fingers[..3].iter().map(|f| f.bears_load).collect()
-    };
     assert_eq!(loads(&out), [false, true, true]);
     // The allocator re-allocates without finger 0 (its force drops to 0 there).
     run.inputs.normal_forces_n = Some([0.0, 4.5, 5.5, 0.0]);
@@ -798,7 +801,8 @@ fn two_move_plan_runs_in_order_on_the_plants_evidence() {
         }
     );
     assert_eq!(out.completed_steps, 1);
-    assert_eq!(loads(&out), [true, true, false]);
+    // A slide keeps its contact loaded: the grasp stays a three-contact one.
+    assert_eq!(loads(&out), [true, true, true]);
     assert_eq!(
         out.fingers[0].goal,
         FingerGoal::Contact {
@@ -816,7 +820,13 @@ fn two_move_plan_runs_in_order_on_the_plants_evidence() {
     assert!(slide_id > jump_id);
     assert_eq!(out.fingers[2].axis.motion, FingerMotion::Slide);
     assert_eq!(out.fingers[2].axis.preshape, on_circle(4.2));
-    assert_eq!(out.fingers[2].goal, TOUCH, "force control throughout");
+    assert_eq!(
+        out.fingers[2].goal,
+        FingerGoal::Contact {
+            force_setpoint_n: 5.0
+        },
+        "force control with the allocated force throughout"
+    );
     // Reached but the contact is lost: not complete.
     run.reach(2);
     run.plant.fingers[2].in_contact = false;
@@ -824,7 +834,7 @@ fn two_move_plan_runs_in_order_on_the_plants_evidence() {
     run.plant.fingers[2].in_contact = true;
     let out = run.step();
     assert_eq!(out.completed_steps, 2);
-    assert_eq!(loads(&out), [true, true, false]);
+    assert_eq!(loads(&out), [true, true, true]);
     assert_eq!(
         run.steps(100).phase,
         TaskPhase::Regrasp {
@@ -839,6 +849,68 @@ fn two_move_plan_runs_in_order_on_the_plants_evidence() {
     assert_eq!(out.fingers[0].goal, OPEN);
     run.modes = [Mode::Position; 3];
     assert_eq!(run.step().phase, TaskPhase::Done);
+}
+
+#[test]
+fn a_jump_the_other_fingers_cannot_hold_alone_is_not_made() {
+    let mut run = Run::new(two_move_plan());
+    run.close_and_hold();
+    let (out, _) = run.until(
+        TaskPhase::Regrasp {
+            step: 0,
+            stage: MoveStage::Unload,
+        },
+        100,
+    );
+    assert_eq!(
+        loads(&out),
+        [false, true, true],
+        "finger 0 starts to unload"
+    );
+    // The allocator has no forces for fingers 1 and 2 alone.
+    run.inputs.normal_forces_n = None;
+    let out = run.steps(1000);
+    assert!(
+        matches!(out.awaiting, Awaiting::Allocation { finger: 0 }),
+        "{}",
+        out.awaiting
+    );
+    assert_eq!(loads(&out), [true, true, true], "it stays loaded");
+    assert_eq!(out.completed_steps, 0);
+    assert_eq!(
+        out.fingers[0].axis.motion,
+        FingerMotion::Hold,
+        "no pre-shape commanded"
+    );
+    // The same jump with an allocation goes on to its pre-shape.
+    let mut able = Run::new(two_move_plan());
+    able.close_and_hold();
+    let (out, _) = able.until(
+        TaskPhase::Regrasp {
+            step: 0,
+            stage: MoveStage::Move,
+        },
+        1000,
+    );
+    assert_eq!(out.fingers[0].axis.motion, FingerMotion::Place);
+}
+
+#[test]
+fn a_held_fingers_set_point_follows_a_new_allocation_at_the_bounded_rate() {
+    let mut plan = two_move_plan();
+    plan.moves.clear();
+    let mut run = Run::new(plan);
+    let mut config = seq_config();
+    config.timing.force_rate_n_per_s = 10.0;
+    run.s = Sequencer::new(config);
+    run.close_and_hold();
+    let f0 = force_of(run.step().fingers[0].goal);
+    assert_eq!(f0, 3.0, "the allocation");
+    // The allocation jumps by 2 N: at 10 N/s the set-point moves 10 DT_S per period.
+    run.inputs.normal_forces_n = Some([5.0, 4.0, 5.0, 0.0]);
+    let next = force_of(run.step().fingers[0].goal);
+    assert!((next - (3.0 + 10.0 * DT_S)).abs() < 1e-12, "{next}");
+    assert_eq!(force_of(run.steps(25).fingers[0].goal), 5.0);
 }
 
 #[test]

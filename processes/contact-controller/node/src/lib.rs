@@ -124,6 +124,7 @@ impl ControllerSettings {
             ("task.open_position_m", task.open_position_m),
             ("task.hold_s", task.hold_s),
             ("task.unload_s", task.unload_s),
+            ("task.force_rate_n_per_s", task.force_rate_n_per_s),
         ] {
             if !v.is_finite() || (key != "task.open_position_m" && v < 0.0) {
                 return err(key, format!("{v} must be finite (and >= 0 for a time)"));

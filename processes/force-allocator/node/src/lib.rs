@@ -84,13 +84,6 @@ pub struct AllocatorSettings {
     pub external_wrench: [f64; 6],
     /// The control rate: setpoints are published this often while there are contacts, Hz.
     pub rate_hz: f64,
-    /// The margin on friction: the forces are allocated for the plan's friction coefficient
-    /// divided by this (>= 1). The minimum-norm forces for the true coefficient sit on the
-    /// cones' edges, and the physical grasp shares its tangential load by the contacts'
-    /// stiffness rather than by the allocation, so a grasp planned without a margin slips
-    /// (tools/tests/allocated_grasp.rs measures 2 as enough for the thesis ellipse under the
-    /// default noise).
-    pub friction_safety_factor: f64,
 }
 
 impl Default for AllocatorSettings {
@@ -100,7 +93,6 @@ impl Default for AllocatorSettings {
             method: Method::ActiveSet,
             external_wrench: [0.0; 6],
             rate_hz: 1000.0,
-            friction_safety_factor: 2.0,
         }
     }
 }
@@ -119,14 +111,6 @@ impl AllocatorSettings {
             return err(
                 "external_wrench",
                 format!("{:?} must be finite", self.external_wrench),
-            );
-        }
-        if !(self.friction_safety_factor.is_finite()
-            && (1.0..=100.0).contains(&self.friction_safety_factor))
-        {
-            return err(
-                "friction_safety_factor",
-                format!("{} must be in [1, 100]", self.friction_safety_factor),
             );
         }
         if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= MAX_RATE_HZ) {
@@ -415,12 +399,9 @@ impl AllocatorNode {
         }
         let contacts: Vec<Contact> = active.iter().map(|&i| grasp.contacts[i]).collect();
         let started = Instant::now();
-        let result = self.allocator.solve(
-            &contacts,
-            grasp.mu / self.settings.friction_safety_factor,
-            self.settings.faces,
-            wrench,
-        );
+        let result = self
+            .allocator
+            .solve(&contacts, grasp.mu, self.settings.faces, wrench);
         message.solve_ns = u64::try_from(started.elapsed().as_nanos()).unwrap_or(u64::MAX);
         let outcome = match result {
             Ok(solution) => {

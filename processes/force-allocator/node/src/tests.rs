@@ -274,22 +274,11 @@ fn three_contacts_balance_the_rotated_gravity() {
     assert_eq!(health, ProcessState::Running, "{text}");
     assert!(text.contains("optimal"), "{text}");
 
-    // The same as a cold solve of the library (warm start changes nothing in the answer),
-    // which is planned with the friction margin: mu / friction_safety_factor.
-    let margin = AllocatorSettings::default().friction_safety_factor;
+    // The same as a cold solve of the library (warm start changes nothing in the answer).
     let cold = Allocator::new(Method::ActiveSet)
-        .solve(&library_contacts(&contacts), 0.5 / margin, 8, turned.wrench)
-        .expect("solve");
-    assert!((cold.norm_n - turned.norm_n).abs() <= 1e-9 * cold.norm_n);
-    let exact = Allocator::new(Method::ActiveSet)
         .solve(&library_contacts(&contacts), 0.5, 8, turned.wrench)
         .expect("solve");
-    assert!(
-        exact.norm_n < turned.norm_n,
-        "the margin asks for more force: {} vs {}",
-        exact.norm_n,
-        turned.norm_n
-    );
+    assert!((cold.norm_n - turned.norm_n).abs() <= 1e-9 * cold.norm_n);
 
     // A configured wrench is added in the object frame.
     let with_torque = AllocatorSettings {
@@ -541,12 +530,8 @@ fn cradle() -> Vec<PlanContact> {
 
 #[test]
 fn an_unloaded_finger_gets_no_force_and_the_others_balance_the_wrench() {
-    // The two-contact cradle holds only without a margin on friction.
-    let exact = AllocatorSettings {
-        friction_safety_factor: 1.0,
-        ..AllocatorSettings::default()
-    };
-    let mut node = AllocatorNode::new(exact, &World::default()).expect("node");
+    let mut node =
+        AllocatorNode::new(AllocatorSettings::default(), &World::default()).expect("node");
     let contacts = cradle();
     assert!(node.on_plan(&plan(1, &contacts, 0.5)));
     assert!(node.on_state(&state(3, PI / 3.0, 0.0)));

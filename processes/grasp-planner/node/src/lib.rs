@@ -54,8 +54,12 @@ pub struct PlannerSettings {
     /// Number of boundary samples `N` the contour is resampled to.
     pub boundary_points: usize,
     /// The regrasp goal: the boundary samples of fingers 0, 1 and 2 (0-based, distinct, below
-    /// `boundary_points`). Without one the plan is the initial grasp alone.
+    /// `boundary_points`; sample 0 on the object frame's +x axis, counter-clockwise). Without
+    /// one the plan is the initial grasp alone.
     pub goal: Option<[usize; 3]>,
+    /// The start grasp (as `goal`) instead of the synthesised one of highest quality; it must
+    /// be force closure.
+    pub start: Option<[usize; 3]>,
     /// Cost of one slide in the regrasp search (positive).
     pub slide_cost: f64,
     /// Cost of one jump in the regrasp search (positive).
@@ -63,6 +67,14 @@ pub struct PlannerSettings {
     /// Scale of the pixel coordinates used when a contour carries no `image_from_plane`
     /// homography, m per pixel.
     pub metres_per_pixel: f64,
+    /// The margin on friction: the grasp, the regrasp path and (through the plan's `mu`) the
+    /// allocator's forces are planned for `[world.object]`'s friction coefficient divided by
+    /// this (>= 1). Without one the minimum-norm forces sit on the cones' edges, and the
+    /// physical grasp shares its tangential load by the contacts' stiffness rather than by
+    /// the allocation, so it slips (tools/tests/allocated_grasp.rs measures 2 as enough for
+    /// the thesis ellipse under the default noise); a jump whose two remaining contacts hold
+    /// only at the edge of their cones is not planned.
+    pub friction_safety_factor: f64,
 }
 
 impl Default for PlannerSettings {
@@ -70,9 +82,11 @@ impl Default for PlannerSettings {
         Self {
             boundary_points: 40,
             goal: None,
+            start: None,
             slide_cost: 1.0,
             jump_cost: 1.0,
             metres_per_pixel: 1e-3,
+            friction_safety_factor: 2.0,
         }
     }
 }
@@ -90,22 +104,31 @@ impl PlannerSettings {
                 ),
             );
         }
-        if let Some(goal) = self.goal {
-            if let Some(i) = goal.iter().find(|&&i| i >= self.boundary_points) {
+        for (key, grasp) in [("goal", self.goal), ("start", self.start)] {
+            let Some(g) = grasp else { continue };
+            if let Some(i) = g.iter().find(|&&i| i >= self.boundary_points) {
                 return err(
-                    "goal",
+                    key,
                     format!(
                         "sample {i} out of range: indices are 0-based and below boundary_points = {}",
                         self.boundary_points
                     ),
                 );
             }
-            if goal[0] == goal[1] || goal[1] == goal[2] || goal[0] == goal[2] {
+            if g[0] == g[1] || g[1] == g[2] || g[0] == g[2] {
                 return err(
-                    "goal",
-                    format!("{goal:?}: the fingers must be on distinct samples"),
+                    key,
+                    format!("{g:?}: the fingers must be on distinct samples"),
                 );
             }
+        }
+        if !(self.friction_safety_factor.is_finite()
+            && (1.0..=100.0).contains(&self.friction_safety_factor))
+        {
+            return err(
+                "friction_safety_factor",
+                format!("{} must be in [1, 100]", self.friction_safety_factor),
+            );
         }
         for (key, value) in [
             ("slide_cost", self.slide_cost),
@@ -159,7 +182,8 @@ enum Stage {
 #[derive(Debug, Clone)]
 pub struct PlannerNode {
     settings: PlannerSettings,
-    /// The world object's friction coefficient: the plan's `mu`.
+    /// The friction coefficient planned with, the plan's `mu`: the world object's divided by
+    /// `friction_safety_factor`.
     mu: f64,
     /// The object and its pose at rest.
     world_object: WorldObject,
@@ -173,9 +197,9 @@ impl PlannerNode {
     /// waiting for its first contour.
     pub fn new(settings: PlannerSettings, world: &World) -> Result<Self, InvalidSetting> {
         settings.validate()?;
-        let mu = world.object.friction_coefficient;
-        Friction::new(mu)
+        Friction::new(world.object.friction_coefficient)
             .map_err(|e| InvalidSetting::new("world.object.friction_coefficient", e.to_string()))?;
+        let mu = world.object.friction_coefficient / settings.friction_safety_factor;
         Ok(Self {
             settings,
             mu,
@@ -288,8 +312,57 @@ impl PlannerNode {
         );
         let boundary = Boundary::from_contour(&object, self.settings.boundary_points, None)
             .map_err(|e| e.to_string())?;
+        self.plan_boundary(boundary, contour_seq, origin_stamp_ns)
+    }
+
+    /// Plans on a boundary already in the object frame (e.g. thesis Example 1's
+    /// `Boundary::ellipse`), as if a contour had given it. Ignored (`Ok(None)`) once a plan
+    /// exists; `Err` when `start` or `goal` does not fit it.
+    pub fn on_boundary(
+        &mut self,
+        boundary: Boundary,
+        contour_seq: u64,
+        origin_stamp_ns: u64,
+    ) -> Result<Option<GraspPlan>, String> {
+        if self.has_plan() {
+            return Ok(None);
+        }
+        self.plan_boundary(boundary, contour_seq, origin_stamp_ns)?;
+        Ok(self.message())
+    }
+
+    fn plan_boundary(
+        &mut self,
+        boundary: Boundary,
+        contour_seq: u64,
+        origin_stamp_ns: u64,
+    ) -> Result<(), String> {
+        if let Some(i) = [self.settings.start, self.settings.goal]
+            .iter()
+            .flatten()
+            .flatten()
+            .find(|&&i| i >= boundary.len())
+        {
+            return Err(format!(
+                "sample {i} of start/goal is past the boundary's {} samples",
+                boundary.len()
+            ));
+        }
         let planner = RegraspPlanner::new(boundary, self.mu).map_err(|e| e.to_string())?;
-        let Some(grasp) = planner.synthesize_grasp() else {
+        let synthesised = match self.settings.start {
+            Some(start) if planner.is_force_closure(start) => Some(grasp_planner::GraspChoice {
+                contacts: start,
+                quality: planner.quality(start),
+            }),
+            Some(start) => {
+                log::warn!(
+                    "contour {contour_seq}: the configured start {start:?} is not force closure"
+                );
+                None
+            }
+            None => planner.synthesize_grasp(),
+        };
+        let Some(grasp) = synthesised else {
             log::warn!(
                 "contour {contour_seq}: no three-finger force-closure grasp on the boundary \
                  (N = {}, mu = {})",

@@ -94,7 +94,8 @@ fn reference_planner(c: &Contour, settings: &PlannerSettings) -> RegraspPlanner 
     let boundary =
         Boundary::from_contour(&canonical_contour(&plane), settings.boundary_points, None)
             .expect("boundary");
-    RegraspPlanner::new(boundary, World::default().object.friction_coefficient).expect("planner")
+    let mu = World::default().object.friction_coefficient / settings.friction_safety_factor;
+    RegraspPlanner::new(boundary, mu).expect("planner")
 }
 
 fn contacts_of(plan: &GraspPlan) -> [usize; 3] {
@@ -119,7 +120,8 @@ fn ellipse_through_a_homography_gives_contacts_on_the_ellipse_in_metres() {
     assert_eq!(plan.num_contacts, 3);
     assert_eq!(plan.force_closure, 1);
     assert!(plan.quality > 0.0, "quality {}", plan.quality);
-    assert_eq!(plan.mu, 0.3);
+    // The world's 0.3 with the default margin of 2.
+    assert_eq!(plan.mu, 0.15);
     assert_eq!((plan.num_steps, plan.current_step), (0, 0));
     for (f, contact) in plan.contacts[..3].iter().enumerate() {
         assert_eq!(contact.finger as usize, f);

@@ -12,7 +12,11 @@
 //!
 //! A slide moves the axis to a new pre-shape at the same bounded speeds without lifting: the
 //! finger stays under its actuator command and in contact, and the plant shifts the tip along
-//! the moving axis so that its penetration stays what it was (see [`super::plant`]).
+//! the moving axis so that its penetration stays what it was (see [`super::plant`]). The
+//! fingertip rolls: its contact point moves along the boundary without slipping on it and
+//! carries its friction spring's stretch along, so a slide transmits the friction it did
+//! before and drags nothing (a modelling choice: a sliding tip would drag the object with
+//! `mu f_n` that no allocation accounts for).
 
 use super::body::RigidObject;
 use super::error::{invalid, non_negative, positive, GraspError};
@@ -226,6 +230,9 @@ pub(crate) struct FingerState {
     pub(crate) anchor_m: Option<Vec2>,
     /// Total slip of the contact so far (distance the anchor was moved), m.
     pub(crate) slip_m: f64,
+    /// The friction spring's stretch at the last evaluation, m: a sliding (rolling) fingertip
+    /// carries it along with its moving contact point.
+    pub(crate) stretch_m: f64,
     /// Where the axis crossed the boundary last time.
     pub(crate) hint: AxisHint,
 }
@@ -247,6 +254,7 @@ impl FingerState {
             axis_velocity_m_per_s: [0.0; 2],
             anchor_m: None,
             slip_m: 0.0,
+            stretch_m: 0.0,
             hint: AxisHint::default(),
         }
     }

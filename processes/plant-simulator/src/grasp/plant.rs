@@ -215,6 +215,8 @@ struct ContactEval {
     anchor_m: Option<Vec2>,
     /// Slip of this evaluation, m.
     slip_m: f64,
+    /// The friction spring's stretch after this evaluation, m.
+    stretch_m: f64,
     /// Where the axis crossed the boundary.
     hint: AxisHint,
     /// `lambda` of the pressed entry, m (`None` out of contact).
@@ -481,6 +483,7 @@ impl GraspPlant {
                         torque_nm += e.torque_nm;
                         finger.anchor_m = e.anchor_m;
                         finger.slip_m += e.slip_m;
+                        finger.stretch_m = e.stretch_m;
                         finger.integrate(h, *u, e.truth.axial_force_n);
                         if let Some(axis) = finger.advance_slide(h) {
                             // Keep the penetration: shift the tip by the change of lambda.
@@ -577,6 +580,7 @@ impl GraspPlant {
             torque_nm: 0.0,
             anchor_m: None,
             slip_m: 0.0,
+            stretch_m: 0.0,
             hint: AxisHint::default(),
             lambda_m: None,
         };
@@ -604,10 +608,21 @@ impl GraspPlant {
             .params
             .contact
             .force_n(penetration_m, f.velocity_m_per_s - lambda_rate);
-        let stretch_m = f
-            .anchor_m
-            .map_or(0.0, |a| dot(sub(add(c, rot.apply(a)), x), t));
-        let contact_velocity = add(scale(d, lambda_rate), f.axis_velocity_m_per_s);
+        // A commanded slide is a rolling fingertip: its contact point moves along the
+        // boundary without slipping on it, carrying the friction spring's stretch along (so
+        // the slide transmits the friction it did before, and drags nothing).
+        let rolling = f.slide.is_some();
+        let stretch_m = if rolling {
+            f.stretch_m
+        } else {
+            f.anchor_m
+                .map_or(0.0, |a| dot(sub(add(c, rot.apply(a)), x), t))
+        };
+        let contact_velocity = if rolling {
+            scale(d, lambda_rate)
+        } else {
+            add(scale(d, lambda_rate), f.axis_velocity_m_per_s)
+        };
         let stretch_rate = dot(sub(v_material, contact_velocity), t);
         let friction = regularised_coulomb(
             &f.params.tangential,
@@ -639,6 +654,7 @@ impl GraspPlant {
             torque_nm: cross(sub(x, c), force_n),
             anchor_m: Some(rot.apply_inverse(sub(anchor_world, c))),
             slip_m: (friction.stretch_m - stretch_m).abs(),
+            stretch_m: friction.stretch_m,
             hint,
             lambda_m: Some(hit.lambda_m),
         }

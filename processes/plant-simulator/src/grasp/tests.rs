@@ -535,18 +535,16 @@ fn slide_on_the_box(force_n: f64) -> (GraspPlant, bool, bool) {
     (plant, slid, kept_contact)
 }
 
-/// With two fingers the slider's friction at the cap, `mu f_n` up one face, leaves the other
-/// contact one tangential force for both the vertical balance and the torque: the object
-/// turns in the hand until the normal forces' couple balances (a few degrees on this 4 cm
-/// box, more than the 1 deg hold tolerance, so the verdict is Slipping), but it stays in the
-/// hand, far inside the drop limits.
+/// The slide is a rolling fingertip: its contact point moves 5 mm up the face without
+/// slipping on it, so it keeps transmitting its share of the weight and drags nothing; the
+/// object stays held within the 1 mm / 1 deg tolerance.
 #[test]
 fn a_finger_slides_5_mm_along_its_face_keeping_contact_and_the_object_in_the_hand() {
     let (plant, slid, kept_contact) = slide_on_the_box(3.0);
     let c = plant.contact(0).expect("finger");
     let truth = plant.truth();
     eprintln!("slide at 3 N: {truth:?}");
-    assert!(slid, "the sliding contact was at the friction cap");
+    assert!(!slid, "a rolling contact is never at the friction cap");
     assert!(kept_contact, "it never lifted");
     assert!(!c.moving, "the slide is over (5 mm at 0.1 m/s: 50 ms)");
     assert_eq!(
@@ -556,9 +554,9 @@ fn a_finger_slides_5_mm_along_its_face_keeping_contact_and_the_object_in_the_han
     );
     // Force control kept the normal force through the slide.
     assert!((c.normal_force_n - 3.0).abs() < 0.1, "{c:?}");
-    assert_ne!(truth.verdict, Verdict::Dropped);
-    assert!(truth.max_displacement_m < 5e-3, "{truth:?}");
-    assert!(truth.max_rotation_rad < 10f64.to_radians(), "{truth:?}");
+    assert_eq!(truth.verdict, Verdict::Held);
+    assert!(truth.max_displacement_m < 1e-3, "{truth:?}");
+    assert!(truth.max_rotation_rad < 1f64.to_radians(), "{truth:?}");
 }
 
 #[test]
