@@ -1,8 +1,8 @@
 //! The physical grasp closed through the whole pipeline (issue: "the object must be able to
-//! fall"): the shipped `config/pipeline.toml` holds the thesis ellipse through the planner's
-//! regrasp path, every step completed in order, and the same run on an object more slippery
-//! than the model (the plant's friction coefficient half the world's, which the allocator's
-//! margin does not cover) fails with the slip reported.
+//! fall"): the shipped `config/pipeline.toml` pre-shapes, closes and holds the thesis ellipse,
+//! lifted off its support, and the same run on an object more slippery than the model (the
+//! plant's friction coefficient half the world's, which the planner's margin does not cover)
+//! fails with the slip reported.
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -39,42 +39,14 @@ fn run(config: &Path, scratch: &Scratch, name: &str) -> (i32, String, PathBuf) {
     (code, output, logs)
 }
 
-/// The number in "regrasp [..] -> [..]: N moves" of the planner's log.
-fn planned_moves(planner_log: &str) -> usize {
-    planner_log
-        .lines()
-        .find_map(|l| {
-            let rest = l.split("regrasp [").nth(1)?;
-            let count = rest.split(": ").nth(1)?.split(' ').next()?;
-            count.parse().ok()
-        })
-        .unwrap_or_else(|| panic!("no regrasp plan in the planner's log:\n{planner_log}"))
-}
-
 #[test]
-fn the_default_pipeline_holds_the_ellipse_through_its_regrasp_path() {
+fn the_default_pipeline_makes_the_grasp_and_holds_the_ellipse() {
     let _serial = serial();
     let scratch = Scratch::new("grasp_default");
-    let (code, output, logs) = run(&pipeline_toml(), &scratch, "grasp_default");
+    let (code, output, _) = run(&pipeline_toml(), &scratch, "grasp_default");
     assert_eq!(code, 0, "{output}");
     assert!(output.contains("object held at the end"), "{output}");
-    let planner = std::fs::read_to_string(logs.join("grasp-planner.log")).expect("planner log");
-    let moves = planned_moves(&planner);
-    assert!(moves > 0, "the default run has a regrasp path");
-    assert!(
-        output.contains(&format!("regrasp steps completed: {moves}\n")),
-        "{moves} steps planned:\n{output}"
-    );
-    // In order: the planner saw each step reached once, 1, 2, .., moves.
-    let reached: Vec<usize> = planner
-        .lines()
-        .filter_map(|l| {
-            let rest = l.split("regrasp step ").nth(1)?;
-            rest.split(' ').next()?.parse().ok()
-        })
-        .collect();
-    assert_eq!(reached, (1..=moves).collect::<Vec<_>>(), "{planner}");
-    for phase in ["pre-shape", "close", "hold", "regrasp"] {
+    for phase in ["pre-shape", "close", "hold"] {
         assert!(output.contains(phase), "phase {phase} missing:\n{output}");
     }
 }

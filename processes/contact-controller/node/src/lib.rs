@@ -720,6 +720,17 @@ mod node_tests {
         node.on_plan(&two_move_plan());
         assert_eq!(node.inputs().plan.contacts.len(), 3);
         assert_eq!(node.inputs().plan.plan_id, 5);
+        // An allocation for every finger (and, as far as this node knows, for any two: a jump
+        // the others cannot hold alone is not made).
+        let mut setpoint = ForceSetpoint {
+            status: AllocationStatus::Optimal.to_wire(),
+            num_contacts: 3,
+            ..ForceSetpoint::default()
+        };
+        for f in &mut setpoint.forces_n[..3] {
+            f[0] = 5.0;
+        }
+        node.on_setpoint(&setpoint);
         node.step(Some(&state(1, -1e-3)));
         let (cmd, _) = node.step(Some(&state(2, -1e-3)));
         assert_eq!(cmd.phase, WirePhase::PreShape.to_wire());
