@@ -195,9 +195,8 @@ impl<T: Clone> Injector<T> {
             return Decision::Drop;
         }
         let held_back = reorder < c.reorder;
-        let delay_s = c.latency_s
-            + jitter * c.jitter_s
-            + if held_back { c.reorder_delay_s } else { 0.0 };
+        let delay_s =
+            c.latency_s + jitter * c.jitter_s + if held_back { c.reorder_delay_s } else { 0.0 };
         let delay_ns = (delay_s * 1e9).round() as u64;
         let copies = if dup < c.duplicate { 2 } else { 1 };
         if copies == 2 {
@@ -323,7 +322,10 @@ mod tests {
         }
         assert_eq!(counts, a.expected);
         assert_eq!(a.expected.lost, a.dropped, "every drop is a gap");
-        assert!(a.expected.reordered > 0, "2 ms of jitter reorders 1 ms apart");
+        assert!(
+            a.expected.reordered > 0,
+            "2 ms of jitter reorders 1 ms apart"
+        );
         assert!(a.expected.duplicated >= a.duplicated);
     }
 
@@ -332,7 +334,13 @@ mod tests {
         let bad = |i: Impairment| i.validate().expect_err("invalid").key;
         let d = Impairment::default();
         assert_eq!(bad(Impairment { loss: 1.0, ..d }), "loss");
-        assert_eq!(bad(Impairment { jitter_s: -1.0, ..d }), "jitter_s");
+        assert_eq!(
+            bad(Impairment {
+                jitter_s: -1.0,
+                ..d
+            }),
+            "jitter_s"
+        );
         assert_eq!(
             bad(Impairment {
                 latency_s: f64::NAN,

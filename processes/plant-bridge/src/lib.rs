@@ -10,8 +10,8 @@ pub mod link;
 
 pub use crc::crc32;
 pub use frame::{
-    decode, CommandFrame, FingerCommand, FingerState, FingerTruth, Frame, FrameError, Header,
-    Kind, SimulationExtension, StateFrame, COMMAND_LEN, MAGIC, MAX_FINGERS, STATE_LEN, VERSION,
+    decode, CommandFrame, FingerCommand, FingerState, FingerTruth, Frame, FrameError, Header, Kind,
+    SimulationExtension, StateFrame, COMMAND_LEN, MAGIC, MAX_FINGERS, STATE_LEN, VERSION,
 };
 pub use impair::{Impairment, Injected, Injector};
 pub use link::{Arrival, LinkCounters, ReceiveLink, SequenceTracker, REORDER_WINDOW};

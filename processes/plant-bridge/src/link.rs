@@ -45,15 +45,9 @@ impl SequenceTracker {
         };
         if seq > newest {
             let ahead = seq - newest;
-            self.seen = if ahead >= 128 {
-                0
-            } else {
-                self.seen << ahead
-            } | 1;
+            self.seen = if ahead >= 128 { 0 } else { self.seen << ahead } | 1;
             self.newest = Some(seq);
-            return Arrival::InOrder {
-                skipped: ahead - 1,
-            };
+            return Arrival::InOrder { skipped: ahead - 1 };
         }
         let behind = newest - seq;
         if behind >= REORDER_WINDOW {

@@ -117,7 +117,10 @@ fn frames_round_trip_at_their_documented_offsets() {
             0.1
         );
         if simulation {
-            assert_eq!(u32::from_le_bytes(bytes[344..348].try_into().expect("4")), 1);
+            assert_eq!(
+                u32::from_le_bytes(bytes[344..348].try_into().expect("4")),
+                1
+            );
             // Finger 1's tangential force at 352 + 16 + 8.
             assert_eq!(
                 f64::from_le_bytes(bytes[376..384].try_into().expect("8")),
@@ -157,7 +160,11 @@ fn every_corruption_class_is_detected() {
     b[4..6].copy_from_slice(&2u16.to_le_bytes());
     let crc = crc32(&b[..568]);
     b[568..].copy_from_slice(&crc.to_le_bytes());
-    assert_eq!(decode(&b), Err(FrameError::Version(2)), "a valid CRC, another version");
+    assert_eq!(
+        decode(&b),
+        Err(FrameError::Version(2)),
+        "a valid CRC, another version"
+    );
     let mut v = state(5, false);
     v.num_fingers = 5;
     assert_eq!(decode(&v.encode()), Err(FrameError::Field("num_fingers")));
@@ -192,7 +199,8 @@ fn the_receiver_counts_gaps_duplicates_reordering_and_late_frames() {
     let mut link = ReceiveLink::new(Kind::State, 3_000_000);
     let mut accepted = Vec::new();
     let mut feed = |link: &mut ReceiveLink, seq: u64| {
-        if let Ok(Frame::State(s)) = link.on_datagram(seq * 1_000_000, &state(seq, false).encode(), true)
+        if let Ok(Frame::State(s)) =
+            link.on_datagram(seq * 1_000_000, &state(seq, false).encode(), true)
         {
             accepted.push(s.header.seq);
         }
@@ -214,9 +222,15 @@ fn the_receiver_counts_gaps_duplicates_reordering_and_late_frames() {
 fn the_deadline_a_new_session_and_foreign_or_wrong_datagrams() {
     let period = 1_000_000;
     let mut link = ReceiveLink::new(Kind::State, 3 * period);
-    assert!(!link.check_deadline(10 * period), "no deadline before the first frame");
+    assert!(
+        !link.check_deadline(10 * period),
+        "no deadline before the first frame"
+    );
     assert!(link.on_datagram(0, &state(1, false).encode(), true).is_ok());
-    assert!(!link.check_deadline(3 * period), "exactly on the deadline is in time");
+    assert!(
+        !link.check_deadline(3 * period),
+        "exactly on the deadline is in time"
+    );
     assert!(link.check_deadline(3 * period + 1));
     assert!(link.expired());
     assert!(!link.check_deadline(4 * period), "one miss per silence");
@@ -236,7 +250,13 @@ fn the_deadline_a_new_session_and_foreign_or_wrong_datagrams() {
     );
     let c = link.counters();
     assert_eq!(
-        (c.deadline_misses, c.resyncs, c.foreign, c.bad_field, c.accepted),
+        (
+            c.deadline_misses,
+            c.resyncs,
+            c.foreign,
+            c.bad_field,
+            c.accepted
+        ),
         (1, 1, 1, 1, 2)
     );
 }
