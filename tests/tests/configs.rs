@@ -88,3 +88,72 @@ fn every_shipped_config_runs_to_success_as_a_user_runs_it() {
         );
     }
 }
+
+/// `config/hardware.toml` is `config/pipeline.toml` with the plant behind its protocol: the
+/// `plant-simulator` table replaced by `plant-bridge` and the `fake-hand` device (whose `plant`
+/// table is the simulator's settings, less `realtime`: a device keeps its own clock), the
+/// plant's name in the other tables' dependencies, and the run's name; nothing else.
+#[test]
+fn the_hardware_config_differs_from_the_pipeline_only_in_the_plant() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config");
+    let read = |name: &str| -> toml::Table {
+        std::fs::read_to_string(dir.join(name))
+            .expect("read")
+            .parse()
+            .expect("TOML")
+    };
+    let (pipeline, hardware) = (read("pipeline.toml"), read("hardware.toml"));
+    let table = |doc: &toml::Table, key: &str| doc.get(key).and_then(|v| v.as_table()).cloned();
+    let without_name = |doc: &toml::Table| {
+        let mut p = table(doc, "pipeline").expect("[pipeline]");
+        p.remove("name");
+        p
+    };
+    assert_eq!(without_name(&pipeline), without_name(&hardware));
+    assert_eq!(table(&pipeline, "world"), table(&hardware, "world"));
+    assert_eq!(table(&pipeline, "hand"), table(&hardware, "hand"));
+    let keys: Vec<&String> = pipeline.keys().chain(hardware.keys()).collect();
+    for key in keys {
+        assert!(
+            ["pipeline", "world", "hand", "processes"].contains(&key.as_str()),
+            "an unexpected table [{key}]"
+        );
+    }
+    let mut sim_processes = table(&pipeline, "processes").expect("processes");
+    let mut hw_processes = table(&hardware, "processes").expect("processes");
+    let simulator = sim_processes
+        .remove("plant-simulator")
+        .expect("the pipeline's plant");
+    let bridge = hw_processes.remove("plant-bridge").expect("the bridge");
+    let device = hw_processes.remove("fake-hand").expect("the fake hand");
+    assert_eq!(bridge["binary"].as_str(), Some("plant-bridge"));
+    assert_eq!(bridge["depends_on"], simulator["depends_on"]);
+    assert_eq!(device["binary"].as_str(), Some("fake-hand"));
+    // The fake hand simulates what the pipeline's plant simulates.
+    let mut plant = simulator["settings"].as_table().expect("settings").clone();
+    plant.remove("realtime");
+    assert_eq!(device["settings"]["plant"].as_table(), Some(&plant));
+    // Every other process table is the pipeline's, the plant renamed in the dependencies.
+    let renamed = |mut t: toml::Value| {
+        for key in ["depends_on", "stop_after"] {
+            if let Some(list) = t.get_mut(key).and_then(|l| l.as_array_mut()) {
+                for name in list.iter_mut() {
+                    if name.as_str() == Some("plant-simulator") {
+                        *name = toml::Value::String("plant-bridge".into());
+                    }
+                }
+            }
+        }
+        t
+    };
+    let sim_others: toml::Table = sim_processes
+        .into_iter()
+        .map(|(k, v)| (k, renamed(v)))
+        .collect();
+    assert_eq!(sim_others, hw_processes);
+    assert!(
+        sim_others.len() >= 6,
+        "the comparison covers the pipeline: {:?}",
+        sim_others.keys().collect::<Vec<_>>()
+    );
+}

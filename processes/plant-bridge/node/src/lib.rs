@@ -536,7 +536,16 @@ fn receive(
             let mut node = lock(node);
             match node.on_time(now) {
                 Some(fault) => {
-                    log::warn!("no state frame within the deadline: plant/state Fault");
+                    // Once per burst of misses (a slow host misses now and then).
+                    let misses = node.counters().deadline_misses;
+                    if misses == 1 || misses % 100 == 0 {
+                        log::warn!(
+                            "no state frame within the deadline: plant/state Fault until the \
+                             device answers (deadline miss {misses})"
+                        );
+                    } else {
+                        log::debug!("deadline miss {misses}: plant/state Fault");
+                    }
                     Some(fault)
                 }
                 None if node.faulted() && now.saturating_sub(last_fault_ns) >= repeat_ns => {
