@@ -177,12 +177,13 @@ impl FakeHand {
     /// The heartbeat's state and status text.
     pub fn health(&self) -> (ProcessState, String) {
         let (state, text) = self.plant.health(self.applied_seq > 0);
+        let i = self.injector.injected();
+        // The heartbeat's text holds 96 bytes; the injection log has everything.
         (
             state,
             format!(
-                "{text}; state frames {}; commands {}",
-                self.summary(),
-                self.commands.counters()
+                "{text}; drop={} dup={} held={}",
+                i.dropped, i.duplicated, i.held_back
             ),
         )
     }

@@ -328,6 +328,16 @@ impl BridgeNode {
             .map(|at| Duration::from_nanos(at.saturating_sub(now_ns)))
     }
 
+    /// Command frames sent.
+    pub fn commands_sent(&self) -> u64 {
+        self.commands_sent
+    }
+
+    /// The `command_seq` the device reported applied in its last accepted state.
+    pub fn applied_seq(&self) -> u64 {
+        self.applied_seq
+    }
+
     /// The deadline passed and no state came since.
     pub fn faulted(&self) -> bool {
         self.link.expired()
@@ -349,17 +359,26 @@ impl BridgeNode {
             ProcessState::Running
         };
         let what = if !self.link.connected() {
-            "no device yet"
+            "no device"
         } else if self.faulted() {
-            "device silent"
+            "silent"
         } else {
-            "device ok"
+            "ok"
         };
+        // The heartbeat's text holds 96 bytes: the counters in short (all of them are
+        // logged when the process stops).
         (
             state,
             format!(
-                "{what}; commands={} applied={} {c}",
-                self.commands_sent, self.applied_seq
+                "{what}; lost={} dup={} reord={} late={} bad={} foreign={} miss={} resync={}",
+                c.lost,
+                c.duplicated,
+                c.reordered,
+                c.late,
+                c.corrupt(),
+                c.foreign,
+                c.deadline_misses,
+                c.resyncs
             ),
         )
     }
@@ -465,7 +484,15 @@ pub fn run(
     let received = receiver
         .join()
         .map_err(|_| NodeError::Receiver("panicked".into()))?;
-    log::info!("link counters at stop: {}", lock(&node).counters());
+    {
+        let node = lock(&node);
+        log::info!(
+            "link counters at stop: commands={} applied={} {}",
+            node.commands_sent(),
+            node.applied_seq(),
+            node.counters()
+        );
+    }
     received?;
     heartbeat.last_beat("stopping on a signal");
     Ok(())
@@ -489,6 +516,7 @@ fn receive(
         address: local,
         source,
     };
+    socket.set_nonblocking(true).map_err(socket_err)?;
     let mut buf = [0u8; 2048];
     let mut warned = false;
     let mut last_fault_ns = 0u64;
@@ -499,15 +527,23 @@ fn receive(
             .until_deadline(now)
             .unwrap_or(Duration::from_millis(20))
             .clamp(Duration::from_micros(20), Duration::from_millis(20));
-        socket.set_read_timeout(Some(timeout)).map_err(socket_err)?;
-        let publish = match socket.recv_from(&mut buf) {
-            Ok((n, from)) => {
+        if wait_readable(socket, timeout).map_err(socket_err)? {
+            // Every datagram waiting, each accepted state published in order.
+            loop {
+                let (n, from) = match socket.recv_from(&mut buf) {
+                    Ok(got) => got,
+                    Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
+                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                    // Loopback reports an earlier send's unreachable port here; not a state.
+                    Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => continue,
+                    Err(e) => return Err(socket_err(e)),
+                };
                 let now = monotonic_now_ns();
                 let result = lock(node).on_datagram(now, &buf[..n], from == device);
                 match result {
                     Ok(state) => {
                         warned = false;
-                        Some(state)
+                        states.publish(None, |m| fill_state(&state, m))?;
                     }
                     Err(why) => {
                         if !warned {
@@ -516,21 +552,10 @@ fn receive(
                         } else {
                             log::trace!("dropped a datagram from {from}: {why:?}");
                         }
-                        None
                     }
                 }
             }
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                ) =>
-            {
-                None
-            }
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => None,
-            Err(e) => return Err(socket_err(e)),
-        };
+        }
         let now = monotonic_now_ns();
         let fault = {
             let mut node = lock(node);
@@ -557,11 +582,37 @@ fn receive(
         if fault.is_some() {
             last_fault_ns = now;
         }
-        for state in publish.into_iter().chain(fault) {
+        if let Some(state) = fault {
             states.publish(None, |m| fill_state(&state, m))?;
         }
     }
     Ok(())
+}
+
+/// Waits until `socket` has a datagram or `timeout` passes (to the microsecond: the deadline
+/// is a few milliseconds, and a socket's own receive timeout counts in scheduler ticks).
+fn wait_readable(socket: &UdpSocket, timeout: Duration) -> std::io::Result<bool> {
+    use std::os::fd::AsRawFd;
+    let mut fd = libc::pollfd {
+        fd: socket.as_raw_fd(),
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    let ts = libc::timespec {
+        tv_sec: timeout.as_secs() as libc::time_t,
+        tv_nsec: libc::c_long::from(timeout.subsec_nanos() as i32),
+    };
+    // SAFETY: one valid pollfd that outlives the call, a valid timespec, no signal mask.
+    let n = unsafe { libc::ppoll(&mut fd, 1, &ts, std::ptr::null()) };
+    if n < 0 {
+        let e = std::io::Error::last_os_error();
+        return if e.kind() == std::io::ErrorKind::Interrupted {
+            Ok(false)
+        } else {
+            Err(e)
+        };
+    }
+    Ok(n > 0)
 }
 
 #[cfg(test)]

@@ -148,5 +148,5 @@ fn a_silent_device_is_a_fault_until_it_answers() {
     assert!(!bridge.faulted());
     assert_eq!(bridge.health().0, ProcessState::Running);
     assert_eq!(bridge.counters().deadline_misses, 1);
-    assert!(bridge.health().1.contains("deadline_misses=1"));
+    assert!(bridge.health().1.contains("miss=1"));
 }
