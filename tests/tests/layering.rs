@@ -8,7 +8,7 @@ use std::path::Path;
 use std::process::Command;
 
 /// The crates that must not link the transport.
-const IPC_FREE: [&str; 9] = [
+const IPC_FREE: [&str; 10] = [
     "dexpipe-world",
     "camera-ingest",
     "contour-extraction",
@@ -17,6 +17,7 @@ const IPC_FREE: [&str; 9] = [
     "force-allocator",
     "contact-controller",
     "plant-simulator",
+    "plant-bridge",
     "dexpipe-tools",
 ];
 
