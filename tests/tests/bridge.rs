@@ -305,10 +305,6 @@ fn a_killed_fake_hand_is_a_fault_within_the_deadline_and_its_restart_is_ok_again
     });
     let after_ns = safe.expect("safe").header.stamp_ns - fault.header.stamp_ns;
     eprintln!("plant/state Fault {silence_ns} ns after the last state, the safe command {after_ns} ns after it");
-    assert!(
-        after_ns <= 3 * PERIOD_NS,
-        "the controller's safe command came {after_ns} ns after plant/state Fault"
-    );
     // The supervisor starts the fake hand again; the same bridge says Ok again.
     let again = ready(&mut sup, "fake-hand", Some(hand_pid));
     assert_ne!(again, hand_pid);
@@ -337,6 +333,12 @@ fn a_killed_fake_hand_is_a_fault_within_the_deadline_and_its_restart_is_ok_again
         leftovers(&prefix).is_empty(),
         "left {:?}",
         leftovers(&prefix)
+    );
+    // Checked last, so that the restart above is checked whatever the controller does.
+    assert!(
+        after_ns <= 3 * PERIOD_NS,
+        "the controller's safe command came {after_ns} ns after plant/state Fault (expected \
+         within 3 periods: a controller that acts on plant/state's status)"
     );
 }
 

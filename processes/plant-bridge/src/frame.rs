@@ -44,7 +44,7 @@ pub enum Kind {
 
 impl Kind {
     /// The frame length of this kind, CRC included.
-    pub fn len(self) -> usize {
+    pub fn frame_len(self) -> usize {
         match self {
             Kind::Command => COMMAND_LEN,
             Kind::State => STATE_LEN,
@@ -170,6 +170,8 @@ pub struct StateFrame {
 }
 
 /// A decoded frame.
+// Plain data on the stack: boxing the larger variant would allocate per datagram.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Frame {
     /// A command frame.
@@ -260,7 +262,7 @@ impl Writer<'_> {
         self.u16(VERSION);
         self.u8(kind as u8);
         self.u8(flags);
-        self.u32(kind.len() as u32);
+        self.u32(kind.frame_len() as u32);
         self.u32(h.session);
         self.u64(h.seq);
         self.u64(h.stamp_ns);
@@ -436,18 +438,18 @@ pub fn decode(bytes: &[u8]) -> Result<Frame, FrameError> {
     };
     let flags = r.u8();
     let length = r.u32() as usize;
-    if bytes.len() != kind.len() || length != kind.len() {
+    if bytes.len() != kind.frame_len() || length != kind.frame_len() {
         return Err(FrameError::Length {
             got: bytes.len().min(length),
-            expected: kind.len(),
+            expected: kind.frame_len(),
         });
     }
-    let body = &bytes[..kind.len() - 4];
+    let body = &bytes[..kind.frame_len() - 4];
     let got = u32::from_le_bytes([
-        bytes[kind.len() - 4],
-        bytes[kind.len() - 3],
-        bytes[kind.len() - 2],
-        bytes[kind.len() - 1],
+        bytes[kind.frame_len() - 4],
+        bytes[kind.frame_len() - 3],
+        bytes[kind.frame_len() - 2],
+        bytes[kind.frame_len() - 1],
     ]);
     let computed = crc32(body);
     if got != computed {

@@ -48,6 +48,10 @@ pub struct FakeHandSettings {
     pub injection_log: Option<PathBuf>,
     /// The simulated plant: the `plant-simulator` process's settings table.
     pub plant: PlantSettings,
+    /// Answer each command frame at once (apply it, step, send), stepping on the clock only
+    /// after a period without one: a benchmark's device, for the round trip of the bridge
+    /// itself (a real device keeps its clock; the default).
+    pub lockstep: bool,
 }
 
 impl Default for FakeHandSettings {
@@ -58,6 +62,7 @@ impl Default for FakeHandSettings {
             impairment: Impairment::default(),
             injection_log: None,
             plant: PlantSettings::default(),
+            lockstep: false,
         }
     }
 }
@@ -119,12 +124,15 @@ impl FakeHand {
 
     /// A datagram received at `now_ns` (`from_bridge` false: from another address): an
     /// in-order command frame is applied, anything else counted and dropped.
-    pub fn on_datagram(&mut self, now_ns: u64, bytes: &[u8], from_bridge: bool) {
+    pub fn on_datagram(&mut self, now_ns: u64, bytes: &[u8], from_bridge: bool) -> bool {
         if let Ok(Frame::Command(frame)) = self.commands.on_datagram(now_ns, bytes, from_bridge) {
             self.applied_seq = frame.header.seq;
             if let Err(e) = self.plant.on_command(&control_command(&frame)) {
                 log::debug!("command {} rejected: {e}", frame.header.seq);
             }
+            true
+        } else {
+            false
         }
     }
 
@@ -208,7 +216,7 @@ pub enum FakeHandError {
     },
 }
 
-fn io(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> FakeHandError {
+fn failed(what: impl Into<String>) -> impl FnOnce(std::io::Error) -> FakeHandError {
     let what = what.into();
     move |source| FakeHandError::Io { what, source }
 }
@@ -222,70 +230,149 @@ pub fn run(
     settings.validate(model)?;
     let (local, bridge) = settings.addresses()?;
     let mut hand = FakeHand::new(&settings, model, new_session())?;
-    let socket = UdpSocket::bind(local).map_err(io(format!("bind {local}")))?;
+    let socket = UdpSocket::bind(local).map_err(failed(format!("bind {local}")))?;
     socket
         .set_nonblocking(true)
-        .map_err(io("non-blocking socket"))?;
-    let mut log = match &settings.injection_log {
+        .map_err(failed("non-blocking socket"))?;
+    let log = match &settings.injection_log {
         Some(path) => Some(BufWriter::new(
-            File::create(path).map_err(io(format!("create {}", path.display())))?,
+            File::create(path).map_err(failed(format!("create {}", path.display())))?,
         )),
         None => None,
     };
     let period = settings.plant.tick(model.hand.control_period_s);
+    let mut io = Io {
+        socket,
+        bridge,
+        log,
+        warned: false,
+    };
+    log::info!("fake hand on {local}, sending to {bridge} every {period:?}");
+    if settings.lockstep {
+        run_lockstep(&mut hand, &mut io, period, transport)?;
+    } else {
+        run_clocked(&mut hand, &mut io, period, transport)?;
+    }
+    let summary = hand.summary();
+    io.write(&summary, true)?;
+    log::info!("stopping: {summary}; commands {}", hand.command_counters());
+    Ok(())
+}
+
+/// The socket, the bridge's address and the injection log.
+struct Io {
+    socket: UdpSocket,
+    bridge: SocketAddr,
+    log: Option<BufWriter<File>>,
+    warned: bool,
+}
+
+impl Io {
+    /// Applies every command frame waiting; true when one was applied.
+    fn receive(&mut self, hand: &mut FakeHand) -> Result<bool, FakeHandError> {
+        let mut buf = [0u8; 2048];
+        let mut applied = false;
+        loop {
+            match self.socket.recv_from(&mut buf) {
+                Ok((n, from)) => {
+                    applied |= hand.on_datagram(monotonic_now_ns(), &buf[..n], from == self.bridge);
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => return Ok(applied),
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                // Loopback reports an earlier send's unreachable port here; not ours.
+                Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => {}
+                Err(e) => return Err(failed("receive")(e)),
+            }
+        }
+    }
+
+    /// One period of the hand: step, send what is due, log the decision.
+    fn step(&mut self, hand: &mut FakeHand) -> Result<(), FakeHandError> {
+        let (due, line) = hand.tick(monotonic_now_ns());
+        for datagram in due {
+            match self.socket.send_to(&datagram, self.bridge) {
+                Ok(_) => self.warned = false,
+                Err(e) if !self.warned => {
+                    log::warn!("sending a state frame to {}: {e}", self.bridge);
+                    self.warned = true;
+                }
+                Err(_) => {}
+            }
+        }
+        match line {
+            Some(line) => self.write(&line, false),
+            None => Ok(()),
+        }
+    }
+
+    fn write(&mut self, line: &str, flush: bool) -> Result<(), FakeHandError> {
+        if let Some(log) = &mut self.log {
+            writeln!(log, "{line}").map_err(failed("injection log"))?;
+            if flush {
+                log.flush().map_err(failed("injection log"))?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// On the device's own clock: every period, the commands received, one step, its frame.
+fn run_clocked(
+    hand: &mut FakeHand,
+    io: &mut Io,
+    period: std::time::Duration,
+    transport: &Transport,
+) -> Result<(), FakeHandError> {
     let waiter = Waiter::new()?;
     let on_tick = waiter.every(period)?;
     let cycles = transport.cycle_timer(Some(period));
     let mut heartbeat = transport.heartbeat()?.start(&waiter, hand.health())?;
-    log::info!("fake hand on {local}, sending to {bridge} every {period:?}");
     let mut woken = Woken::default();
-    let mut buf = [0u8; 2048];
-    let mut warned = false;
     while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
         if woken.fired(&on_tick) {
             let cycle = cycles.start();
-            loop {
-                match socket.recv_from(&mut buf) {
-                    Ok((n, from)) => {
-                        hand.on_datagram(monotonic_now_ns(), &buf[..n], from == bridge)
-                    }
-                    Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => break,
-                    Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                    // Loopback reports an earlier send's unreachable port here; not ours.
-                    Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => {}
-                    Err(e) => return Err(io("receive")(e)),
-                }
-            }
-            let (due, line) = hand.tick(monotonic_now_ns());
-            for datagram in due {
-                match socket.send_to(&datagram, bridge) {
-                    Ok(_) => warned = false,
-                    Err(e) if !warned => {
-                        log::warn!("sending a state frame to {bridge}: {e}");
-                        warned = true;
-                    }
-                    Err(_) => {}
-                }
-            }
-            if let (Some(log), Some(line)) = (&mut log, line) {
-                writeln!(log, "{line}").map_err(io("injection log"))?;
-            }
+            io.receive(hand)?;
+            io.step(hand)?;
             cycle.finish();
         }
         if heartbeat.due(&woken) {
-            if let Some(log) = &mut log {
-                writeln!(log, "{}", hand.summary()).map_err(io("injection log"))?;
-                log.flush().map_err(io("injection log"))?;
-            }
+            io.write(&hand.summary(), true)?;
         }
         heartbeat.report_if_due(&woken, || hand.health())?;
     }
-    let summary = hand.summary();
-    if let Some(log) = &mut log {
-        writeln!(log, "{summary}").map_err(io("injection log"))?;
-        log.flush().map_err(io("injection log"))?;
+    heartbeat.last_beat("stopping on a signal");
+    Ok(())
+}
+
+/// Lockstep: a step as soon as a command frame is applied, or after a period without one.
+fn run_lockstep(
+    hand: &mut FakeHand,
+    io: &mut Io,
+    period: std::time::Duration,
+    transport: &Transport,
+) -> Result<(), FakeHandError> {
+    use std::time::{Duration, Instant};
+    let mut heartbeat = transport.heartbeat()?;
+    heartbeat.report(hand.health())?;
+    let mut next_beat = Instant::now() + HEARTBEAT_PERIOD;
+    let mut last_step = Instant::now();
+    // A termination request interrupts the wait, and the node reports it.
+    while transport.sleep(Duration::ZERO) {
+        let until = (last_step + period)
+            .min(next_beat)
+            .saturating_duration_since(Instant::now());
+        let readable = plant_bridge_node::wait_readable(&io.socket, until)
+            .map_err(failed("wait for commands"))?;
+        if (readable && io.receive(hand)?) || last_step.elapsed() >= period {
+            last_step = Instant::now();
+            io.step(hand)?;
+        }
+        if Instant::now() >= next_beat {
+            next_beat += HEARTBEAT_PERIOD;
+            io.write(&hand.summary(), true)?;
+            heartbeat.report(hand.health())?;
+        }
     }
-    log::info!("stopping: {summary}; commands {}", hand.command_counters());
     heartbeat.last_beat("stopping on a signal");
     Ok(())
 }

@@ -563,7 +563,7 @@ fn receive(
                 Some(fault) => {
                     // Once per burst of misses (a slow host misses now and then).
                     let misses = node.counters().deadline_misses;
-                    if misses == 1 || misses % 100 == 0 {
+                    if misses == 1 || misses.is_multiple_of(100) {
                         log::warn!(
                             "no state frame within the deadline: plant/state Fault until the \
                              device answers (deadline miss {misses})"
@@ -591,7 +591,7 @@ fn receive(
 
 /// Waits until `socket` has a datagram or `timeout` passes (to the microsecond: the deadline
 /// is a few milliseconds, and a socket's own receive timeout counts in scheduler ticks).
-fn wait_readable(socket: &UdpSocket, timeout: Duration) -> std::io::Result<bool> {
+pub fn wait_readable(socket: &UdpSocket, timeout: Duration) -> std::io::Result<bool> {
     use std::os::fd::AsRawFd;
     let mut fd = libc::pollfd {
         fd: socket.as_raw_fd(),
