@@ -112,6 +112,7 @@ fn main() {
                     approach_complete: true,
                     ..PlantProgress::default()
                 },
+                fault: false,
             }
         })
         .collect();

@@ -74,6 +74,9 @@ pub struct PlantSample {
     pub fingers: [FingerMeasurement; MAX_FINGERS],
     /// The approach, the pre-shapes reached and the contacts (the sequencer's evidence).
     pub progress: PlantProgress,
+    /// The plant reports a fault (e.g. a bridge whose device stopped answering): the hand
+    /// goes to its safe state at once, and resumes when a sample without it arrives.
+    pub fault: bool,
 }
 
 /// Configuration of the hand controller.
@@ -187,7 +190,11 @@ impl HandController {
             ok
         });
         let was_stale = self.watchdog.health() == InputHealth::Stale;
-        let health = self.watchdog.tick(valid.is_some());
+        let health = if valid.is_some_and(|p| p.fault) {
+            self.watchdog.fault()
+        } else {
+            self.watchdog.tick(valid.is_some())
+        };
         if let Some(p) = valid {
             self.last = Some(*p);
         }

@@ -980,6 +980,7 @@ fn hand_goes_safe_on_stale_input_and_resumes() {
             approach_complete: true,
             ..PlantProgress::default()
         },
+        fault: false,
     };
     let inputs = SequencerInputs {
         plan: PlanInput {
@@ -1022,6 +1023,20 @@ fn hand_goes_safe_on_stale_input_and_resumes() {
     let back = hand.step(Some(&sample), &inputs, 1e-3);
     assert_eq!(back.status, CommandStatus::Ok);
     assert_eq!(back.fingers[0].mode, CommandMode::Position);
+    // A plant that reports a fault (a bridge that lost its device): safe at once, and back
+    // with the first sample without it.
+    let faulted = PlantSample {
+        fault: true,
+        ..sample
+    };
+    assert_eq!(
+        hand.step(Some(&faulted), &inputs, 1e-3).status,
+        CommandStatus::Safe
+    );
+    assert_eq!(
+        hand.step(Some(&sample), &inputs, 1e-3).status,
+        CommandStatus::Ok
+    );
     // A touch force at or below gamma1 would let the hysteresis leave force mode.
     let mut low_touch = seq_config();
     low_touch.timing.touch_force_n = d.gamma1_n;

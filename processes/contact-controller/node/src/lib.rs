@@ -324,6 +324,8 @@ impl ControllerNode {
                 num_fingers: n,
                 fingers,
                 progress,
+                fault: ipc_types::PlantStatus::from_wire(s.status)
+                    == Some(ipc_types::PlantStatus::Fault),
             }
         });
         let command = self.hand.step(sample.as_ref(), &self.inputs, self.period_s);
@@ -379,7 +381,7 @@ impl ControllerNode {
             Some(c) if c.status == CommandStatus::Safe => (
                 ProcessState::Fault,
                 format!(
-                    "safe: no fresh plant/state for {} periods (phase {phase})",
+                    "safe: no fresh, fault-free plant/state for {} periods (phase {phase})",
                     self.hand.watchdog().missed_periods()
                 ),
             ),
