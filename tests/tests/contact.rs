@@ -31,6 +31,7 @@ restart_backoff_s = 0.5
 [processes.plant-simulator.settings]
 realtime = true
 speedup = 1.0
+lift = false
 [processes.plant-simulator.settings.camera]
 approach_s = 0.2
 

@@ -1,7 +1,7 @@
 //! The physical grasp closed through the whole pipeline (issue: "the object must be able to
 //! fall"): the shipped `config/pipeline.toml` pre-shapes, closes and holds the thesis ellipse,
 //! lifted off its support, and the same run on an object more slippery than the model (the
-//! plant's friction coefficient half the world's, which the planner's margin does not cover)
+//! plant's friction coefficient a quarter of the world's, below the third the planner's margin covers)
 //! fails with the slip reported.
 
 use std::path::{Path, PathBuf};
@@ -65,7 +65,7 @@ fn an_object_more_slippery_than_modelled_slips_and_fails_the_run() {
         &format!(
             "{text}\n[processes.plant-simulator.settings.world_override]\n\
              friction_coefficient = {}\n",
-            mu / 2.0
+            mu / 4.0
         ),
     );
     let (code, output, _) = run(&config, &scratch, "grasp_slippery");

@@ -95,6 +95,9 @@ pub struct HandPlantConfig {
     pub verdict: VerdictConfig,
     /// External wrench on the object, world frame.
     pub external_wrench: WrenchSchedule,
+    /// The arm lifts the object off its support once the hand holds it; `false`: it stays
+    /// on its support, a fixed object to regulate contact forces against (thesis ch. 4).
+    pub lift: bool,
 }
 
 impl HandPlantConfig {
@@ -103,7 +106,8 @@ impl HandPlantConfig {
     /// friction's tangential spring-damper has the normal contact's stiffness and damping),
     /// with at least 10 sub-steps, fingers starting 1 mm outside at rest, a still camera 0.3 m
     /// above the object, the retract servo of [`SafeRetract::for_finger_mass`], default
-    /// pre-shape motion and verdict, no external wrench. A mask shape has no polygon: refused.
+    /// pre-shape motion and verdict, no external wrench, lifted once held. A mask shape has no
+    /// polygon: refused.
     pub fn from_model(model: &Model) -> Result<Self, PlantError> {
         let (world, hand) = (&model.world, &model.hand);
         let polygon = match world.object.shape.polygon() {
@@ -159,6 +163,7 @@ impl HandPlantConfig {
             preshape_motion: PreShapeMotion::default(),
             verdict: VerdictConfig::default(),
             external_wrench: WrenchSchedule::none(),
+            lift: true,
         })
     }
 

@@ -14,7 +14,8 @@
 //!   stays applied. A finger whose `preshape_id` differs from the last one commanded starts
 //!   its motion (Place: [`GraspPlant::preshape`], Slide: [`GraspPlant::slide`], Hold: the id
 //!   counts as reached at once); the id is reported reached once the motion is complete. The
-//!   first Ok command whose phase holds the object releases the support (the arm lifts the
+//!   first Ok command whose phase holds the object releases the support, unless `lift` is
+//!   off (a fixed object for contact regulation; the verdict then stays Free) (the arm lifts the
 //!   object once the hand holds it), and the grasp is established then.
 //! - A safe command (the controller's stale-input state) engages the plant's own retract
 //!   servo on every finger, `u = -k (s - s_set) - d v` toward the command's position
@@ -119,6 +120,8 @@ pub struct HandPlant {
     reached_preshape: [u32; MAX_FINGERS],
     rejected_commands: u64,
     last_rejected: bool,
+    /// Whether the support is released once the hand holds the object.
+    lift: bool,
 }
 
 /// Nanoseconds of `time_s` (simulated time is never negative).
@@ -191,6 +194,7 @@ impl HandPlant {
             reached_preshape: [0; MAX_FINGERS],
             rejected_commands: 0,
             last_rejected: false,
+            lift: config.lift,
         })
     }
 
@@ -257,7 +261,7 @@ impl HandPlant {
             self.commanded_preshape[i] = c.preshape_id;
         }
         self.update_reached();
-        if phase == HandPhase::Holding {
+        if phase == HandPhase::Holding && self.lift {
             self.grasp.release_support();
         }
         Ok(())

@@ -7,7 +7,9 @@ use dexpipe_tests::NodeRun;
 
 use dexpipe_runtime::{monotonic_now_ns, Transport};
 use dexpipe_world::geometry::Homography;
-use grasp_planner::{plane_from_image, Boundary, MoveCosts, PlanStatus, RegraspPlanner};
+use grasp_planner::{
+    canonical_contour, plane_from_image, Boundary, MoveCosts, PlanStatus, RegraspPlanner,
+};
 use ipc_types::{
     CommandStatus, Contour, ContourStatus, ControlCommand, GraspPlan, ProcessState, TaskPhase,
     MAX_CONTOUR_POINTS,
@@ -18,6 +20,8 @@ const B_M: f64 = 0.03;
 const N: usize = 40;
 /// Not the default world's 0.3: the plan's `mu` must come from the `[world]` in the settings.
 const MU: f64 = 0.4;
+/// The planner's default `friction_safety_factor`.
+const MARGIN: f64 = 2.0;
 
 fn homography() -> [[f64; 3]; 3] {
     let (s, a) = (4000.0, -0.4_f64);
@@ -49,8 +53,9 @@ fn reference(pixels: &[[f32; 2]], h: &[[f64; 3]; 3]) -> ([usize; 3], [usize; 3],
         .map(|p| [f64::from(p[0]), f64::from(p[1])])
         .collect();
     let plane = plane_from_image(&Homography::from(*h), &px).expect("map");
-    let boundary = Boundary::from_contour(&plane, N, None).expect("boundary");
-    let planner = RegraspPlanner::new(boundary, MU).expect("planner");
+    // As the node samples it: from the object frame's +x axis, counter-clockwise.
+    let boundary = Boundary::from_contour(&canonical_contour(&plane), N, None).expect("boundary");
+    let planner = RegraspPlanner::new(boundary, MU / MARGIN).expect("planner");
     let start = planner.synthesize_grasp().expect("grasp").contacts;
     let goal = start.map(|i| (i + N / 2) % N);
     let plan = planner
@@ -127,7 +132,8 @@ fn planner_process_plans_follows_progress_and_exits_cleanly() {
         assert_eq!(plan.header.origin_stamp_ns, origin);
         assert_eq!(plan.contour_seq, 1);
         assert_eq!((plan.num_contacts, plan.force_closure), (3, 1));
-        assert_eq!(plan.mu, MU);
+        // Planned with the default margin on friction.
+        assert_eq!(plan.mu, MU / MARGIN);
         assert!(plan.quality > 0.0);
         assert_eq!(contacts_of(&plan), start);
         assert_eq!(plan.num_steps as usize, configs.len());

@@ -151,6 +151,9 @@ pub struct PlantSettings {
     pub preshape: PreShapeMotion,
     /// External wrench keyframes on the object, world frame (none by default).
     pub external_wrench: Vec<WrenchKeyframe>,
+    /// The arm lifts the object off its support once the hand holds it (default); `false`:
+    /// it stays on its support, a fixed object to regulate contact forces against.
+    pub lift: bool,
     /// Paced by the wall clock (else lockstep with the controller).
     pub realtime: bool,
     /// Simulated seconds per wall-clock second when `realtime`, (0, 1000].
@@ -169,6 +172,7 @@ impl Default for PlantSettings {
             verdict: VerdictConfig::default(),
             preshape: PreShapeMotion::default(),
             external_wrench: Vec::new(),
+            lift: true,
             realtime: true,
             speedup: 1.0,
         }
@@ -296,6 +300,7 @@ impl PlantSettings {
         config.verdict = self.verdict;
         config.preshape_motion = self.preshape;
         config.external_wrench = external_wrench;
+        config.lift = self.lift;
         Ok(config)
     }
 
