@@ -392,7 +392,8 @@ impl GraspPlant {
     pub fn release_support(&mut self) {
         if self.supported {
             self.supported = false;
-            self.establish_grasp();
+            let sample = self.sample();
+            self.monitor.establish_lifted(&sample);
         }
     }
 
@@ -535,10 +536,13 @@ impl GraspPlant {
     }
 
     fn sample(&self) -> MotionSample {
+        let twist = self.object.twist();
         MotionSample {
             time_s: self.time_s(),
             centroid_world_m: self.object.centroid_world_m,
             theta_rad: self.object.theta_rad,
+            speed_m_per_s: twist.vx_m_per_s.hypot(twist.vy_m_per_s),
+            angular_speed_rad_per_s: twist.omega_rad_per_s.abs(),
             loaded_contacts: self
                 .now
                 .iter()

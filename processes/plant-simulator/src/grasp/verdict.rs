@@ -15,10 +15,17 @@
 //!   not a slip; one that stays at the cap is, and the motion limits catch the rest;
 //! - Held otherwise.
 //!
-//! Before that it is Free (never grasped). The first time the verdict is not Held is the first
+//! An object lifted off its support first comes to rest where the true contacts balance
+//! its weight (`settle_s`): the reference is that pose, and until then only the drop limits
+//! judge it. Before that it is Free (never grasped). The first time the verdict is not Held is the first
 //! slip time; the largest displacement and rotation since the reference are kept.
 
 use super::error::{positive, GraspError};
+
+/// Below this centroid speed a lifted object counts as at rest in the hand, m/s.
+const SETTLED_SPEED_M_PER_S: f64 = 1e-3;
+/// Below this angular speed a lifted object counts as at rest in the hand, rad/s (1 deg/s).
+const SETTLED_SPEED_RAD_PER_S: f64 = 0.017_453_292_519_943_295;
 use super::pose::{norm, sub, wrap_angle, Vec2};
 
 /// What the plant says of the grasp.
@@ -49,6 +56,12 @@ pub struct VerdictConfig {
     /// How long contacts must stay at the friction cap to count as sliding, s (default
     /// 0.02; 0: at once).
     pub slide_persistence_s: f64,
+    /// After the arm lifts the object, the longest it may take to come to rest in the hand,
+    /// s (default 1): the verdict's reference is the pose where it comes to rest (below 1
+    /// mm/s and 1 deg/s), or where it is after this long; until then only the drop limits
+    /// judge it. The object settles where the true contacts balance its weight, which is not
+    /// exactly where the support held it.
+    pub settle_s: f64,
 }
 
 impl Default for VerdictConfig {
@@ -59,6 +72,7 @@ impl Default for VerdictConfig {
             drop_limit_m: 20e-3,
             drop_limit_deg: 20.0,
             slide_persistence_s: 0.02,
+            settle_s: 1.0,
         }
     }
 }
@@ -70,6 +84,12 @@ impl VerdictConfig {
         positive("verdict.hold_tolerance_deg", self.hold_tolerance_deg)?;
         positive("verdict.drop_limit_m", self.drop_limit_m)?;
         positive("verdict.drop_limit_deg", self.drop_limit_deg)?;
+        if !(self.settle_s.is_finite() && self.settle_s >= 0.0) {
+            return Err(super::error::invalid(
+                "verdict.settle_s",
+                "must be finite and non-negative",
+            ));
+        }
         if !(self.slide_persistence_s.is_finite() && self.slide_persistence_s >= 0.0) {
             return Err(super::error::invalid(
                 "verdict.slide_persistence_s",
@@ -101,6 +121,10 @@ pub struct MotionSample {
     pub loaded_contacts: usize,
     /// Contacts at the friction cap.
     pub sliding_contacts: usize,
+    /// Speed of the centroid, m/s.
+    pub speed_m_per_s: f64,
+    /// Angular speed, rad/s.
+    pub angular_speed_rad_per_s: f64,
 }
 
 /// Keeps the verdict of one grasp.
@@ -115,6 +139,8 @@ pub struct GraspMonitor {
     first_slip_s: Option<f64>,
     /// Since when some contact has been at the friction cap without a break, s.
     sliding_since_s: Option<f64>,
+    /// While the lifted object comes to rest: the latest time it may still settle, s.
+    settling_until_s: Option<f64>,
 }
 
 impl GraspMonitor {
@@ -129,6 +155,7 @@ impl GraspMonitor {
             max_rotation_rad: 0.0,
             first_slip_s: None,
             sliding_since_s: None,
+            settling_until_s: None,
         }
     }
 
@@ -142,10 +169,43 @@ impl GraspMonitor {
         self.max_rotation_rad = 0.0;
         self.first_slip_s = None;
         self.sliding_since_s = None;
+        self.settling_until_s = None;
+    }
+
+    /// As [`establish`](Self::establish), for an object just lifted off its support: the
+    /// reference is taken again where it comes to rest in the hand (`settle_s`).
+    pub fn establish_lifted(&mut self, sample: &MotionSample) {
+        self.establish(sample);
+        self.settling_until_s = Some(sample.time_s + self.config.settle_s);
     }
 
     /// Judges `sample` and returns the verdict.
     pub fn update(&mut self, sample: &MotionSample) -> Verdict {
+        let Some((c0, theta0)) = self.reference else {
+            return self.verdict;
+        };
+        if let Some(until_s) = self.settling_until_s {
+            let displacement_m = norm(sub(sample.centroid_world_m, c0));
+            let rotation_rad = wrap_angle(sample.theta_rad - theta0).abs();
+            let c = &self.config;
+            if sample.loaded_contacts == 0
+                || displacement_m > c.drop_limit_m
+                || rotation_rad > c.drop_limit_deg.to_radians()
+            {
+                self.settling_until_s = None;
+                self.verdict = Verdict::Dropped;
+                self.first_slip_s.get_or_insert(sample.time_s);
+                return self.verdict;
+            }
+            let at_rest = sample.speed_m_per_s <= SETTLED_SPEED_M_PER_S
+                && sample.angular_speed_rad_per_s <= SETTLED_SPEED_RAD_PER_S;
+            if !(at_rest || sample.time_s >= until_s) {
+                return self.verdict;
+            }
+            // At rest in the hand: this pose is the grasp's.
+            self.reference = Some((sample.centroid_world_m, sample.theta_rad));
+            self.settling_until_s = None;
+        }
         let Some((c0, theta0)) = self.reference else {
             return self.verdict;
         };
@@ -229,6 +289,8 @@ mod tests {
             theta_rad: theta,
             loaded_contacts: loaded,
             sliding_contacts: sliding,
+            speed_m_per_s: 0.0,
+            angular_speed_rad_per_s: 0.0,
         }
     }
 
@@ -298,6 +360,39 @@ mod tests {
         assert!((m.max_displacement_m() - 21e-3).abs() < 1e-15);
         assert!((m.max_rotation_rad() - 0.03).abs() < 1e-15);
         assert_eq!(m.first_slip_s(), Some(0.3));
+    }
+
+    #[test]
+    fn a_lifted_object_is_judged_from_where_it_comes_to_rest() {
+        let moving = |t: f64, y: f64, speed: f64| MotionSample {
+            speed_m_per_s: speed,
+            ..sample(t, y, 0.0, 3, 0)
+        };
+        let mut m = GraspMonitor::new(VerdictConfig::default());
+        m.establish_lifted(&moving(5.0, 0.0, 0.0));
+        // It sags 2 mm while the load moves onto the fingers, then rests: held from there.
+        assert_eq!(m.update(&moving(5.1, -1e-3, 0.02)), Verdict::Held);
+        assert_eq!(m.update(&moving(5.2, -2e-3, 0.02)), Verdict::Held);
+        assert_eq!(m.update(&moving(5.3, -2e-3, 0.0)), Verdict::Held);
+        assert_eq!(m.update(&moving(6.0, -2.5e-3, 0.0)), Verdict::Held);
+        assert_eq!(m.first_slip_s(), None);
+        assert_eq!(
+            m.update(&moving(6.5, -3.2e-3, 0.0)),
+            Verdict::Slipping,
+            "1.2 mm from rest"
+        );
+        // One that never comes to rest is judged from where it is after settle_s.
+        let mut m = GraspMonitor::new(VerdictConfig::default());
+        m.establish_lifted(&moving(5.0, 0.0, 0.0));
+        for k in 1..=10 {
+            let t = 5.0 + 0.1 * k as f64;
+            assert_eq!(m.update(&moving(t, -5e-3 * (t - 5.0), 5e-3)), Verdict::Held);
+        }
+        assert_eq!(m.update(&moving(6.3, -6.5e-3, 5e-3)), Verdict::Slipping);
+        // And one that falls away while settling is dropped.
+        let mut m = GraspMonitor::new(VerdictConfig::default());
+        m.establish_lifted(&moving(5.0, 0.0, 0.0));
+        assert_eq!(m.update(&moving(5.2, -0.03, 0.5)), Verdict::Dropped);
     }
 
     #[test]
