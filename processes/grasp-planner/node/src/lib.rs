@@ -348,8 +348,7 @@ impl PlannerNode {
                 boundary.len()
             ));
         }
-        let planner =
-            RegraspPlanner::new(boundary.clone(), self.mu).map_err(|e| e.to_string())?;
+        let planner = RegraspPlanner::new(boundary.clone(), self.mu).map_err(|e| e.to_string())?;
         let synthesised = match self.settings.start {
             Some(start) if planner.is_force_closure(start) => Some(grasp_planner::GraspChoice {
                 contacts: start,

@@ -187,6 +187,8 @@ impl GraspMonitor {
         if let Some(until_s) = self.settling_until_s {
             let displacement_m = norm(sub(sample.centroid_world_m, c0));
             let rotation_rad = wrap_angle(sample.theta_rad - theta0).abs();
+            self.max_displacement_m = self.max_displacement_m.max(displacement_m);
+            self.max_rotation_rad = self.max_rotation_rad.max(rotation_rad);
             let c = &self.config;
             if sample.loaded_contacts == 0
                 || displacement_m > c.drop_limit_m
@@ -202,9 +204,11 @@ impl GraspMonitor {
             if !(at_rest || sample.time_s >= until_s) {
                 return self.verdict;
             }
-            // At rest in the hand: this pose is the grasp's.
+            // At rest in the hand: this pose is the grasp's, and the record starts there.
             self.reference = Some((sample.centroid_world_m, sample.theta_rad));
             self.settling_until_s = None;
+            self.max_displacement_m = 0.0;
+            self.max_rotation_rad = 0.0;
         }
         let Some((c0, theta0)) = self.reference else {
             return self.verdict;
