@@ -456,6 +456,50 @@ impl Drop for Supervisor {
     }
 }
 
+/// A finished `dexpipe run`: how it ended and where it wrote.
+pub struct FinishedRun {
+    /// Its exit code.
+    pub code: i32,
+    /// Everything it printed.
+    pub output: String,
+    /// Its log directory (`<process>.log` each).
+    pub logs: PathBuf,
+    /// Its recording.
+    pub rrd: PathBuf,
+}
+
+/// Runs `dexpipe run config` as a user does, to its end (at most `timeout`), under a prefix of
+/// its own, logging and recording into `scratch`; checks it left nothing in shared memory.
+pub fn run_config(config: &Path, scratch: &Scratch, name: &str, timeout: Duration) -> FinishedRun {
+    let prefix = unique_prefix(name);
+    let logs = scratch.path.join("logs");
+    let rrd = scratch.path.join(format!("{name}.rrd"));
+    let mut sup = Supervisor::start(&[
+        "run",
+        config.to_str().expect("path"),
+        "--prefix",
+        &prefix,
+        "--log-dir",
+        logs.to_str().expect("path"),
+        "--record",
+        rrd.to_str().expect("path"),
+    ]);
+    let code = sup.wait_exit(timeout);
+    let output = sup.output();
+    assert!(
+        leftovers(&prefix).is_empty(),
+        "{}: left {:?}",
+        config.display(),
+        leftovers(&prefix)
+    );
+    FinishedRun {
+        code,
+        output,
+        logs,
+        rrd,
+    }
+}
+
 /// Sends `signal` to `pid`.
 pub fn send_signal(pid: u32, signal: i32) {
     // SAFETY: kill has no memory effects.

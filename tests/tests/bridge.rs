@@ -45,28 +45,9 @@ fn hardware_config(ports: (u16, u16), edits: &[(&str, &str)]) -> String {
 fn run_to_success(test: &str, config: &str) -> (String, Scratch) {
     let scratch = Scratch::new(test);
     let file = scratch.write("hardware.toml", config);
-    let prefix = unique_prefix(test);
-    let logs = scratch.path.join("logs");
-    let rrd = scratch.path.join("run.rrd");
-    let mut sup = Supervisor::start(&[
-        "run",
-        file.to_str().expect("path"),
-        "--prefix",
-        &prefix,
-        "--log-dir",
-        logs.to_str().expect("path"),
-        "--record",
-        rrd.to_str().expect("path"),
-    ]);
-    let code = sup.wait_exit(Duration::from_secs(120));
-    let output = sup.output();
-    assert_eq!(code, 0, "the run failed:\n{output}");
-    assert!(
-        leftovers(&prefix).is_empty(),
-        "left {:?}",
-        leftovers(&prefix)
-    );
-    (output, scratch)
+    let run = run_config(&file, &scratch, test, Duration::from_secs(120));
+    assert_eq!(run.code, 0, "the run failed:\n{}", run.output);
+    (run.output, scratch)
 }
 
 /// The `key=value` pairs after `marker` on the last line of `text` that has it.

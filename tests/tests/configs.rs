@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Duration;
 
-use dexpipe_tests::{leftovers, rerun_cli, serial, unique_prefix, Scratch, Supervisor};
+use dexpipe_tests::{rerun_cli, run_config, serial, Scratch};
 
 fn configs() -> Vec<PathBuf> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config");
@@ -53,22 +53,10 @@ fn every_shipped_config_runs_to_success_as_a_user_runs_it() {
     for file in configs() {
         let name = file.file_stem().and_then(|s| s.to_str()).expect("name");
         let scratch = Scratch::new(&format!("config_{name}"));
-        let prefix = unique_prefix(name);
-        let rrd = scratch.path.join(format!("{name}.rrd"));
-        let logs = scratch.path.join("logs");
-        let mut sup = Supervisor::start(&[
-            "run",
-            file.to_str().expect("path"),
-            "--prefix",
-            &prefix,
-            "--log-dir",
-            logs.to_str().expect("path"),
-            "--record",
-            rrd.to_str().expect("path"),
-        ]);
         // The longest shipped run is 15 s; starting on a busy 2-core machine takes a while.
-        let code = sup.wait_exit(Duration::from_secs(120));
-        assert_eq!(code, 0, "{}:\n{}", file.display(), sup.output());
+        let run = run_config(&file, &scratch, name, Duration::from_secs(120));
+        assert_eq!(run.code, 0, "{}:\n{}", file.display(), run.output);
+        let rrd = run.rrd;
         let verify = Command::new(&rerun)
             .args(["rrd", "verify"])
             .arg(&rrd)
@@ -79,12 +67,6 @@ fn every_shipped_config_runs_to_success_as_a_user_runs_it() {
             "{}: the recording does not verify: {}",
             file.display(),
             String::from_utf8_lossy(&verify.stderr)
-        );
-        assert!(
-            leftovers(&prefix).is_empty(),
-            "{}: left {:?}",
-            file.display(),
-            leftovers(&prefix)
         );
     }
 }

@@ -7,43 +7,21 @@
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use dexpipe_tests::{leftovers, serial, unique_prefix, Scratch, Supervisor};
+use dexpipe_tests::{run_config, serial, FinishedRun, Scratch};
+
+/// A 15 s run and its start on a busy 2-core machine.
+const TIMEOUT: Duration = Duration::from_secs(180);
 
 fn pipeline_toml() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/pipeline.toml")
-}
-
-/// Runs `config` to its end (recording into the scratch directory); returns the exit code, the supervisor's output and
-/// the log directory.
-fn run(config: &Path, scratch: &Scratch, name: &str) -> (i32, String, PathBuf) {
-    let prefix = unique_prefix(name);
-    let logs = scratch.path.join("logs");
-    let rrd = scratch.path.join(format!("{name}.rrd"));
-    let mut sup = Supervisor::start(&[
-        "run",
-        config.to_str().expect("path"),
-        "--prefix",
-        &prefix,
-        "--log-dir",
-        logs.to_str().expect("path"),
-        "--record",
-        rrd.to_str().expect("path"),
-    ]);
-    let code = sup.wait_exit(Duration::from_secs(180));
-    let output = sup.output();
-    assert!(
-        leftovers(&prefix).is_empty(),
-        "left {:?}",
-        leftovers(&prefix)
-    );
-    (code, output, logs)
 }
 
 #[test]
 fn the_default_pipeline_makes_the_grasp_and_holds_the_ellipse() {
     let _serial = serial();
     let scratch = Scratch::new("grasp_default");
-    let (code, output, _) = run(&pipeline_toml(), &scratch, "grasp_default");
+    let FinishedRun { code, output, .. } =
+        run_config(&pipeline_toml(), &scratch, "grasp_default", TIMEOUT);
     assert_eq!(code, 0, "{output}");
     assert!(output.contains("object held at the end"), "{output}");
     for phase in ["pre-shape", "close", "hold"] {
@@ -68,7 +46,7 @@ fn an_object_more_slippery_than_modelled_slips_and_fails_the_run() {
             mu / 4.0
         ),
     );
-    let (code, output, _) = run(&config, &scratch, "grasp_slippery");
+    let FinishedRun { code, output, .. } = run_config(&config, &scratch, "grasp_slippery", TIMEOUT);
     assert_eq!(code, 1, "{output}");
     assert!(
         output.contains("(pipeline.require_held)")
