@@ -110,6 +110,25 @@ impl FramePublisher {
         origin_stamp_ns: Option<u64>,
         render: impl FnOnce(&mut [u8]),
     ) -> Result<u64, TransportError> {
+        let rendered = self.try_publish(header, origin_stamp_ns, |pixels| {
+            render(pixels);
+            Ok::<(), std::convert::Infallible>(())
+        })?;
+        match rendered {
+            Ok(seq) => Ok(seq),
+            Err(never) => match never {},
+        }
+    }
+
+    /// As [`publish`](Self::publish), with a `render` that can fail: a frame whose render
+    /// failed is not sent (its loan is returned, no `seq` is used) and the render's error is
+    /// the inner `Err`.
+    pub fn try_publish<E>(
+        &mut self,
+        header: FrameHeader,
+        origin_stamp_ns: Option<u64>,
+        render: impl FnOnce(&mut [u8]) -> Result<(), E>,
+    ) -> Result<Result<u64, E>, TransportError> {
         let bytes = header.payload_len();
         if bytes > self.capacity {
             return Err(TransportError::FrameTooLarge {
@@ -127,7 +146,10 @@ impl FramePublisher {
         // is initialised; `u8` has no invalid bit patterns. Skipping the zeroing keeps the
         // renderer the only writer of each pixel (no extra pass over a 2 MB frame).
         let mut sample = unsafe { sample.assume_init() };
-        render(sample.payload_mut());
+        if let Err(err) = render(sample.payload_mut()) {
+            // Dropping the loan returns it unsent.
+            return Ok(Err(err));
+        }
         // Stamped once the pixels are written: the stamp is the publish time.
         self.seq += 1;
         let now = monotonic_now_ns();
@@ -143,7 +165,7 @@ impl FramePublisher {
         sample.send().map_err(|err| send_err(name, err))?;
         self.notifier.notify().map_err(|err| send_err(name, err))?;
         self.counters.message_out();
-        Ok(self.seq)
+        Ok(Ok(self.seq))
     }
 
     /// The largest frame, in bytes, this publisher can carry.

@@ -188,6 +188,20 @@ fn frames_travel_as_slices_with_their_header_and_oversize_is_refused() {
         publisher.publish(bad, None, |_| {}).unwrap();
         assert!(sub.receive().is_none());
         assert_eq!(sub.invalid_count(), 1);
+        // A frame whose render fails is not sent and uses no seq: the next one is seq 3.
+        let failed = publisher
+            .try_publish(header, None, |_| Err("the renderer failed"))
+            .unwrap();
+        assert_eq!(failed, Err("the renderer failed"));
+        assert!(sub.receive().is_none(), "nothing was sent");
+        let next = publisher
+            .try_publish(header, None, |_| Ok::<(), &str>(()))
+            .unwrap();
+        assert_eq!(next, Ok(3));
+        assert_eq!(
+            sub.receive().expect("the next frame").header().header.seq,
+            3
+        );
     }
     assert_clean_after_cleanup(&prefix);
 }

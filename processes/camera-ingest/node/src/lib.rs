@@ -466,7 +466,8 @@ impl SyntheticCamera {
 
     /// Publishes the next frame, rendered straight into the loaned shared-memory slice.
     /// `plant_pose` is the latest plant camera pose (eye-in-hand). `Ok(None)`: no pose yet
-    /// (eye-in-hand before the first plant state), nothing published.
+    /// (eye-in-hand before the first plant state) or a frame that failed to render (logged):
+    /// nothing published.
     pub fn publish(
         &mut self,
         publisher: &mut FramePublisher,
@@ -475,11 +476,10 @@ impl SyntheticCamera {
         let Some(frame) = self.next_frame(plant_pose)? else {
             return Ok(None);
         };
-        // The pose was checked by next_frame.
-        let seq = publish_frame(publisher, &frame.header, |pixels| {
+        // The pose was checked by next_frame; a frame that fails to render is not published.
+        Ok(publish_frame(publisher, &frame.header, |pixels| {
             self.render_into(&frame, pixels)
-        })?;
-        Ok(Some(seq))
+        })?)
     }
 }
 
@@ -509,6 +509,8 @@ impl SyntheticFrame {
 pub enum FileStep {
     /// Published the frame of this file with this seq.
     Published { name: String, seq: u64 },
+    /// This file's frame could not be copied into the frame buffer: not published (logged).
+    Dropped { name: String },
     /// The directory is exhausted (not looping): the source has finished.
     Finished,
 }
@@ -631,12 +633,15 @@ impl FileCamera {
         let Some(frame) = self.next_frame()? else {
             return Ok(FileStep::Finished);
         };
-        let seq = publish_frame(publisher, &frame.header, |pixels| {
+        let published = publish_frame(publisher, &frame.header, |pixels| {
             self.copy_into(&frame, pixels)
         })?;
-        Ok(FileStep::Published {
-            name: frame.name,
-            seq,
+        Ok(match published {
+            Some(seq) => FileStep::Published {
+                name: frame.name,
+                seq,
+            },
+            None => FileStep::Dropped { name: frame.name },
         })
     }
 }
@@ -671,17 +676,15 @@ fn publish_frame(
     publisher: &mut FramePublisher,
     header: &FrameHeader,
     write: impl FnOnce(&mut [u8]) -> Result<(), CameraError>,
-) -> Result<u64, TransportError> {
-    let mut written = None;
-    let seq = publisher.publish(*header, None, |pixels: &mut [u8]| {
-        written = Some(write(pixels));
-    })?;
-    match written {
-        Some(Ok(())) => {}
-        Some(Err(err)) => log::error!("frame {seq}: {err}"),
-        None => log::error!("frame {seq}: the publisher did not hand over the pixels"),
+) -> Result<Option<u64>, TransportError> {
+    match publisher.try_publish(*header, None, write)? {
+        Ok(seq) => Ok(Some(seq)),
+        Err(err) => {
+            // Not sent: a consumer never sees the previous frame's pixels under a new seq.
+            log::error!("a frame was not rendered and is not published: {err}");
+            Ok(None)
+        }
     }
-    Ok(seq)
 }
 
 /// The configured source.
