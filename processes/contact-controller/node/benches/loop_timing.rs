@@ -61,6 +61,8 @@ fn plant_thread(prefix: String, until: Instant) -> Samples {
     let period_ns = PERIOD.as_nanos() as u64;
     // Skip the first half second (start-up, page faults).
     let warm_up = Instant::now() + Duration::from_millis(500);
+    // The states published after the warm-up: how many, and the seq of the first.
+    let (mut measured_states, mut first_measured_seq) = (0u64, None);
     while Instant::now() < until {
         if waiter
             .wait(HEARTBEAT_PERIOD, &mut woken)
@@ -106,6 +108,10 @@ fn plant_thread(prefix: String, until: Instant) -> Samples {
             // The stamp is taken inside `publish`; this is within a microsecond of it.
             let stamp_ns = monotonic_now_ns();
             samples.states += 1;
+            if Instant::now() >= warm_up {
+                measured_states += 1;
+                first_measured_seq.get_or_insert(states.last_seq());
+            }
             if let (Some(prev), true) = (last_state_stamp, Instant::now() >= warm_up) {
                 samples
                     .plant_jitter_ns
@@ -114,8 +120,19 @@ fn plant_thread(prefix: String, until: Instant) -> Samples {
             last_state_stamp = Some(stamp_ns);
         }
     }
-    let measured_states = samples.states.saturating_sub(500);
-    samples.unanswered_states = measured_states.saturating_sub(answered.len() as u64);
+    // The answer to the last state may still be on its way: collect what comes within a few
+    // periods.
+    let drain_until = Instant::now() + 5 * PERIOD;
+    while Instant::now() < drain_until {
+        while let Some(c) = commands.receive() {
+            answered.insert(c.state_seq);
+        }
+        std::thread::sleep(PERIOD / 4);
+    }
+    // Only the states published after the warm-up, and only their answers, count.
+    let first = first_measured_seq.unwrap_or(u64::MAX);
+    let answered_measured = answered.iter().filter(|&&seq| seq >= first).count() as u64;
+    samples.unanswered_states = measured_states.saturating_sub(answered_measured);
     samples
 }
 
