@@ -238,6 +238,14 @@ impl RegraspPlanner {
     /// The grasp of highest Ferrari-Canny quality over all triples of distinct samples (the
     /// first in lexicographic order on a tie), or `None` when no triple is force closure.
     pub fn synthesize_grasp(&self) -> Option<GraspChoice> {
+        self.synthesize_grasp_judged(&self.friction)
+    }
+
+    /// As [`synthesize_grasp`](Self::synthesize_grasp), among the triples force closure for
+    /// this planner's friction, but ranked (and its quality given) with `judge`: a planner
+    /// with a margin on friction picks the grasp that is best for the true friction and still
+    /// force closure with the margin (the margin's own best crowds the contacts together).
+    pub fn synthesize_grasp_judged(&self, judge: &Friction) -> Option<GraspChoice> {
         let n = self.boundary.len();
         let mut best: Option<GraspChoice> = None;
         for a in 0..n {
@@ -246,7 +254,7 @@ impl RegraspPlanner {
                     if !self.grids.is_force_closure(a, b, c) {
                         continue;
                     }
-                    let q = self.quality([a, b, c]);
+                    let q = self.quality_with([a, b, c], judge);
                     if best.is_none_or(|g| q > g.quality) {
                         best = Some(GraspChoice {
                             contacts: [a, b, c],
@@ -262,11 +270,15 @@ impl RegraspPlanner {
     /// The Ferrari-Canny quality of a configuration (0 when it is not force closure or out of
     /// range).
     pub fn quality(&self, grasp: [usize; 3]) -> f64 {
+        self.quality_with(grasp, &self.friction)
+    }
+
+    fn quality_with(&self, grasp: [usize; 3], friction: &Friction) -> f64 {
         let contacts: Option<Vec<_>> = grasp.iter().map(|&i| self.boundary.contact(i)).collect();
         match contacts {
             Some(cs) => epsilon_quality(
                 &cs,
-                &self.friction,
+                friction,
                 self.boundary.centre_m(),
                 self.boundary.radius_m(),
             ),

@@ -314,3 +314,20 @@ fn contour_boundary_from_pixels_through_a_homography_plans() {
     let g = p.synthesize_grasp().expect("grasp");
     assert!(p.is_force_closure(g.contacts));
 }
+
+#[test]
+fn a_margin_planner_picks_the_grasp_best_for_the_true_friction_among_its_own() {
+    let boundary = Boundary::ellipse(1.0, 3.0, 40).expect("ellipse");
+    let margin = RegraspPlanner::new(boundary.clone(), 0.15).expect("planner");
+    let truth = RegraspPlanner::new(boundary, 0.3).expect("planner");
+    let own = margin.synthesize_grasp().expect("a grasp");
+    let judged = margin
+        .synthesize_grasp_judged(truth.friction())
+        .expect("a grasp");
+    // Force closure with the margin, and at least as good for the true friction.
+    assert!(margin.is_force_closure(judged.contacts));
+    assert!(judged.quality >= truth.quality(own.contacts));
+    assert_eq!(judged.quality, truth.quality(judged.contacts));
+    // Judged with its own friction it is the plain synthesis.
+    assert_eq!(margin.synthesize_grasp_judged(margin.friction()), Some(own));
+}

@@ -348,7 +348,7 @@ impl PlannerNode {
                 boundary.len()
             ));
         }
-        let planner = RegraspPlanner::new(boundary.clone(), self.mu).map_err(|e| e.to_string())?;
+        let planner = RegraspPlanner::new(boundary, self.mu).map_err(|e| e.to_string())?;
         let synthesised = match self.settings.start {
             Some(start) if planner.is_force_closure(start) => Some(grasp_planner::GraspChoice {
                 contacts: start,
@@ -360,20 +360,15 @@ impl PlannerNode {
                 );
                 None
             }
-            // The best grasp for the true friction, if it is force closure with the margin
-            // too (its contacts spread wider than the margin's own best), else the margin's.
-            None => {
-                let world_mu = self.world_object.friction_coefficient;
-                RegraspPlanner::new(boundary, world_mu)
-                    .ok()
-                    .and_then(|p| p.synthesize_grasp())
-                    .filter(|g| planner.is_force_closure(g.contacts))
-                    .map(|g| grasp_planner::GraspChoice {
-                        contacts: g.contacts,
-                        quality: planner.quality(g.contacts),
-                    })
-                    .or_else(|| planner.synthesize_grasp())
-            }
+            // The best grasp for the true friction among those force closure with the
+            // margin (the margin's own best crowds two fingers onto one side).
+            None => Friction::new(self.world_object.friction_coefficient)
+                .ok()
+                .and_then(|truth| planner.synthesize_grasp_judged(&truth))
+                .map(|g| grasp_planner::GraspChoice {
+                    contacts: g.contacts,
+                    quality: planner.quality(g.contacts),
+                }),
         };
         let Some(grasp) = synthesised else {
             log::warn!(
