@@ -8,6 +8,11 @@
 //!   on Example 1's boundary, held throughout; the same on an object more slippery than
 //!   modelled (the plant's mu a quarter of the world's, below the third the margin covers): not held.
 //! - Thesis Example 1's path planned without a margin: dropped.
+//! - Example 1's path with the margins on a grippier object: every step executed, not dropped.
+//!
+//! `DEXPIPE_TRACE_TASK=1 cargo test -p dexpipe-tests --test task_in_process -- --nocapture`
+//! prints the plan and, every 50 ms, the phase, the verdict, the motion in the hand, each
+//! finger's set-point, normal and tangential force, and the controller's status text.
 
 use contact_controller_node::ControllerSettings;
 use dexpipe_world::Model;
@@ -47,6 +52,9 @@ struct Outcome {
     planned_moves: usize,
     completed_steps: u32,
     phases: Vec<TaskPhase>,
+    /// Each regrasp step as it completed: (steps completed, time s, largest displacement in
+    /// the hand so far m).
+    steps_at: Vec<(u32, f64, f64)>,
 }
 
 /// Runs the task for `duration_s` with the pipeline's settings, the planner's changed by
@@ -56,12 +64,21 @@ fn run_task(
     plant: PlantSettings,
     duration_s: f64,
 ) -> Outcome {
-    let doc = pipeline();
+    run_task_in(&pipeline(), change_plan, plant, duration_s)
+}
+
+/// [`run_task`] on the pipeline file `doc`.
+fn run_task_in(
+    doc: &toml::Table,
+    change_plan: impl FnOnce(&mut PlannerSettings),
+    plant: PlantSettings,
+    duration_s: f64,
+) -> Outcome {
     let model = Model {
         world: doc["world"].clone().try_into().expect("[world]"),
         hand: doc["hand"].clone().try_into().expect("[hand]"),
     };
-    let mut planner_settings: PlannerSettings = settings(&doc, "grasp-planner");
+    let mut planner_settings: PlannerSettings = settings(doc, "grasp-planner");
     change_plan(&mut planner_settings);
     let mut planner = PlannerNode::new(planner_settings, &model.world).expect("planner");
     // Thesis Example 1's boundary: the ellipse, s = 0.02 m, N = 40.
@@ -70,11 +87,15 @@ fn run_task(
         .on_boundary(boundary, 1, 1)
         .expect("plan")
         .expect("a plan");
+    plan.header.seq = 1;
     let planned_moves = plan.num_steps as usize;
-    let allocator_settings: AllocatorSettings = settings(&doc, "force-allocator");
+    if std::env::var_os("DEXPIPE_TRACE_TASK").is_some() {
+        eprintln!("plan: {:?}", &plan.steps[..planned_moves]);
+    }
+    let allocator_settings: AllocatorSettings = settings(doc, "force-allocator");
     let mut allocator = AllocatorNode::new(allocator_settings, &model.world).expect("allocator");
     allocator.on_plan(&plan);
-    let controller_settings: ControllerSettings = settings(&doc, "contact-controller");
+    let controller_settings: ControllerSettings = settings(doc, "contact-controller");
     let mut controller =
         contact_controller_node::ControllerNode::new(controller_settings, &model.hand)
             .expect("controller");
@@ -94,6 +115,7 @@ fn run_task(
         planned_moves,
         completed_steps: 0,
         phases: Vec::new(),
+        steps_at: Vec::new(),
     };
     let mut command = ControlCommand::default();
     for seq in 1..=periods {
@@ -108,11 +130,46 @@ fn run_task(
         let (next, _) = controller.step(Some(&msg));
         command = next;
         if let Some(advanced) = planner.on_progress(command.completed_steps) {
-            plan = advanced;
+            // As the transport numbers what it publishes.
+            plan = GraspPlan {
+                header: ipc_types::MsgHeader {
+                    seq: plan.header.seq + 1,
+                    ..advanced.header
+                },
+                ..advanced
+            };
             allocator.on_plan(&plan);
             controller.on_plan(&plan);
         }
         plant.on_command(&command).expect("a valid command");
+        if std::env::var_os("DEXPIPE_TRACE_TASK").is_some() && seq % 50 == 0 {
+            let f = |i: usize| {
+                let c = &command.fingers[i];
+                let s = &msg.fingers[i];
+                format!(
+                    "[sp {:.2} fn {:.2} ft {:.2}{}{}{}]",
+                    c.force_setpoint_n,
+                    s.force_n,
+                    s.tangential_force_n,
+                    if s.sliding != 0 { " SLIDE" } else { "" },
+                    if c.bears_load == 0 { " free" } else { "" },
+                    if s.in_contact == 0 { " off" } else { "" },
+                )
+            };
+            eprintln!(
+                "t {:.2} ph {:?} st {} obj {:?} d {:.3}mm r {:.2}deg {} {} {} | {}",
+                seq as f64 * 1e-3,
+                TaskPhase::from_wire(command.phase),
+                command.completed_steps,
+                ObjectStatus::from_wire(msg.object_status),
+                msg.max_displacement_m * 1e3,
+                msg.max_rotation_rad.to_degrees(),
+                f(0),
+                f(1),
+                f(2),
+                controller.health().1
+            );
+        }
         let status = ObjectStatus::from_wire(msg.object_status);
         outcome.ever_dropped |= status == Some(ObjectStatus::Dropped);
         outcome.final_status = status;
@@ -120,6 +177,13 @@ fn run_task(
         outcome.max_rotation_rad = msg.max_rotation_rad;
         if msg.first_slip_ns > 0 {
             outcome.first_not_held_s = Some(msg.first_slip_ns as f64 * 1e-9);
+        }
+        if command.completed_steps != outcome.completed_steps {
+            outcome.steps_at.push((
+                command.completed_steps,
+                seq as f64 * model.hand.control_period_s,
+                msg.max_displacement_m,
+            ));
         }
         outcome.completed_steps = command.completed_steps;
         if let Some(phase) = TaskPhase::from_wire(command.phase) {
@@ -134,7 +198,7 @@ fn run_task(
 fn report(what: &str, o: &Outcome) {
     eprintln!(
         "{what}: {:?} at the end, dropped {}, first not held {:?} s, largest motion in the hand \
-         {:.3} mm, {:.3} deg, {} of {} regrasp steps, phases {:?}",
+         {:.3} mm, {:.3} deg, {} of {} regrasp steps, phases {:?}, steps (done, t s, moved mm) {:?}",
         o.final_status,
         o.ever_dropped,
         o.first_not_held_s,
@@ -142,7 +206,11 @@ fn report(what: &str, o: &Outcome) {
         o.max_rotation_rad.to_degrees(),
         o.completed_steps,
         o.planned_moves,
-        o.phases
+        o.phases,
+        o.steps_at
+            .iter()
+            .map(|&(n, t, d)| (n, (t * 1e3).round() / 1e3, (d * 1e6).round() / 1e3))
+            .collect::<Vec<_>>()
     );
 }
 
@@ -200,4 +268,47 @@ fn the_thesis_example_1_path_without_a_friction_margin_drops_the_object() {
     report("Example 1 without a margin", &o);
     assert!(o.planned_moves >= 5, "the thesis path: {o:?}");
     assert!(o.ever_dropped, "{o:?}");
+}
+
+/// Thesis Example 1's start and goal on an object with three times the friction the planner
+/// plans for (mu 0.9, `friction_safety_factor` 3: the grasps and slides of the thesis's mu
+/// 0.3), jumps only onto pairs force closure at half of it (`jump_friction_factor` 2: a pair at
+/// its cones' edge needs 64 N of squeeze), loaded fingers kept at 1 N or more: every step of
+/// the planned path is executed on the plant's evidence and the object is never dropped.
+/// The largest motion in the hand is printed and bounded; it is above the 1 mm / 1 deg hold
+/// tolerance (the slides move the object), which is why the default pipeline sets no goal.
+#[test]
+fn the_example_1_path_is_executed_without_dropping_the_object() {
+    let mut doc = pipeline();
+    doc["world"]["object"]["friction_coefficient"] = toml::Value::Float(0.9);
+    let controller = doc["processes"]["contact-controller"]["settings"]
+        .as_table_mut()
+        .expect("settings");
+    let task = controller
+        .entry("task")
+        .or_insert(toml::Value::Table(toml::Table::new()));
+    task.as_table_mut()
+        .expect("task")
+        .insert("touch_force_n".into(), toml::Value::Float(1.0));
+    let o = run_task_in(
+        &doc,
+        |p| {
+            p.friction_safety_factor = 3.0;
+            p.jump_friction_factor = 2.0;
+            p.start = Some([3, 0, 19]);
+            p.goal = Some([17, 3, 21]);
+        },
+        settings(&doc, "plant-simulator"),
+        16.0,
+    );
+    report("Example 1, mu 0.9 planned for 0.3", &o);
+    assert!(o.planned_moves >= 4, "{o:?}");
+    assert_eq!(o.completed_steps as usize, o.planned_moves, "{o:?}");
+    let order: Vec<u32> = o.steps_at.iter().map(|s| s.0).collect();
+    assert_eq!(order, (1..=o.planned_moves as u32).collect::<Vec<_>>());
+    assert!(!o.ever_dropped, "{o:?}");
+    assert!(
+        o.max_displacement_m < 2e-3 && o.max_rotation_rad < 2f64.to_radians(),
+        "{o:?}"
+    );
 }

@@ -90,6 +90,8 @@ fn main() {
         switching: Switching::Hysteresis,
         stale_limit_periods: 3,
         sequencer: seq,
+        grip: contact_controller::GripStiffness::default(),
+        contact_stiffness_n_per_m: 1e4,
     })
     .expect("hand");
     let seq_inputs = SequencerInputs {
@@ -99,6 +101,7 @@ fn main() {
         },
         tracked: TrackStatus::Translated,
         normal_forces_n: Some([5.0; MAX_FINGERS]),
+        allocation_for_plan: true,
     };
     let samples: Vec<PlantSample> = inputs
         .chunks(MAX_FINGERS)

@@ -2,6 +2,7 @@
 //! [`StaleInputWatchdog`], stepped once per control period.
 
 use crate::control::{FingerController, FingerGoal, FingerMeasurement, Gains, Mode, Switching};
+use crate::grip::{Grip, GripStiffness};
 use crate::sequencer::{
     Awaiting, AxisCommand, FingerMotion, PlantProgress, RegraspMove, Sequencer, SequencerConfig,
     SequencerInputs, TaskPhase,
@@ -90,6 +91,11 @@ pub struct HandConfig {
     pub stale_limit_periods: u32,
     /// Task timing.
     pub sequencer: SequencerConfig,
+    /// The grip's stiffness while the object is held.
+    pub grip: GripStiffness,
+    /// The contact's stiffness k_c (the hand's), N/m: what the grip takes off a finger's
+    /// position to find the object's surface.
+    pub contact_stiffness_n_per_m: f64,
 }
 
 /// The whole hand's controller.
@@ -101,6 +107,7 @@ pub struct HandController {
     last: Option<PlantSample>,
     invalid_inputs: u64,
     open_position_m: f64,
+    grip: Grip,
 }
 
 impl HandController {
@@ -137,6 +144,24 @@ impl HandController {
                     "must be finite and above every finger's gamma1 (force mode is left at gamma1)",
             });
         }
+        let grip = config.grip;
+        if !(grip.stiffness_n_per_m.is_finite()
+            && grip.stiffness_n_per_m >= 0.0
+            && grip.damping_ns_per_m.is_finite()
+            && grip.damping_ns_per_m >= 0.0)
+        {
+            return Err(ControlError::InvalidConfig {
+                field: "grip",
+                reason: "stiffness and damping must be finite and >= 0",
+            });
+        }
+        if !(config.contact_stiffness_n_per_m.is_finite() && config.contact_stiffness_n_per_m > 0.0)
+        {
+            return Err(ControlError::InvalidConfig {
+                field: "contact_stiffness_n_per_m",
+                reason: "must be finite and > 0",
+            });
+        }
         let mut seq = config.sequencer;
         seq.num_fingers = n;
         Ok(Self {
@@ -150,6 +175,7 @@ impl HandController {
             last: None,
             invalid_inputs: 0,
             open_position_m: seq.timing.open_position_m,
+            grip: Grip::new(grip, config.contact_stiffness_n_per_m, timing.touch_force_n),
         })
     }
 
@@ -230,6 +256,7 @@ impl HandController {
                     for f in &mut self.fingers {
                         f.reset();
                     }
+                    self.grip.reset();
                 }
                 return out;
             }
@@ -254,8 +281,23 @@ impl HandController {
         out.active_move = plan.active_move;
         for (i, finger) in self.fingers.iter_mut().enumerate() {
             let task = plan.fingers[i];
-            let goal: FingerGoal = task.goal;
-            out.fingers[i] = match finger.step(&sample.fingers[i], goal, dt_s) {
+            let measured = &sample.fingers[i];
+            // While the object is held, each loaded finger in force mode on an axis at rest
+            // keeps the object where it was (the grip's stiffness).
+            let holding = matches!(plan.phase, TaskPhase::Hold | TaskPhase::Regrasp { .. })
+                && task.bears_load
+                && finger.mode() == Mode::Force
+                && !sample.progress.fingers[i].moving;
+            let goal = match task.goal {
+                FingerGoal::Contact { force_setpoint_n } if holding => FingerGoal::Contact {
+                    force_setpoint_n: self.grip.hold(i, measured, force_setpoint_n),
+                },
+                goal => {
+                    self.grip.release(i);
+                    goal
+                }
+            };
+            out.fingers[i] = match finger.step(measured, goal, dt_s) {
                 Ok(o) => HandFingerCommand {
                     actuator_force_n: o.actuator_force_n,
                     position_setpoint_m: o.position_setpoint_m,

@@ -19,6 +19,9 @@
 //!   timer.
 //! - [`watchdog`]: periods without a fresh plant state -> safe command and fault status,
 //!   resumed when input returns.
+//! - [`grip`]: the grip's stiffness, a virtual spring-damper on each loaded finger's
+//!   estimate of the object's surface added to its force set-point while the object is held,
+//!   so that force-controlled fingers do not let it drift.
 //! - [`hand`]: the [`HandController`] that a process steps once per control period.
 //!
 //! Units are SI. The thesis's ch. 4 examples (N, mm, s, unit mass) convert as
@@ -42,6 +45,7 @@
 
 pub mod control;
 pub mod design;
+pub mod grip;
 pub mod hand;
 pub mod sequencer;
 pub mod watchdog;
@@ -50,6 +54,7 @@ pub use control::{
     FingerController, FingerGoal, FingerMeasurement, FingerOutput, Gains, Mode, Switching,
 };
 pub use design::{design, Design, DesignChoices, DesignError, DesignRequest};
+pub use grip::{Grip, GripStiffness};
 pub use hand::{
     CommandMode, CommandStatus, HandCommand, HandConfig, HandController, HandFingerCommand,
     PlantSample,

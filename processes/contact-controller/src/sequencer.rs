@@ -142,6 +142,9 @@ pub struct SequencerInputs {
     /// From `force/setpoint`: the normal force of each contact, N (`None` = no valid
     /// set-point, use the default).
     pub normal_forces_n: Option<[f64; MAX_FINGERS]>,
+    /// The set-point was allocated for the latest plan (its contacts, after a step the
+    /// planner acknowledged), not an earlier one.
+    pub allocation_for_plan: bool,
 }
 
 /// What the plant reports of one finger's axis and contact.
@@ -226,6 +229,9 @@ pub enum Awaiting {
         /// Time left, s.
         remaining_s: f64,
     },
+    /// The loaded fingers' set-points to reach the allocator's forces (they follow a new
+    /// allocation at the bounded rate) before the next move.
+    Settle,
     /// The unloading ramp to end, s.
     Unload {
         /// Time left, s.
@@ -308,6 +314,10 @@ impl fmt::Display for Awaiting {
                 write!(f, "waiting for contact of fingers {}", list(fingers))
             }
             Awaiting::Hold { remaining_s } => write!(f, "holding, {remaining_s:.2} s left"),
+            Awaiting::Settle => write!(
+                f,
+                "waiting for the loaded fingers' forces to reach the allocation"
+            ),
             Awaiting::Unload { remaining_s } => write!(f, "unloading, {remaining_s:.2} s left"),
             Awaiting::PreShape { id, .. } => write!(f, "waiting for pre-shape {id}"),
             Awaiting::Lift { .. } => write!(f, "waiting for the finger to leave contact"),
@@ -425,6 +435,9 @@ pub struct Sequencer {
     active: Option<ActiveMove>,
     /// Each finger's force set-point in the last output (0 when not in contact), N.
     last_force_n: [f64; MAX_FINGERS],
+    /// In the last output the allocation was for the fingers bearing load and each of their
+    /// set-points was the allocator's (none was held back by the rate limit).
+    settled: bool,
 }
 
 impl Sequencer {
@@ -442,6 +455,7 @@ impl Sequencer {
             steps_plan_id: 0,
             active: None,
             last_force_n: [0.0; MAX_FINGERS],
+            settled: true,
         }
     }
 
@@ -611,11 +625,15 @@ impl Sequencer {
         };
         let default_force_n = self.config.default_force_n;
         let allocated = |i: usize| {
+            // A loaded finger keeps at least the touch force: one the allocation leaves
+            // (almost) unloaded would fall below gamma1, leave force mode and chatter on the
+            // surface.
             let f = inputs
                 .normal_forces_n
                 .and_then(|f| f.get(i).copied())
                 .filter(|f| f.is_finite() && *f > 0.0)
-                .unwrap_or(default_force_n);
+                .unwrap_or(default_force_n)
+                .max(timing.touch_force_n);
             FingerGoal::Contact {
                 force_setpoint_n: f,
             }
@@ -628,6 +646,7 @@ impl Sequencer {
             axis: AxisCommand::default(),
             bears_load: true,
         }; MAX_FINGERS];
+        let mut settled = true;
         for (i, task) in fingers.iter_mut().enumerate().take(n) {
             task.axis = self.axes[i];
             task.goal = match self.phase {
@@ -637,10 +656,16 @@ impl Sequencer {
                 | TaskPhase::Release
                 | TaskPhase::Done => open,
                 TaskPhase::Close | TaskPhase::Hold => allocated(i),
-                TaskPhase::Regrasp { stage, .. } => match self.active {
+                TaskPhase::Regrasp { stage, step } => match self.active {
                     // A slide keeps its contact loaded throughout (the grasp stays a
-                    // three-contact force-closure grasp); a blocked jump is not made.
-                    Some(a) if a.mv.finger == i && a.mv.kind == MoveKind::Jump && !a.blocked => {
+                    // three-contact force-closure grasp); a blocked jump is not made; a
+                    // jump's finger bears load again once the plan has acknowledged it.
+                    Some(a)
+                        if a.mv.finger == i
+                            && a.mv.kind == MoveKind::Jump
+                            && !a.blocked
+                            && !(stage == MoveStage::Acknowledge && plan.current_step > step) =>
+                    {
                         task.bears_load = false;
                         match (stage, a.mv.kind) {
                             (MoveStage::Unload, _) => {
@@ -670,7 +695,9 @@ impl Sequencer {
                 let last = self.last_force_n[i];
                 if last > 0.0 && dt_s.is_finite() && dt_s > 0.0 {
                     let step = timing.force_rate_n_per_s * dt_s;
-                    *force_setpoint_n = force_setpoint_n.clamp(last - step, last + step);
+                    let wanted = *force_setpoint_n;
+                    *force_setpoint_n = wanted.clamp(last - step, last + step);
+                    settled &= !task.bears_load || *force_setpoint_n == wanted;
                 }
             }
             self.last_force_n[i] = match task.goal {
@@ -678,6 +705,16 @@ impl Sequencer {
                 FingerGoal::Retract { .. } => 0.0,
             };
         }
+        // The allocation is for the fingers bearing load now (the allocator answers a new
+        // load mask a few periods later): each of them has a force, the others none.
+        if let Some(forces) = inputs.normal_forces_n {
+            settled &= inputs.allocation_for_plan;
+            settled &= fingers[..n]
+                .iter()
+                .zip(forces)
+                .all(|(task, f)| (f > 0.0) == task.bears_load);
+        }
+        self.settled = settled;
         SequencerOutput {
             phase: self.phase,
             fingers,
@@ -712,6 +749,7 @@ impl Sequencer {
                 step,
                 finger: mv.finger,
             },
+            Some(_) if !self.settled => Awaiting::Settle,
             Some(mv) => {
                 self.start_step(plan, step, *mv);
                 Awaiting::Unload {
@@ -794,6 +832,10 @@ impl Sequencer {
                         remaining_s: timing.unload_s - t,
                     };
                 }
+                // The others carry the load with their new forces before the finger leaves.
+                if active.mv.kind == MoveKind::Jump && !self.settled {
+                    return Awaiting::Settle;
+                }
                 let motion = match active.mv.kind {
                     MoveKind::Jump => FingerMotion::Place,
                     MoveKind::Slide => FingerMotion::Slide,
@@ -839,8 +881,12 @@ impl Sequencer {
                         completed_steps: self.completed_steps,
                     };
                 }
-                self.active = None;
                 let following = plan.current_step;
+                // The next move starts from the allocation for the new grasp.
+                if !self.settled && plan.moves.get(following).is_some() {
+                    return Awaiting::Settle;
+                }
+                self.active = None;
                 match plan.moves.get(following) {
                     Some(mv) if mv.finger < self.config.num_fingers => {
                         self.start_step(plan, following, *mv);

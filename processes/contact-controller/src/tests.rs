@@ -429,6 +429,11 @@ struct Run {
     inputs: SequencerInputs,
     plant: PlantProgress,
     modes: [Mode; 3],
+    /// The forces of the fingers the last output unloaded, as the allocator's answer to the
+    /// load mask drops them (restored when they bear load again).
+    unloaded_n: [Option<f64>; 3],
+    /// Whether the allocator answers the load mask at all.
+    allocator_answers: bool,
 }
 
 impl Run {
@@ -439,17 +444,44 @@ impl Run {
                 plan,
                 tracked: TrackStatus::Translated,
                 normal_forces_n: Some([3.0, 4.0, 5.0, 0.0]),
+                allocation_for_plan: true,
             },
             plant: PlantProgress {
                 approach_complete: true,
                 ..PlantProgress::default()
             },
             modes: [Mode::Position; 3],
+            unloaded_n: [None; 3],
+            allocator_answers: true,
         }
     }
 
+    /// One period; then the allocator answers the output's load mask (for the next period).
     fn step(&mut self) -> SequencerOutput {
-        self.s.update(&self.inputs, &self.plant, &self.modes, DT_S)
+        let out = self.s.update(&self.inputs, &self.plant, &self.modes, DT_S);
+        if let Some(forces) = self
+            .inputs
+            .normal_forces_n
+            .as_mut()
+            .filter(|_| self.allocator_answers)
+        {
+            for (i, task) in out.fingers[..3].iter().enumerate() {
+                match (task.bears_load, self.unloaded_n[i]) {
+                    (false, None) => {
+                        self.unloaded_n[i] = Some(forces[i]);
+                        forces[i] = 0.0;
+                    }
+                    (true, Some(f)) => {
+                        self.unloaded_n[i] = None;
+                        if forces[i] == 0.0 {
+                            forces[i] = f;
+                        }
+                    }
+                    _ => {}
+                }
+            }
+        }
+        out
     }
 
     /// Steps `periods` times; returns the last output.
@@ -934,6 +966,9 @@ fn a_plan_changed_under_a_step_is_followed_safely() {
     };
     other.current_step = 1;
     run.inputs.plan = other;
+    // (With every finger's allocation, as the allocator answers for the new plan.)
+    run.inputs.normal_forces_n = Some([3.0, 4.0, 5.0, 0.0]);
+    run.unloaded_n = [None; 3];
     let out = run.step();
     assert_eq!(out.phase, TaskPhase::Close, "unloading abandoned");
     assert!(out.fingers[..3].iter().all(|f| f.bears_load));
@@ -971,6 +1006,8 @@ fn hand_goes_safe_on_stale_input_and_resumes() {
         switching: Switching::Hysteresis,
         stale_limit_periods: 3,
         sequencer: seq_config(),
+        grip: crate::GripStiffness::default(),
+        contact_stiffness_n_per_m: 1e4,
     })
     .expect("hand");
     let sample = PlantSample {
@@ -1046,6 +1083,8 @@ fn hand_goes_safe_on_stale_input_and_resumes() {
             switching: Switching::Hysteresis,
             stale_limit_periods: 3,
             sequencer: low_touch,
+            grip: crate::GripStiffness::default(),
+            contact_stiffness_n_per_m: 1e4,
         }),
         Err(ControlError::InvalidConfig {
             field: "sequencer.touch_force_n",
@@ -1057,6 +1096,49 @@ fn hand_goes_safe_on_stale_input_and_resumes() {
         switching: Switching::Hysteresis,
         stale_limit_periods: 3,
         sequencer: seq_config(),
+        grip: crate::GripStiffness::default(),
+        contact_stiffness_n_per_m: 1e4,
     })
     .is_err());
+}
+
+#[test]
+fn a_jump_waits_for_the_others_to_carry_the_allocation_without_it() {
+    let jump_stage = |answers: bool| {
+        let mut run = Run::new(two_move_plan());
+        run.allocator_answers = answers;
+        run.close_and_hold();
+        let mut out = run.step();
+        for _ in 0..3000 {
+            out = run.step();
+            if matches!(
+                out.phase,
+                TaskPhase::Regrasp {
+                    stage: MoveStage::Move,
+                    ..
+                }
+            ) {
+                break;
+            }
+        }
+        out
+    };
+    // The allocator's answer for fingers 1 and 2 alone arrives: finger 0 is placed.
+    let out = jump_stage(true);
+    assert_eq!(
+        out.fingers[0].axis.motion,
+        FingerMotion::Place,
+        "{}",
+        out.awaiting
+    );
+    // It never arrives (the last allocation still loads finger 0): finger 0 stays.
+    let out = jump_stage(false);
+    assert!(matches!(out.awaiting, Awaiting::Settle), "{}", out.awaiting);
+    assert_eq!(
+        out.phase,
+        TaskPhase::Regrasp {
+            step: 0,
+            stage: MoveStage::Unload
+        }
+    );
 }

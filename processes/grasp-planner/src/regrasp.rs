@@ -24,6 +24,20 @@ use crate::closure::{epsilon_quality, force_closure_2, Friction};
 use crate::grids::ForceClosureGrids;
 use crate::PlannerError;
 
+/// Which pairs of samples are two-finger force-closure grasps (`a * n + b`).
+fn pair_table(boundary: &Boundary, friction: &Friction) -> Vec<bool> {
+    let n = boundary.len();
+    let mut pair_closure = vec![false; n * n];
+    for a in 0..n {
+        for b in 0..n {
+            if let (Some(ca), Some(cb)) = (boundary.contact(a), boundary.contact(b)) {
+                pair_closure[a * n + b] = a != b && force_closure_2(&[ca, cb], friction);
+            }
+        }
+    }
+    pair_closure
+}
+
 /// The costs of the two kinds of move (unit costs by default).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MoveCosts {
@@ -155,15 +169,7 @@ impl RegraspPlanner {
     pub fn new(boundary: Boundary, mu: f64) -> Result<Self, PlannerError> {
         let friction = Friction::new(mu)?;
         let grids = ForceClosureGrids::compute(&boundary, &friction)?;
-        let n = boundary.len();
-        let mut pair_closure = vec![false; n * n];
-        for a in 0..n {
-            for b in 0..n {
-                if let (Some(ca), Some(cb)) = (boundary.contact(a), boundary.contact(b)) {
-                    pair_closure[a * n + b] = a != b && force_closure_2(&[ca, cb], &friction);
-                }
-            }
-        }
+        let pair_closure = pair_table(&boundary, &friction);
         let mut rank_prefix = Vec::with_capacity(grids.words().len() + 1);
         let mut acc = 0u32;
         for w in grids.words() {
@@ -199,6 +205,16 @@ impl RegraspPlanner {
     pub fn is_force_closure(&self, grasp: [usize; 3]) -> bool {
         let [a, b, c] = grasp;
         a != b && b != c && a != c && self.grids.is_force_closure(a, b, c)
+    }
+
+    /// The same planner with jumps judged for the friction coefficient `mu` (the two fingers
+    /// that stay must be a two-finger force-closure grasp for it), grasps and slides still for
+    /// the planner's: a `mu` below the planner's keeps jumps to pairs deep inside each other's
+    /// friction cones, which two fingers hold with moderate forces (a pair at a cone's edge
+    /// needs unbounded squeezing).
+    pub fn with_jump_friction(mut self, mu: f64) -> Result<Self, PlannerError> {
+        self.pair_closure = pair_table(&self.boundary, &Friction::new(mu)?);
+        Ok(self)
     }
 
     /// Do the two samples form a two-finger force-closure grasp on their own?

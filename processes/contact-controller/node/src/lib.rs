@@ -34,7 +34,7 @@ use serde::Deserialize;
 
 use contact_controller::{
     design, CommandMode, CommandStatus, DesignChoices, DesignError, DesignRequest,
-    FingerMeasurement, FingerMotion, FingerProgress, Gains, HandCommand, HandConfig,
+    FingerMeasurement, FingerMotion, FingerProgress, Gains, GripStiffness, HandCommand, HandConfig,
     HandController, MoveKind, PlanInput, PlanarContact, PlantProgress, PlantSample, RegraspMove,
     SequencerConfig, SequencerInputs, Switching, TaskPhase, TaskTiming, TrackStatus, MAX_FINGERS,
 };
@@ -60,6 +60,8 @@ pub struct ControllerSettings {
     pub react_to_state: bool,
     /// The task's timing and open position (`[processes.contact-controller.settings.task]`).
     pub task: TaskTiming,
+    /// The grip's stiffness while the object is held (`[processes.contact-controller.settings.grip]`).
+    pub grip: GripStiffness,
     /// Wait for a force-closure `grasp/plan` before closing.
     pub require_plan: bool,
     /// Wait for a tracked grasp on `grasp/tracked` before closing.
@@ -75,6 +77,7 @@ impl Default for ControllerSettings {
             stale_limit_periods: 3,
             react_to_state: true,
             task: TaskTiming::default(),
+            grip: GripStiffness::default(),
             require_plan: false,
             require_tracking: false,
         }
@@ -125,9 +128,14 @@ impl ControllerSettings {
             ("task.hold_s", task.hold_s),
             ("task.unload_s", task.unload_s),
             ("task.force_rate_n_per_s", task.force_rate_n_per_s),
+            ("grip.stiffness_n_per_m", self.grip.stiffness_n_per_m),
+            ("grip.damping_ns_per_m", self.grip.damping_ns_per_m),
         ] {
             if !v.is_finite() || (key != "task.open_position_m" && v < 0.0) {
-                return err(key, format!("{v} must be finite (and >= 0 for a time)"));
+                return err(
+                    key,
+                    format!("{v} must be finite (and >= 0 but for the open position)"),
+                );
             }
         }
         let d = design(&self.design_request(hand)).map_err(|e| match e {
@@ -156,6 +164,8 @@ impl ControllerSettings {
                 default_force_n: self.force_setpoint_n,
                 timing: self.task,
             },
+            grip: self.grip,
+            contact_stiffness_n_per_m: hand.contact_stiffness_n_per_m,
         })
     }
 
@@ -177,6 +187,8 @@ pub struct ControllerNode {
     /// `seq` and stamp of the newest plant state seen.
     last_state: Option<(u64, u64)>,
     last_command: Option<HandCommand>,
+    /// `seq` of the latest `grasp/plan` (a set-point names the plan it was allocated for).
+    plan_seq: u64,
     /// `[hand]`'s control period, s.
     period_s: f64,
 }
@@ -194,6 +206,7 @@ impl ControllerNode {
             inputs: SequencerInputs::default(),
             last_state: None,
             last_command: None,
+            plan_seq: 0,
         };
         node.inputs.plan = node.default_plan();
         if !node.settings.require_tracking {
@@ -255,6 +268,7 @@ impl ControllerNode {
                 })
             })
             .collect();
+        self.plan_seq = plan.header.seq;
         self.inputs.plan = PlanInput {
             grasp_ready: ready || !self.settings.require_plan,
             plan_id: plan.contour_seq,
@@ -280,6 +294,7 @@ impl ControllerNode {
 
     /// Takes a `force/setpoint`: the normal components of an optimal allocation.
     pub fn on_setpoint(&mut self, setpoint: &ForceSetpoint) {
+        self.inputs.allocation_for_plan = setpoint.plan_seq == self.plan_seq;
         if AllocationStatus::from_wire(setpoint.status) != Some(AllocationStatus::Optimal) {
             self.inputs.normal_forces_n = None;
             return;
@@ -789,6 +804,9 @@ mod node_tests {
             text.starts_with("regrasp 1/2 jump finger 0: unloading"),
             "{text}"
         );
+        // The allocator answers the load mask: fingers 1 and 2 alone.
+        setpoint.forces_n[0][0] = 0.0;
+        node.on_setpoint(&setpoint);
         // After unload_s it is placed onto its new contact with a new id.
         for _ in 0..310 {
             cmd = next(&mut node);

@@ -75,6 +75,12 @@ pub struct PlannerSettings {
     /// the thesis ellipse under the default noise); a jump whose two remaining contacts hold
     /// only at the edge of their cones is not planned.
     pub friction_safety_factor: f64,
+    /// A further margin for jumps (>= 1): a finger jumps only while the two that stay are a
+    /// two-finger force-closure grasp for the planned friction coefficient divided by this.
+    /// 1 is the thesis's rule; a pair at the edge of its cones needs a squeeze that grows
+    /// without bound (64 N for the thesis ellipse's Example 1 at mu 0.3), and the contacts'
+    /// compliance under it moves the object in the hand.
+    pub jump_friction_factor: f64,
 }
 
 impl Default for PlannerSettings {
@@ -87,6 +93,7 @@ impl Default for PlannerSettings {
             jump_cost: 1.0,
             metres_per_pixel: 1e-3,
             friction_safety_factor: 2.0,
+            jump_friction_factor: 1.0,
         }
     }
 }
@@ -122,13 +129,13 @@ impl PlannerSettings {
                 );
             }
         }
-        if !(self.friction_safety_factor.is_finite()
-            && (1.0..=100.0).contains(&self.friction_safety_factor))
-        {
-            return err(
-                "friction_safety_factor",
-                format!("{} must be in [1, 100]", self.friction_safety_factor),
-            );
+        for (key, factor) in [
+            ("friction_safety_factor", self.friction_safety_factor),
+            ("jump_friction_factor", self.jump_friction_factor),
+        ] {
+            if !(factor.is_finite() && (1.0..=100.0).contains(&factor)) {
+                return err(key, format!("{factor} must be in [1, 100]"));
+            }
         }
         for (key, value) in [
             ("slide_cost", self.slide_cost),
@@ -348,7 +355,9 @@ impl PlannerNode {
                 boundary.len()
             ));
         }
-        let planner = RegraspPlanner::new(boundary, self.mu).map_err(|e| e.to_string())?;
+        let planner = RegraspPlanner::new(boundary, self.mu)
+            .and_then(|p| p.with_jump_friction(self.mu / self.settings.jump_friction_factor))
+            .map_err(|e| e.to_string())?;
         let synthesised = match self.settings.start {
             Some(start) if planner.is_force_closure(start) => Some(grasp_planner::GraspChoice {
                 contacts: start,
