@@ -24,6 +24,7 @@
 //! assert_eq!(state.validate(), Ok(()));
 //! ```
 
+pub mod layouts;
 pub mod messages;
 pub mod services;
 

@@ -63,6 +63,10 @@ enum Command {
         #[arg(long, default_value = dexpipe_runtime::DEFAULT_PREFIX)]
         prefix: String,
     },
+    /// Print the wire format as JSON: the schema version, every message type's size,
+    /// alignment and field offsets, every service's payload type name and QoS (for clients
+    /// in other languages, e.g. the Python client's layout check).
+    Layouts,
 }
 
 fn bin_dir() -> Option<PathBuf> {
@@ -162,6 +166,10 @@ fn main() -> ExitCode {
         } => report(inspect::echo(&prefix, &service, count)),
         Command::Status { prefix } => {
             report(inspect::status(&prefix, Duration::from_millis(500)).map(|t| print!("{t}")))
+        }
+        Command::Layouts => {
+            print!("{}", ipc_types::layouts::wire_format().to_json());
+            ExitCode::SUCCESS
         }
     }
 }
