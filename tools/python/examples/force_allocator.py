@@ -11,9 +11,10 @@ problem of the Rust allocator, thesis ch. 2):
 
 solved in the null space of the grasp map: `f = f_p + N h` with `f_p = -G^+ w_ext`, so
 `min |h|^2 s.t. A_c N h + A_c f_p <= 0`. With scipy installed (`solver = "scipy"`, or
-`"auto"`) the reduced problem goes to SLSQP; without, to a dual projected gradient in numpy
-(`"numpy"`). Either way the answer is checked against the cones before it is published as
-optimal.
+`"auto"`) the reduced problem goes to SLSQP; without, to an accelerated dual projected
+gradient in numpy (`"numpy"`; at most 20 000 iterations, past which it publishes infeasible,
+as the Rust node does the dual gradient's iteration limit). Either way the answer is checked
+against the cones before it is published as optimal.
 
 In a pipeline file (the supervisor starts it like any process: `--settings`, `--check`, the
 heartbeat on `health/force-allocator`):
@@ -47,6 +48,8 @@ except ImportError:  # scipy is optional
 DEFAULTS = {"faces": 8, "external_wrench": [0.0] * 6, "rate_hz": 200.0, "solver": "auto"}
 # Constraint slack accepted in the answer, N (the solvers' tolerance).
 CONE_TOLERANCE_N = 1e-6
+# Most iterations of the numpy solver per solve.
+MAX_ITERATIONS = 20_000
 
 
 def validate(settings, world, _hand):
@@ -132,16 +135,30 @@ class Allocator:
                 options={"ftol": 1e-12, "maxiter": 200})
             return result.x, int(result.nit)
         # The dual: max over lambda >= 0 of -|a' lambda|^2 / 4 - b' lambda, with
-        # h = -a' lambda / 2; projected gradient ascent with the step 1 / L, from the
-        # previous multipliers.
-        lam = self.lam
-        for iteration in range(1, 20001):
-            lam_next = np.maximum(0.0, lam + self.step * (a @ (-0.5 * (a.T @ lam)) + b))
-            if np.max(np.abs(lam_next - lam)) < 1e-12:
+        # h = -a' lambda / 2 (stationarity), by accelerated projected gradient ascent (FISTA,
+        # restarted when it stops ascending) from the previous multipliers. It stops at the
+        # KKT point: h feasible and complementary to lambda.
+        lam, y, t = self.lam, self.lam.copy(), 1.0
+        for iteration in range(1, MAX_ITERATIONS + 1):
+            gradient = a @ (-0.5 * (a.T @ y)) + b
+            lam_next = np.maximum(0.0, y + self.step * gradient)
+            h = -0.5 * (a.T @ lam_next)
+            slack = a @ h + b
+            if np.max(slack) <= CONE_TOLERANCE_N * 1e-3 and \
+                    abs(lam_next @ slack) <= CONE_TOLERANCE_N * 1e-6:
                 break
-            lam = lam_next
+            t_next = 0.5 * (1.0 + math.sqrt(1.0 + 4.0 * t * t))
+            if (lam_next - lam) @ gradient < 0.0:
+                t_next, y = 1.0, lam_next
+            else:
+                y = lam_next + ((t - 1.0) / t_next) * (lam_next - lam)
+            lam, t = lam_next, t_next
+        else:
+            # Not converged (an ill-conditioned grasp; scipy's SLSQP copes): no answer.
+            self.lam = np.zeros_like(self.lam)
+            return None, iteration
         self.lam = lam_next
-        return -0.5 * (a.T @ lam_next), iteration
+        return h, iteration
 
     def solve(self, wrench):
         """(status, forces 3 per contact or None, iterations) balancing `wrench`."""
@@ -150,7 +167,11 @@ class Allocator:
             return m.AllocationStatus.RANK_DEFICIENT, None, 0
         iterations = 0
         if self.null.shape[1] > 0:
-            self.h, iterations = self._reduced(self.cone @ f_p)
+            h, iterations = self._reduced(self.cone @ f_p)
+            if h is None:
+                # Published as infeasible, as the Rust node does an iteration limit.
+                return m.AllocationStatus.INFEASIBLE, None, iterations
+            self.h = h
         forces = f_p + self.null @ self.h
         if np.max(self.cone @ forces) > CONE_TOLERANCE_N:
             return m.AllocationStatus.INFEASIBLE, None, iterations
@@ -169,9 +190,9 @@ def run(transport, s, _world, _hand):
     commands = transport.subscribe("control/command")
     setpoints = transport.publish("force/setpoint")
     heartbeat = Heartbeat(transport)
+    # Woken by plans and the period; the commands (1 kHz) and states are read at each tick.
     waiter = transport.waiter()
-    for sub in (plans, commands):
-        waiter.attach(sub)
+    waiter.attach(plans)
     period_ns = int(1e9 / s["rate_hz"])
     plan = None
     rotation = np.eye(3)
@@ -180,6 +201,8 @@ def run(transport, s, _world, _hand):
     outcome = "waiting for a grasp plan"
     allocator, solved_for = None, None
     heartbeat.beat(m.ProcessState.STARTING, f"python allocator ({solver})")
+    print(f"python force allocator ({solver} solver) at {s['rate_hz']} Hz", file=sys.stderr,
+          flush=True)
     next_tick = dexpipe.monotonic_now_ns()
     while True:
         timeout_s = max(0.0, (next_tick - dexpipe.monotonic_now_ns()) / 1e9)
@@ -221,7 +244,13 @@ def run(transport, s, _world, _hand):
                 solved_for = key
             status, forces, iterations = allocator.solve(wrench)
         solve_ns = time.perf_counter_ns() - started
-        outcome = f"{status.name.lower().replace('_', ' ')}, {len(active)} contacts ({solver})"
+        new_outcome = f"{status.name.lower().replace('_', ' ')}, {len(active)} contacts " \
+            f"({solver})"
+        if new_outcome != outcome:
+            # Logged on a change only, as the Rust allocator logs its outcomes.
+            print(f"plan {plan.header.seq if plan else 0}: {new_outcome}", file=sys.stderr,
+                  flush=True)
+            outcome = new_outcome
 
         def fill(sp):
             sp.plan_seq = 0 if plan is None else plan.header.seq
@@ -246,6 +275,7 @@ def run(transport, s, _world, _hand):
             else m.ProcessState.DEGRADED
         heartbeat.beat_if_due(lambda: (state, outcome))
     heartbeat.beat(m.ProcessState.STOPPING, "stopping on a signal")
+    print(f"stopping on a signal after {setpoints.seq} setpoints", file=sys.stderr, flush=True)
     waiter.close()
 
 
