@@ -40,6 +40,20 @@ pub(crate) fn quiet_iceoryx2_log() {
     ONCE.call_once(|| iceoryx2::prelude::set_log_level_from_env_or(LogLevel::Error));
 }
 
+/// Installs iceoryx2's SIGINT/SIGTERM handlers now. iceoryx2 0.10 installs them at the first
+/// look for a termination request (a node's or a wait set's wait), not with the node: until
+/// then either signal kills the process by its default action, and what the node created stays
+/// in shared memory. The look consumes a request that came meanwhile, so it is raised again.
+fn handle_termination_signals_now(node: &Node<Ipc>) {
+    // Its only errors are a termination request and an interrupt.
+    if node.wait(Duration::ZERO).is_err() {
+        // SAFETY: raise has no memory effects; the handler now installed records it.
+        unsafe {
+            libc::raise(libc::SIGTERM);
+        }
+    }
+}
+
 /// The prefix named by [`PREFIX_ENV`], else [`DEFAULT_PREFIX`].
 pub fn prefix_from_env() -> String {
     std::env::var(PREFIX_ENV).unwrap_or_else(|_| DEFAULT_PREFIX.to_string())
@@ -81,6 +95,7 @@ impl Transport {
             .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
             .create::<Ipc>()
             .map_err(|err| node_err(format!("{err:?}")))?;
+        handle_termination_signals_now(&node);
         Ok(Self {
             node,
             process: process.to_string(),

@@ -39,25 +39,98 @@ pub fn topics(prefix: &str) -> Result<String, InspectError> {
     Ok(out)
 }
 
-fn inspector(prefix: &str) -> Result<Transport, TransportError> {
-    Transport::open(&format!("dexpipe-inspect-{}", std::process::id()), prefix)
+/// Runs `inspect` on a node of its own under `prefix` and removes what that left: the node
+/// goes when `inspect` returns (a signal ends every wait of an inspection, so SIGINT and
+/// SIGTERM come here too), and the prefix's node counter, which iceoryx2 creates with the
+/// first node of a prefix and keeps, is removed when this inspection created it and no live
+/// node is left under the prefix.
+fn with_inspector<T>(
+    prefix: &str,
+    inspect: impl FnOnce(&Transport) -> Result<T, InspectError>,
+) -> Result<T, InspectError> {
+    let had_counter = !admin::node_counter_files(prefix).is_empty();
+    let transport = Transport::open(&format!("dexpipe-inspect-{}", std::process::id()), prefix)?;
+    let result = inspect(&transport);
+    drop(transport);
+    if !had_counter {
+        admin::remove_unused_node_counter(prefix);
+    }
+    result
 }
 
-/// Prints one line per message of `service` until `count` messages (or a signal).
+/// How long `echo` waits for its first message before it says what it waits for.
+pub const ECHO_QUIET: Duration = Duration::from_secs(1);
+
+/// What `echo` says on stderr when nothing arrived for [`ECHO_QUIET`]: the service it waits
+/// for, how many other nodes have it open (echo's own subscriber has), and which other
+/// streams the prefix has.
+pub fn waiting_for(prefix: &str, service: &str) -> String {
+    let services: Vec<admin::ServiceInfo> = admin::list_services(prefix)
+        .unwrap_or_default()
+        .into_iter()
+        .filter(|s| s.pattern == "publish-subscribe")
+        .collect();
+    let others_on_it = services
+        .iter()
+        .find(|s| s.name == service)
+        .map_or(0, |s| s.nodes.saturating_sub(1));
+    let opened = match others_on_it {
+        0 => "no other node has it open".to_string(),
+        n => format!("{n} other node(s) have it open, no message yet"),
+    };
+    let streams: Vec<&str> = services
+        .iter()
+        .map(|s| s.name.as_str())
+        .filter(|s| *s != service)
+        .collect();
+    let existing = if streams.is_empty() {
+        format!(
+            "no other stream exists under prefix {prefix:?} (is a pipeline running with this prefix?)"
+        )
+    } else {
+        format!("streams under prefix {prefix:?}: {}", streams.join(", "))
+    };
+    format!("dexpipe echo: waiting for {service} ({opened}); {existing}")
+}
+
+/// Prints one line per message of `service` until `count` messages (or a signal). When nothing
+/// arrives for [`ECHO_QUIET`], says on stderr what it waits for ([`waiting_for`]).
 pub fn echo(prefix: &str, service: &str, count: Option<u64>) -> Result<(), InspectError> {
-    let transport = inspector(prefix)?;
+    with_inspector(prefix, |transport| {
+        echo_on(transport, prefix, service, count)
+    })
+}
+
+fn echo_on(
+    transport: &Transport,
+    prefix: &str,
+    service: &str,
+    count: Option<u64>,
+) -> Result<(), InspectError> {
     let mut seen = 0u64;
     let mut print = |line: String| {
         println!("{line}");
         seen += 1;
         count.is_some_and(|c| seen >= c)
     };
+    let started = Instant::now();
+    let mut told = false;
+    // Once, when nothing came for ECHO_QUIET.
+    let mut tell_if_quiet = |received: bool| {
+        if !received && !told && started.elapsed() >= ECHO_QUIET {
+            told = true;
+            eprintln!("{}", waiting_for(prefix, service));
+        }
+    };
     macro_rules! echo_typed {
         ($sub:expr, $describe:expr) => {{
             let sub = $sub;
+            let mut received = false;
             while transport.sleep(Duration::from_millis(5)) {
+                tell_if_quiet(received);
                 let mut done = false;
                 while let Some(m) = sub.receive() {
+                    received = true;
                     if print($describe(&*m)) {
                         done = true;
                         break;
@@ -72,8 +145,11 @@ pub fn echo(prefix: &str, service: &str, count: Option<u64>) -> Result<(), Inspe
     match service {
         "camera/frame" => {
             let sub = transport.frame_subscriber()?;
+            let mut received = false;
             while transport.sleep(Duration::from_millis(5)) {
+                tell_if_quiet(received);
                 if let Some(frame) = sub.receive() {
+                    received = true;
                     let h = frame.header();
                     let mean = frame.pixels().iter().map(|&p| p as u64).sum::<u64>() as f64
                         / frame.pixels().len().max(1) as f64;
@@ -213,7 +289,14 @@ pub fn status(prefix: &str, wait: Duration) -> Result<String, InspectError> {
             "no pipeline is running under prefix {prefix:?} (no health services)\n"
         ));
     }
-    let transport = inspector(prefix)?;
+    with_inspector(prefix, |transport| heartbeats(transport, &processes, wait))
+}
+
+fn heartbeats(
+    transport: &Transport,
+    processes: &[String],
+    wait: Duration,
+) -> Result<String, InspectError> {
     let subs = processes
         .iter()
         .map(|p| transport.health_subscriber(p))
