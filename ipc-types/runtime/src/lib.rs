@@ -70,6 +70,7 @@ mod publisher;
 mod subscriber;
 mod timer;
 mod waiter;
+mod wake;
 
 pub use clock::monotonic_now_ns;
 pub use counters::{CounterSnapshot, Counters};
@@ -81,3 +82,4 @@ pub use node::{config_for_prefix, prefix_from_env, Ipc, Transport, DEFAULT_PREFI
 pub use publisher::Publisher;
 pub use subscriber::{Received, Subscriber};
 pub use waiter::{Attachment, Stop, Waiter, Wakeable, Woken};
+pub use wake::Waker;

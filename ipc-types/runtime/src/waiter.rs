@@ -3,6 +3,7 @@
 
 use core::cell::RefCell;
 use core::time::Duration;
+use std::sync::Arc;
 
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
@@ -11,6 +12,7 @@ use iceoryx2::waitset::WaitSetRunResult;
 use crate::error::{wait_err, TransportError};
 use crate::node::Ipc;
 use crate::timer::{drain_timer, IntervalTimer};
+use crate::wake::{WakeFd, Waker};
 
 /// Something a [`Waiter`] can wake on.
 pub trait Wakeable {
@@ -27,17 +29,21 @@ pub enum Stop {
 
 /// An attachment of a [`Waiter`]; ask [`Woken::fired`] whether it fired.
 pub struct Attachment<'w, 'a> {
-    // Field order matters: the guard (which detaches the timer's descriptor from the wait
-    // set) is dropped before the timer it refers to.
+    // Field order matters: the guard (which detaches the descriptor from the wait set) is
+    // dropped before the timer or eventfd it refers to.
     guard: WaitSetGuard<'w, 'a, Ipc>,
-    /// The timer of an [`Waiter::every`] attachment, and the waiter that drains it.
-    timer: Option<(Box<IntervalTimer>, &'w Waiter)>,
+    /// The descriptor of an [`Waiter::every`] or [`Waiter::waker`] attachment, and the waiter
+    /// that drains it when it fires.
+    drained: Option<(i32, &'w Waiter)>,
+    /// The timer of an [`Waiter::every`] attachment.
+    _timer: Option<Box<IntervalTimer>>,
+    /// The eventfd of a [`Waiter::waker`] attachment (its [`Waker`]s share it).
+    _wake: Option<Arc<WakeFd>>,
 }
 
 impl Drop for Attachment<'_, '_> {
     fn drop(&mut self) {
-        if let Some((timer, waiter)) = &self.timer {
-            let raw = timer.raw();
+        if let Some((raw, waiter)) = self.drained {
             waiter.timers.borrow_mut().retain(|(_, fd)| *fd != raw);
         }
     }
@@ -74,7 +80,8 @@ impl Woken {
 /// exists before it can receive, and it consumes its notifications so that none is lost.
 pub struct Waiter {
     waitset: WaitSet<Ipc>,
-    /// The timers of [`Waiter::every`] attachments, drained when they fire.
+    /// The descriptors of [`Waiter::every`] and [`Waiter::waker`] attachments, drained when
+    /// they fire.
     timers: RefCell<Vec<(WaitSetAttachmentId<Ipc>, i32)>>,
     /// Subscribers attached since the last wait, which reports them as fired.
     attached: RefCell<Vec<WaitSetAttachmentId<Ipc>>>,
@@ -108,7 +115,12 @@ impl Waiter {
         self.attached
             .borrow_mut()
             .push(WaitSetAttachmentId::from_guard(&guard));
-        Ok(Attachment { guard, timer: None })
+        Ok(Attachment {
+            guard,
+            drained: None,
+            _timer: None,
+            _wake: None,
+        })
     }
 
     /// Wakes every `period`, on a fixed grid from now (a late wake-up does not shift the
@@ -128,8 +140,35 @@ impl Waiter {
             .push((WaitSetAttachmentId::from_guard(&guard), timer.raw()));
         Ok(Attachment {
             guard,
-            timer: Some((timer, self)),
+            drained: Some((timer.raw(), self)),
+            _timer: Some(timer),
+            _wake: None,
         })
+    }
+
+    /// Wakes when the returned [`Waker`] (or a clone, from any thread) is woken: how a loop
+    /// hears that its worker thread finished, without waiting for its next interval.
+    pub fn waker(&self) -> Result<(Attachment<'_, 'static>, Waker), TransportError> {
+        let wake = Arc::new(WakeFd::new()?);
+        // SAFETY: as in `every`: the guard that holds the reference is dropped before the
+        // attachment's own `Arc` (field order of `Attachment`), so the eventfd outlives it.
+        let wake_ref: &'static WakeFd = unsafe { &*Arc::as_ptr(&wake) };
+        let guard = self
+            .waitset
+            .attach_notification(wake_ref)
+            .map_err(wait_err)?;
+        self.timers
+            .borrow_mut()
+            .push((WaitSetAttachmentId::from_guard(&guard), wake.raw()));
+        Ok((
+            Attachment {
+                guard,
+                drained: Some((wake.raw(), self)),
+                _timer: None,
+                _wake: Some(wake.clone()),
+            },
+            Waker::new(wake),
+        ))
     }
 
     /// Waits until an attachment fires or `timeout` passes, and records what fired in `woken`;

@@ -29,6 +29,9 @@ struct Settings {
     count: u64,
     /// Also publish every other stream at 30 Hz.
     all_streams: bool,
+    /// Without `all_streams`, still publish `vision/contour` at 30 Hz (a square, status
+    /// Found): a planner's input, with no other grasp/plan publisher beside it.
+    contours: bool,
     /// Every Nth plant/state message is malformed (alternately NaN and a length over
     /// capacity); 0: none.
     malformed_every: u64,
@@ -40,6 +43,7 @@ impl Default for Settings {
             rate_hz: 1000.0,
             count: 0,
             all_streams: true,
+            contours: false,
             malformed_every: 0,
         }
     }
@@ -70,6 +74,11 @@ fn run(args: Args) -> anyhow::Result<()> {
             setpoints: transport.publisher()?,
             commands: transport.publisher()?,
         })
+    } else {
+        None
+    };
+    let mut contours_only = if !settings.all_streams && settings.contours {
+        Some(transport.publisher::<Contour>()?)
     } else {
         None
     };
@@ -131,6 +140,9 @@ fn run(args: Args) -> anyhow::Result<()> {
             if let Some(side) = &mut side {
                 side.publish(sent)?;
             }
+            if let Some(contours) = &mut contours_only {
+                publish_square(contours, 0)?;
+            }
         }
         heartbeat.report_if_due(&woken, publishing)?;
     }
@@ -166,17 +178,7 @@ impl SideStreams {
                 *p = ((i as u64 + n) % 251) as u8;
             }
         })?;
-        self.contours.publish(None, |c| {
-            c.source_frame_seq = frame_seq;
-            c.status = ContourStatus::Found.to_wire();
-            c.image_width_px = WIDTH;
-            c.image_height_px = HEIGHT;
-            let square = [[100.0, 80.0], [220.0, 80.0], [220.0, 160.0], [100.0, 160.0]];
-            c.points_px[..4].copy_from_slice(&square);
-            c.len = 4;
-            c.area_px2 = 120.0 * 80.0;
-            c.centroid_px = [160.0, 120.0];
-        })?;
+        publish_square(&mut self.contours, frame_seq)?;
         self.plans.publish(None, |p| {
             p.status = PlanStatus::Planned.to_wire();
             p.num_contacts = 3;
@@ -218,6 +220,22 @@ impl SideStreams {
         })?;
         Ok(())
     }
+}
+
+/// A 120 x 80 px rectangle found in frame `frame_seq`.
+fn publish_square(contours: &mut Publisher<Contour>, frame_seq: u64) -> Result<(), TransportError> {
+    contours.publish(None, |c| {
+        c.source_frame_seq = frame_seq;
+        c.status = ContourStatus::Found.to_wire();
+        c.image_width_px = WIDTH;
+        c.image_height_px = HEIGHT;
+        let square = [[100.0, 80.0], [220.0, 80.0], [220.0, 160.0], [100.0, 160.0]];
+        c.points_px[..4].copy_from_slice(&square);
+        c.len = 4;
+        c.area_px2 = 120.0 * 80.0;
+        c.centroid_px = [160.0, 120.0];
+    })?;
+    Ok(())
 }
 
 fn main() -> ExitCode {

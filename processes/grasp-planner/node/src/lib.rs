@@ -4,7 +4,8 @@
 //! the `vision/contour` messages and the controller's `completed_steps` and returns the
 //! `grasp/plan` message to publish, so it is tested without IPC. [`run`] is the loop that feeds
 //! it from the subscribers (woken through a [`Waiter`], never busy-polling), publishes its
-//! plans and keeps the heartbeat.
+//! plans and keeps the heartbeat; the planning itself runs in a worker thread
+//! ([`PlanWorker`]), so that a long one never silences the heartbeat.
 //!
 //! On the first contour with status `Found` whose boundary can be built, the node maps the
 //! contour to the object plane (inverse of the contour's `image_from_plane` homography when it
@@ -17,9 +18,10 @@
 //! follow the controller's `completed_steps`; it is re-published on every advance and once per
 //! [`REPUBLISH_PERIOD`] regardless.
 
-use std::time::Duration;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
 
-use dexpipe_runtime::{Transport, TransportError, Waiter, Woken};
+use dexpipe_runtime::{Transport, TransportError, Waiter, Waker, Woken};
 use dexpipe_world::geometry::Homography;
 use dexpipe_world::{InvalidSetting, World, WorldObject};
 use ipc_types::{
@@ -40,9 +42,9 @@ pub const PROCESS_NAME: &str = "grasp-planner";
 pub const REPUBLISH_PERIOD: Duration = Duration::from_secs(1);
 
 /// The largest `boundary_points` accepted: the planner's setup and search grow as `N^3`
-/// (about one second at `N = 200` on one core, see the README's benchmark), and the node
-/// plans in its loop, so a larger boundary would silence the heartbeat past the supervisor's
-/// timeout.
+/// (about one second at `N = 200` on one core, see the README's benchmark). The node plans in
+/// a worker thread ([`PlanWorker`]), so its heartbeat goes on meanwhile; the bound keeps the
+/// wait for the first plan in seconds.
 pub const MAX_NODE_BOUNDARY_POINTS: usize = 200;
 
 const _: () = assert!(MAX_NODE_BOUNDARY_POINTS <= MAX_GRID_POINTS);
@@ -614,10 +616,124 @@ pub enum NodeError {
     /// The transport failed.
     #[error(transparent)]
     Transport(#[from] TransportError),
+    /// The planning thread could not be started.
+    #[error("cannot start the planning thread: {0}")]
+    Worker(std::io::Error),
+}
+
+/// Plans off the loop's thread. The planning of one contour grows as `N^3` in
+/// `boundary_points` (about a second at `N = 200` in a release build, far longer in a debug
+/// one), longer than the supervisor lets a heartbeat wait: a worker thread plans on a copy of
+/// the node while the loop keeps beating and answering, and hands the node back with the plan
+/// (waking the loop's [`Waiter`] through a [`Waker`]).
+///
+/// One contour is planned at a time; of the contours that arrive meanwhile the latest is kept,
+/// and planned on if the one in the worker turns out unusable.
+pub struct PlanWorker {
+    jobs: mpsc::Sender<PlanJob>,
+    done: mpsc::Receiver<Planning>,
+    /// The contour being planned on, and since when.
+    busy: Option<(u64, Instant)>,
+    pending: Option<Box<Contour>>,
+}
+
+struct PlanJob {
+    node: PlannerNode,
+    contour: Box<Contour>,
+}
+
+/// A finished planning: the node after it, its plan (if any), how long it took.
+struct Planning {
+    node: PlannerNode,
+    plan: Option<Box<GraspPlan>>,
+    took: Duration,
+}
+
+impl PlanWorker {
+    /// Starts the worker thread; `waker` is woken after each planning.
+    pub fn start(waker: Waker) -> std::io::Result<Self> {
+        let (jobs, job_rx) = mpsc::channel::<PlanJob>();
+        let (done_tx, done) = mpsc::channel();
+        std::thread::Builder::new()
+            .name("planning".into())
+            .spawn(move || {
+                // Ends when the loop drops its sender (or is gone).
+                while let Ok(PlanJob { mut node, contour }) = job_rx.recv() {
+                    let started = Instant::now();
+                    let plan = node.on_contour(&contour).map(Box::new);
+                    let took = started.elapsed();
+                    if done_tx.send(Planning { node, plan, took }).is_err() {
+                        break;
+                    }
+                    waker.wake();
+                }
+            })?;
+        Ok(Self {
+            jobs,
+            done,
+            busy: None,
+            pending: None,
+        })
+    }
+
+    /// Hands `contour` to the worker with a copy of `node`, or keeps it for later when the
+    /// worker is busy (the latest one kept). Ignored once `node` has a plan.
+    pub fn offer(&mut self, node: &PlannerNode, contour: &Contour) {
+        if node.has_plan() {
+            return;
+        }
+        if self.busy.is_some() {
+            self.pending = Some(Box::new(*contour));
+            return;
+        }
+        self.send(node, Box::new(*contour));
+    }
+
+    fn send(&mut self, node: &PlannerNode, contour: Box<Contour>) {
+        let seq = contour.header.seq;
+        let job = PlanJob {
+            node: node.clone(),
+            contour,
+        };
+        if self.jobs.send(job).is_ok() {
+            self.busy = Some((seq, Instant::now()));
+        } else {
+            log::error!("the planning thread is gone: contour {seq} is not planned");
+        }
+    }
+
+    /// The planning that finished, if one did: `node` is replaced by the node after it (with
+    /// its plan, or the reason it waits for another contour, then planning on the contour
+    /// kept meanwhile). Returns the plan to publish and how long the planning took.
+    pub fn finished(&mut self, node: &mut PlannerNode) -> Option<(Option<GraspPlan>, Duration)> {
+        let planning = self.done.try_recv().ok()?;
+        self.busy = None;
+        *node = planning.node;
+        if node.has_plan() {
+            self.pending = None;
+        } else if let Some(contour) = self.pending.take() {
+            self.send(node, contour);
+        }
+        Some((planning.plan.map(|plan| *plan), planning.took))
+    }
+
+    /// The heartbeat's state while a contour is being planned on; `None` when idle.
+    pub fn health(&self) -> Option<(ProcessState, String)> {
+        self.busy.map(|(seq, since)| {
+            (
+                ProcessState::Degraded,
+                format!(
+                    "planning on contour {seq} for {:.1} s",
+                    since.elapsed().as_secs_f64()
+                ),
+            )
+        })
+    }
 }
 
 /// The process loop: subscribes `vision/contour` and `control/command`, publishes
-/// `grasp/plan` and the heartbeat, until SIGINT or SIGTERM.
+/// `grasp/plan` and the heartbeat, until SIGINT or SIGTERM. The planning runs in a
+/// [`PlanWorker`], so the heartbeat goes on however long it takes.
 pub fn run(
     settings: PlannerSettings,
     world: &World,
@@ -631,6 +747,8 @@ pub fn run(
     let on_contour = waiter.attach(&contours)?;
     let on_command = waiter.attach(&commands)?;
     let republish = waiter.every(REPUBLISH_PERIOD)?;
+    let (on_planned, waker) = waiter.waker()?;
+    let mut worker = PlanWorker::start(waker).map_err(NodeError::Worker)?;
     // A cycle is the planning of one contour; it has no period.
     let cycles = transport.cycle_timer(None);
     let mut heartbeat = transport.heartbeat()?.start(&waiter, node.health())?;
@@ -639,19 +757,27 @@ pub fn run(
         let origin = plan.header.origin_stamp_ns;
         plans.publish(Some(origin), |m| *m = plan)
     };
-    // `Err(Stop::Signal)` (SIGINT or SIGTERM) ends the loop.
+    // `Err(Stop::Signal)` (SIGINT or SIGTERM) ends the loop; a planning still running is
+    // left to the process's exit.
     while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
         // (A contour already waiting when the loop starts, e.g. from the service's history,
         // fires `on_contour` on the first wait.)
         if woken.fired(&on_contour) {
             while let Some(contour) = contours.receive() {
-                if node.has_plan() {
-                    continue;
-                }
-                let cycle = cycles.start();
-                if let Some(plan) = node.on_contour(&contour) {
-                    cycle.finish();
+                worker.offer(&node, &contour);
+            }
+        }
+        if woken.fired(&on_planned) {
+            while let Some((plan, took)) = worker.finished(&mut node) {
+                if let Some(plan) = plan {
+                    cycles.record(took);
                     publish(plan)?;
+                    // Progress the controller reported while the planning ran.
+                    if let Some(command) = commands.latest() {
+                        if let Some(plan) = node.on_progress(command.completed_steps) {
+                            publish(plan)?;
+                        }
+                    }
                 }
             }
         }
@@ -667,7 +793,7 @@ pub fn run(
                 publish(plan)?;
             }
         }
-        heartbeat.report_if_due(&woken, || node.health())?;
+        heartbeat.report_if_due(&woken, || worker.health().unwrap_or_else(|| node.health()))?;
     }
     heartbeat.last_beat("stopping on a signal");
     Ok(())
