@@ -331,3 +331,36 @@ fn a_margin_planner_picks_the_grasp_best_for_the_true_friction_among_its_own() {
     // Judged with its own friction it is the plain synthesis.
     assert_eq!(margin.synthesize_grasp_judged(margin.friction()), Some(own));
 }
+
+#[test]
+fn jumps_judged_for_a_lower_friction_need_pairs_deeper_in_their_cones() {
+    let p = example_1();
+    let start = zero_based([4, 1, 20]);
+    let goal = zero_based([18, 4, 22]);
+    let thesis = p.plan(start, goal, MoveCosts::default()).expect("plan");
+    let strict = example_1().with_jump_friction(0.15).expect("mu");
+    let plan = strict
+        .plan(start, goal, MoveCosts::default())
+        .expect("plan");
+    assert_eq!(plan.status, PlanStatus::Reached);
+    // Grasps and slides are still judged for mu 0.3: the same nodes, and every jump's
+    // remaining pair is force closure at 0.15 (not only at 0.3).
+    let half = Friction::new(0.15).expect("mu");
+    let mut grasp = start;
+    for mv in &plan.moves {
+        assert!(p.is_force_closure(mv.contacts), "{:?}", mv.contacts);
+        if mv.kind == MoveKind::Jump {
+            let pair: Vec<usize> = (0..3)
+                .filter(|&f| f != mv.finger)
+                .map(|f| grasp[f])
+                .collect();
+            assert!(fc2(strict.boundary(), &half, pair[0], pair[1]), "{pair:?}");
+        }
+        grasp = mv.contacts;
+    }
+    // Table 1.1's first jump leaves [1, 20], a pair only at the edge of its 0.3 cones.
+    assert!(p.pair_is_force_closure(0, 19));
+    assert!(!strict.pair_is_force_closure(0, 19));
+    assert!(plan.moves.len() >= thesis.moves.len());
+    assert!(example_1().with_jump_friction(-1.0).is_err());
+}

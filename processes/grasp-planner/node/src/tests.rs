@@ -484,6 +484,20 @@ fn invalid_settings_name_the_key() {
                 ..base.clone()
             },
         ),
+        (
+            "friction_safety_factor",
+            PlannerSettings {
+                friction_safety_factor: 0.5,
+                ..base.clone()
+            },
+        ),
+        (
+            "jump_friction_factor",
+            PlannerSettings {
+                jump_friction_factor: f64::NAN,
+                ..base.clone()
+            },
+        ),
     ];
     for (key, settings) in cases {
         let err = settings.validate().expect_err(key);
