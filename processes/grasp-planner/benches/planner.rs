@@ -2,6 +2,9 @@
 //! Example 1), the regrasp search, and grasp synthesis. The peer is the textbook formulation of
 //! the same exact test, run on the same triples: the origin strictly inside the convex hull of
 //! the six primitive wrenches, by enumerating the hull's facets (20 candidate planes per triple).
+//! The grids and the search are also timed by their straightforward implementations (every
+//! triple by the exact test; every jump clique scanned sample by sample with a binary heap),
+//! kept as the reference, in the same run, and their answers compared.
 //! Single-threaded; fixed inputs; prints a markdown table.
 
 use std::hint::black_box;
@@ -121,12 +124,22 @@ fn main() {
         &time(300, || ForceClosureGrids::compute(&e40, &friction)),
     );
     row(
+        "reference (exact test on every triple): all grids I_k, N = 40",
+        &time(100, || {
+            ForceClosureGrids::compute_reference(&e40, &friction)
+        }),
+    );
+    row(
         "peer: hull facets, same triples, N = 40",
         &time(30, || peer_all_triples(&e40, phi)),
     );
     row(
         "all grids I_k, N = 200",
-        &time(7, || ForceClosureGrids::compute(&e200, &friction)),
+        &time(21, || ForceClosureGrids::compute(&e200, &friction)),
+    );
+    row(
+        "reference (exact test on every triple): all grids I_k, N = 200",
+        &time(5, || ForceClosureGrids::compute_reference(&e200, &friction)),
     );
     row(
         "peer: hull facets, same triples, N = 200",
@@ -145,14 +158,22 @@ fn main() {
     );
     row(
         &format!("regrasp search, N = 200 ({} moves)", m200.moves.len()),
-        &time(20, || p200.plan(s200, g200, MoveCosts::default())),
+        &time(41, || p200.plan(s200, g200, MoveCosts::default())),
+    );
+    row(
+        "reference (clique scans, binary heap): regrasp search, N = 200",
+        &time(7, || p200.plan_reference(s200, g200, MoveCosts::default())),
     );
     row(
         &format!(
             "regrasp search, N = 200, jump cost 20 ({} moves)",
             m200s.moves.len()
         ),
-        &time(10, || p200.plan(s200, g200, slide_heavy)),
+        &time(21, || p200.plan(s200, g200, slide_heavy)),
+    );
+    row(
+        "reference (clique scans, binary heap): regrasp search, N = 200, jump cost 20",
+        &time(5, || p200.plan_reference(s200, g200, slide_heavy)),
     );
     row(
         "grasp synthesis (best epsilon), N = 40",
@@ -171,4 +192,14 @@ fn main() {
         }
     }
     println!("\nN = 40: {} ordered force-closure triples; peer disagrees on {disagree} unordered triples.", grids.count());
+    let same_grids = ForceClosureGrids::compute(&e200, &friction).expect("grids")
+        == ForceClosureGrids::compute_reference(&e200, &friction).expect("grids");
+    let same_plans = m200
+        == p200
+            .plan_reference(s200, g200, MoveCosts::default())
+            .expect("plan")
+        && m200s == p200.plan_reference(s200, g200, slide_heavy).expect("plan");
+    println!(
+        "N = 200: grids identical to the reference: {same_grids}; plans identical to the reference: {same_plans}."
+    );
 }

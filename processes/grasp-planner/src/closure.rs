@@ -22,7 +22,7 @@
 use crate::PlannerError;
 
 /// Relative tolerance below which a dot product with a unit plane normal counts as zero.
-const SIDE_TOL: f64 = 1e-10;
+pub(crate) const SIDE_TOL: f64 = 1e-10;
 /// Relative tolerance below which two primitive wrenches count as parallel (no plane).
 const PARALLEL_TOL: f64 = 1e-12;
 /// Tolerance on angles in the closed-form two-contact test, rad.

@@ -3,13 +3,19 @@
 //!
 //! The thesis builds each grid with the region method of sec. 1.3.2 (PPO and PNA points, odd and
 //! even combinations), which costs `O(N^2)` per grid and `O(N^3)` for all of them. Here every
-//! unordered triple is decided once by the exact test of [`crate::force_closure_3`] and written to
-//! all six orderings: the same `O(N^3)` order, no approximation by the discretisation of the
-//! region ends, and one bit per ordered triple.
+//! unordered triple is decided once, with the answer of the exact test of
+//! [`crate::force_closure_3`], and written to all six orderings: the same `O(N^3)` order, no
+//! approximation by the discretisation of the region ends, and one bit per ordered triple. The
+//! answer comes from the certified filter of [`crate::filter`] (sixteen dot products of
+//! precomputed wrenches per triple) where it is certain, from the exact test otherwise.
 
 use crate::boundary::Boundary;
 use crate::closure::{positively_spans_r3, Friction};
+use crate::filter::{Margin, Wrenches};
 use crate::PlannerError;
+
+/// The primitive force directions `[r, l]` of one sample.
+type Directions = [[f64; 2]; 2];
 
 /// The largest boundary for which the grids are built (`N^3` bits: 16 MiB at 512).
 pub const MAX_GRID_POINTS: usize = 512;
@@ -24,8 +30,66 @@ pub struct ForceClosureGrids {
 }
 
 impl ForceClosureGrids {
-    /// Decides every triple of `boundary` under `friction`.
+    /// Decides every triple of `boundary` under `friction`: the certified filter of
+    /// [`crate::filter`] on the triples of distinct samples, the exact test on those it leaves
+    /// and on repeated samples. The same bits as [`Self::compute_reference`], several times
+    /// faster.
     pub fn compute(boundary: &Boundary, friction: &Friction) -> Result<Self, PlannerError> {
+        let mut grids = Self::empty(boundary)?;
+        let (pts, dirs) = (boundary.points_m(), directions(boundary, friction));
+        let n = grids.n;
+        let margin = Margin::for_samples(pts, boundary.centre_m(), boundary.radius_m());
+        let Some(margin) = margin else {
+            grids.fill_reference(pts, &dirs);
+            return Ok(grids);
+        };
+        let wrenches = Wrenches::new(pts, &dirs, boundary.centre_m(), boundary.radius_m(), margin);
+        // The plane that rejected the last triple, tried first on the next.
+        let mut hint = 0;
+        for a in 0..n {
+            // One sample three times: never force closure, by the exact test.
+            if triple_is_force_closure(pts, &dirs, [a, a, a]) {
+                grids.set_all_orders(a, a, a);
+            }
+            for b in (a + 1)..n {
+                let pair = wrenches.pair(a, b);
+                // (a, a, b) and (a, b, b): the same two distinct contacts decide both.
+                let closure = match wrenches.decide_pair(&pair) {
+                    Some(v) => v,
+                    None => triple_is_force_closure(pts, &dirs, [a, a, b]),
+                };
+                if closure {
+                    grids.set_all_orders(a, a, b);
+                    grids.set_all_orders(a, b, b);
+                }
+                for c in (b + 1)..n {
+                    let closure = match wrenches.decide(&pair, c, &mut hint) {
+                        Some(v) => v,
+                        None => triple_is_force_closure(pts, &dirs, [a, b, c]),
+                    };
+                    if closure {
+                        grids.set_all_orders(a, b, c);
+                    }
+                }
+            }
+        }
+        Ok(grids)
+    }
+
+    /// The straightforward construction, kept as the reference of the tests and the benchmark:
+    /// every unordered triple by the exact test of [`crate::force_closure_3`].
+    pub fn compute_reference(
+        boundary: &Boundary,
+        friction: &Friction,
+    ) -> Result<Self, PlannerError> {
+        let mut grids = Self::empty(boundary)?;
+        let (pts, dirs) = (boundary.points_m(), directions(boundary, friction));
+        grids.fill_reference(pts, &dirs);
+        Ok(grids)
+    }
+
+    /// No bit set yet.
+    fn empty(boundary: &Boundary) -> Result<Self, PlannerError> {
         let n = boundary.len();
         if n > MAX_GRID_POINTS {
             return Err(PlannerError::TooManyPoints {
@@ -33,26 +97,23 @@ impl ForceClosureGrids {
                 max: MAX_GRID_POINTS,
             });
         }
-        let pts = boundary.points_m();
-        let dirs: Vec<[[f64; 2]; 2]> = boundary
-            .normals_rad()
-            .iter()
-            .map(|t| friction.primitive_directions(*t))
-            .collect();
-        let mut grids = Self {
+        Ok(Self {
             n,
             bits: vec![0u64; (n * n * n).div_ceil(64)],
-        };
+        })
+    }
+
+    fn fill_reference(&mut self, pts: &[[f64; 2]], dirs: &[[[f64; 2]; 2]]) {
+        let n = self.n;
         for a in 0..n {
             for b in a..n {
                 for c in b..n {
-                    if triple_is_force_closure(pts, &dirs, [a, b, c]) {
-                        grids.set_all_orders(a, b, c);
+                    if triple_is_force_closure(pts, dirs, [a, b, c]) {
+                        self.set_all_orders(a, b, c);
                     }
                 }
             }
         }
-        Ok(grids)
     }
 
     /// The number of boundary points `N`.
@@ -126,6 +187,15 @@ impl ForceClosureGrids {
             self.set(idx);
         }
     }
+}
+
+/// The primitive directions of every sample.
+fn directions(boundary: &Boundary, friction: &Friction) -> Vec<Directions> {
+    boundary
+        .normals_rad()
+        .iter()
+        .map(|t| friction.primitive_directions(*t))
+        .collect()
 }
 
 /// The exact three-contact test on boundary samples, with the primitive directions precomputed.

@@ -16,13 +16,16 @@
 //! costs `O(V log V + N^3)` for `V` settled nodes. Node distances are stored only for
 //! force-closure configurations (rank of the node's bit in the grids).
 
-use std::cmp::Ordering;
+use std::cmp::{Ordering, Reverse};
 use std::collections::BinaryHeap;
 
 use crate::boundary::Boundary;
 use crate::closure::{epsilon_quality, force_closure_2, Friction};
 use crate::grids::ForceClosureGrids;
 use crate::PlannerError;
+
+/// A search from a start to a goal under costs: the path of configurations, if any.
+type Search = fn(&RegraspPlanner, [usize; 3], [usize; 3], MoveCosts) -> Option<Vec<[usize; 3]>>;
 
 /// The costs of the two kinds of move (unit costs by default).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -296,6 +299,28 @@ impl RegraspPlanner {
         goal: [usize; 3],
         costs: MoveCosts,
     ) -> Result<RegraspPlan, PlannerError> {
+        self.plan_with(start, goal, costs, Self::search)
+    }
+
+    /// As [`plan`](Self::plan), by the straightforward search (every jump clique scanned
+    /// sample by sample, a binary heap), kept as the reference of the tests and the benchmark:
+    /// the same plan, several times slower.
+    pub fn plan_reference(
+        &self,
+        start: [usize; 3],
+        goal: [usize; 3],
+        costs: MoveCosts,
+    ) -> Result<RegraspPlan, PlannerError> {
+        self.plan_with(start, goal, costs, Self::search_reference)
+    }
+
+    fn plan_with(
+        &self,
+        start: [usize; 3],
+        goal: [usize; 3],
+        costs: MoveCosts,
+        search: Search,
+    ) -> Result<RegraspPlan, PlannerError> {
         let n = self.boundary.len();
         for (name, grasp) in [("start", start), ("goal", goal)] {
             if let Some(&i) = grasp.iter().find(|&&i| i >= n) {
@@ -330,7 +355,7 @@ impl RegraspPlanner {
         if !self.is_force_closure(goal) {
             return Ok(answer(PlanStatus::GoalNotForceClosure));
         }
-        match self.search(start, goal, costs) {
+        match search(self, start, goal, costs) {
             None => Ok(answer(PlanStatus::Unreachable)),
             Some(path) => {
                 let mut moves = Vec::with_capacity(path.len().saturating_sub(1));
@@ -385,7 +410,170 @@ impl RegraspPlanner {
         self.rank_prefix.get(w).map_or(0, |&p| (p + below) as usize)
     }
 
+    /// Dijkstra's search as [`search_reference`](Self::search_reference) does it, with the
+    /// same settling order (cost, then node) and the same predecessors, so the same path, with
+    /// less work per node:
+    /// - Dijkstra's tentative distances never exceed the cost being settled plus the dearer
+    ///   move, so the dearer kind of move (both, when they cost the same) can only improve a
+    ///   configuration not reached yet. Those are kept as bits, in three copies of the grids
+    ///   laid out so that each finger's clique with the two others fixed is one row of `N`
+    ///   bits (the grids are symmetric, so each copy starts as the grids themselves): a jump
+    ///   clique visits its unreached members word by word instead of all `N` samples.
+    /// - The queue is a bucket per distinct cost, each popped in node order (a bitset scan
+    ///   when it is dense, a sort otherwise), instead of a binary heap.
     fn search(
+        &self,
+        start: [usize; 3],
+        goal: [usize; 3],
+        costs: MoveCosts,
+    ) -> Option<Vec<[usize; 3]>> {
+        let n = self.boundary.len();
+        let total = self.rank_prefix.last().map_or(0, |&t| t as usize);
+        let jumps_reach_only_new = costs.jump >= costs.slide;
+        let slides_reach_only_new = costs.slide >= costs.jump;
+        // Distances are read only by the moves that can improve a reached configuration.
+        let need_dist = !(jumps_reach_only_new && slides_reach_only_new);
+        let mut dist = if need_dist {
+            vec![f64::INFINITY; total]
+        } else {
+            Vec::new()
+        };
+        let mut pred = vec![u32::MAX; total];
+        let mut settled = vec![0u64; total.div_ceil(64)];
+        let mut clique_done = vec![false; 3 * n * n];
+        let mut unreached = Unreached::new(&self.grids, n);
+        let mut queue = BucketQueue::new(n * n * n);
+        let split = Split::new(n);
+        let start_node = self.node(start);
+        let goal_node = self.node(goal);
+        if let Some(d) = dist.get_mut(self.rank(start_node)) {
+            *d = 0.0;
+        }
+        unreached.reach(start);
+        queue.push(0.0, start_node as u32);
+        // The goal's distance so far: once no move from what is still to settle can improve
+        // it, its predecessor is final (and those before it settled), so the search stops
+        // there rather than when the goal is settled; with equal costs, when it is reached.
+        let cheapest_move = costs.slide.min(costs.jump);
+        let mut goal_dist = if goal_node == start_node {
+            0.0
+        } else {
+            f64::INFINITY
+        };
+        while let Some((cost, node32)) = queue.pop() {
+            if cost + cheapest_move >= goal_dist {
+                break;
+            }
+            let node = node32 as usize;
+            let r = self.rank(node);
+            if bit(&settled, r) {
+                continue;
+            }
+            if let Some(w) = settled.get_mut(r / 64) {
+                *w |= 1u64 << (r % 64);
+            }
+            if node == goal_node {
+                break;
+            }
+            let cfg = split.config(node);
+            // `unreached_target`: the target is known not reached yet (its distance is
+            // infinite), so the comparison, a cache miss, is skipped.
+            let mut relax = |to: [usize; 3],
+                             step: f64,
+                             unreached_target: bool,
+                             queue: &mut BucketQueue,
+                             unreached: &mut Unreached| {
+                let v = self.node(to);
+                let rv = self.rank(v);
+                let d = cost + step;
+                if unreached_target || dist.get(rv).is_some_and(|&old| d < old) {
+                    if let Some(old) = dist.get_mut(rv) {
+                        *old = d;
+                    }
+                    if let Some(p) = pred.get_mut(rv) {
+                        *p = node32;
+                    }
+                    if v == goal_node {
+                        goal_dist = d;
+                    }
+                    unreached.reach(to);
+                    queue.push(d, v as u32);
+                }
+            };
+            for f in 0..3 {
+                let up = if cfg[f] + 1 == n { 0 } else { cfg[f] + 1 };
+                let down = if cfg[f] == 0 { n - 1 } else { cfg[f] - 1 };
+                for to in [up, down] {
+                    let mut next = cfg;
+                    next[f] = to;
+                    if unreached.contains(next) {
+                        relax(next, costs.slide, true, &mut queue, &mut unreached);
+                    } else if !slides_reach_only_new
+                        && self.is_force_closure(next)
+                        && !bit(&settled, self.rank(self.node(next)))
+                    {
+                        // Reached, not settled: a slide may still improve it.
+                        relax(next, costs.slide, false, &mut queue, &mut unreached);
+                    }
+                }
+                let [a, b] = others(cfg, f);
+                if !self.pair_is_force_closure(a, b) {
+                    continue;
+                }
+                let key = (f * n + a) * n + b;
+                if clique_done[key] {
+                    continue;
+                }
+                clique_done[key] = true;
+                if jumps_reach_only_new {
+                    let row = (a * n + b) * n;
+                    let words = row / 64..=(row + n - 1) / 64;
+                    for w in words {
+                        let lo = (w * 64).max(row);
+                        let hi = (w * 64 + 64).min(row + n);
+                        let mut bits = unreached.word(f, w) & range_mask(lo - w * 64, hi - w * 64);
+                        while bits != 0 {
+                            let to = w * 64 + bits.trailing_zeros() as usize - row;
+                            bits &= bits - 1;
+                            let mut next = cfg;
+                            next[f] = to;
+                            relax(next, costs.jump, true, &mut queue, &mut unreached);
+                        }
+                    }
+                } else {
+                    for to in 0..n {
+                        let mut next = cfg;
+                        next[f] = to;
+                        if to != cfg[f] && self.is_force_closure(next) {
+                            relax(next, costs.jump, false, &mut queue, &mut unreached);
+                        }
+                    }
+                }
+            }
+        }
+        self.path(start, goal, &pred)
+    }
+
+    /// The path to `goal` along `pred` (`None` when the goal was not reached).
+    fn path(&self, start: [usize; 3], goal: [usize; 3], pred: &[u32]) -> Option<Vec<[usize; 3]>> {
+        let start_node = self.node(start);
+        let goal_node = self.node(goal);
+        let mut path = vec![goal];
+        let mut node = goal_node;
+        while node != start_node {
+            let p = *pred.get(self.rank(node))?;
+            // Unreached, or (never expected) a chain longer than the nodes.
+            if p == u32::MAX || path.len() > pred.len() {
+                return None;
+            }
+            node = p as usize;
+            path.push(self.config(node));
+        }
+        path.reverse();
+        Some(path)
+    }
+
+    fn search_reference(
         &self,
         start: [usize; 3],
         goal: [usize; 3],
@@ -467,6 +655,201 @@ impl RegraspPlanner {
         }
         path.reverse();
         Some(path)
+    }
+}
+
+/// A node's configuration without dividing: `x / n` as `(x m) >> 40` with
+/// `m = floor(2^40 / n) + 1`, exact for `x < 2^27` and `n <= 512` (the error, below
+/// `x / 2^40 <= 2^-13`, never reaches the next multiple: that needs `1 / n`).
+struct Split {
+    n: usize,
+    m: u128,
+}
+
+impl Split {
+    fn new(n: usize) -> Self {
+        Self {
+            n,
+            m: (1u128 << 40) / n.max(1) as u128 + 1,
+        }
+    }
+
+    fn div(&self, x: usize) -> usize {
+        ((x as u128 * self.m) >> 40) as usize
+    }
+
+    fn config(&self, node: usize) -> [usize; 3] {
+        let ij = self.div(node);
+        let i = self.div(ij);
+        [i, ij - i * self.n, node - ij * self.n]
+    }
+}
+
+/// Bit `i` of a bitset.
+fn bit(bits: &[u64], i: usize) -> bool {
+    bits.get(i / 64).is_some_and(|w| (w >> (i % 64)) & 1 == 1)
+}
+
+/// Bits `lo..hi` of a word (`lo < hi <= 64`).
+fn range_mask(lo: usize, hi: usize) -> u64 {
+    let upto = if hi >= 64 { u64::MAX } else { (1u64 << hi) - 1 };
+    upto & !((1u64 << lo) - 1)
+}
+
+/// The force-closure configurations not reached yet, three times: copy `f` holds
+/// configuration `c` at `((o_0 N + o_1) N + c_f)`, with `o` the samples of the two other
+/// fingers in finger order, so that finger `f`'s clique is one row.
+struct Unreached {
+    n: usize,
+    copies: [Vec<u64>; 3],
+}
+
+impl Unreached {
+    fn new(grids: &ForceClosureGrids, n: usize) -> Self {
+        // The grids are symmetric: each copy starts as them, less the repeated samples.
+        let mut bits = grids.words().to_vec();
+        let mut clear = |i: usize, j: usize, k: usize| {
+            let idx = (i * n + j) * n + k;
+            if let Some(w) = bits.get_mut(idx / 64) {
+                *w &= !(1u64 << (idx % 64));
+            }
+        };
+        for i in 0..n {
+            for j in 0..n {
+                clear(i, i, j);
+                clear(i, j, i);
+                clear(j, i, i);
+            }
+        }
+        Self {
+            n,
+            copies: [bits.clone(), bits.clone(), bits],
+        }
+    }
+
+    fn index(&self, c: [usize; 3], f: usize) -> usize {
+        let [a, b] = others(c, f);
+        (a * self.n + b) * self.n + c[f]
+    }
+
+    /// Whether `c` is unreached (any copy would tell; the last is laid out as the nodes, so
+    /// the neighbours of consecutive nodes are read in a few sequential streams).
+    fn contains(&self, c: [usize; 3]) -> bool {
+        let idx = self.index(c, 2);
+        self.copies[2]
+            .get(idx / 64)
+            .is_some_and(|w| (w >> (idx % 64)) & 1 == 1)
+    }
+
+    fn word(&self, f: usize, w: usize) -> u64 {
+        self.copies[f].get(w).copied().unwrap_or(0)
+    }
+
+    fn reach(&mut self, c: [usize; 3]) {
+        for f in 0..3 {
+            let idx = self.index(c, f);
+            if let Some(w) = self.copies[f].get_mut(idx / 64) {
+                *w &= !(1u64 << (idx % 64));
+            }
+        }
+    }
+}
+
+/// Dijkstra's queue as buckets of equal cost, popped in (cost, node) order like a binary heap
+/// of `(cost, node)`: the cheapest bucket is taken whole and popped in node order, the nodes
+/// pushed at its own cost meanwhile (a step too small to change the cost's float) from a heap
+/// beside it.
+struct BucketQueue {
+    /// The buckets after the current one, by cost bits (non-negative floats order as their
+    /// bits), unordered: there are few at a time (the costs within one move of the current).
+    later: Vec<(u64, Vec<u32>)>,
+    /// The bucket `push` used last.
+    last: usize,
+    /// The current bucket, in decreasing node order (popped from the end).
+    current: Vec<u32>,
+    current_cost: Option<f64>,
+    late: BinaryHeap<Reverse<u32>>,
+    /// Scratch bits over all nodes, for ordering a dense bucket; all zero between uses.
+    scratch: Vec<u64>,
+}
+
+impl BucketQueue {
+    fn new(nodes: usize) -> Self {
+        Self {
+            later: Vec::new(),
+            last: 0,
+            current: Vec::new(),
+            current_cost: None,
+            late: BinaryHeap::new(),
+            scratch: vec![0; nodes.div_ceil(64)],
+        }
+    }
+
+    /// `cost` is finite and not below the cost last popped.
+    fn push(&mut self, cost: f64, node: u32) {
+        if self.current_cost == Some(cost) {
+            self.late.push(Reverse(node));
+            return;
+        }
+        let key = cost.to_bits();
+        if self.later.get(self.last).is_none_or(|b| b.0 != key) {
+            match self.later.iter().position(|b| b.0 == key) {
+                Some(i) => self.last = i,
+                None => {
+                    self.later.push((key, Vec::new()));
+                    self.last = self.later.len() - 1;
+                }
+            }
+        }
+        if let Some(bucket) = self.later.get_mut(self.last) {
+            bucket.1.push(node);
+        }
+    }
+
+    fn pop(&mut self) -> Option<(f64, u32)> {
+        loop {
+            if let Some(cost) = self.current_cost {
+                let from_list = self.current.last().copied();
+                let from_late = self.late.peek().map(|r| r.0);
+                let node = match (from_list, from_late) {
+                    (Some(a), Some(b)) if b < a => self.late.pop().map(|r| r.0),
+                    (Some(_), _) => self.current.pop(),
+                    (None, Some(_)) => self.late.pop().map(|r| r.0),
+                    (None, None) => None,
+                };
+                if let Some(node) = node {
+                    return Some((cost, node));
+                }
+            }
+            let cheapest = (0..self.later.len()).min_by_key(|&i| self.later[i].0)?;
+            let (key, mut nodes) = self.later.swap_remove(cheapest);
+            self.last = 0;
+            self.order_decreasing(&mut nodes);
+            self.current = nodes;
+            self.current_cost = Some(f64::from_bits(key));
+        }
+    }
+
+    /// Sorts `nodes` into decreasing order (duplicates kept or not: a settled node is skipped).
+    fn order_decreasing(&mut self, nodes: &mut Vec<u32>) {
+        if nodes.len() < self.scratch.len() / 4 {
+            nodes.sort_unstable_by(|a, b| b.cmp(a));
+            return;
+        }
+        for &v in nodes.iter() {
+            if let Some(w) = self.scratch.get_mut(v as usize / 64) {
+                *w |= 1u64 << (v % 64);
+            }
+        }
+        nodes.clear();
+        for (i, w) in self.scratch.iter_mut().enumerate().rev() {
+            let mut bits = std::mem::take(w);
+            while bits != 0 {
+                let top = 63 - bits.leading_zeros() as usize;
+                bits &= !(1u64 << top);
+                nodes.push((i * 64 + top) as u32);
+            }
+        }
     }
 }
 
