@@ -2,6 +2,11 @@
 //! planar grasps, side by side with the Clarabel interior-point solver on the same problems
 //! (`min |f|²  s.t.  G f = -w_ext,  A^c f <= 0`), optimum compared.
 //!
+//! Then the control loop's case, the rotation of thesis sec. 2.4 (the grasp of eq. 2.54, the
+//! unit weight turning in the object frame, 100 samples a turn): the cold solve, the warm
+//! start with the problem rebuilt each period, the warm path (`PreparedGrasp`, the previous
+//! active set first) and Clarabel, in the same run.
+//!
 //! Run: `cargo bench -p force-allocator --bench allocate`.
 
 #![allow(clippy::unwrap_used)]
@@ -13,7 +18,7 @@ use clarabel::solver::{
     DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT,
 };
 use force_allocator::{
-    friction_cone_rows, Allocator, Contact, GraspMap, Method, ReducedProblem, Status,
+    friction_cone_rows, Allocator, Contact, GraspMap, Method, PreparedGrasp, ReducedProblem, Status,
 };
 
 const GRASPS: usize = 200;
@@ -72,16 +77,26 @@ fn clarabel_problem(
     wrench: &[f64; 6],
 ) -> (CscMatrix<f64>, CscMatrix<f64>, Vec<f64>, usize) {
     let g = GraspMap::from_contacts(contacts).unwrap();
-    let rows = friction_cone_rows(MU, faces).unwrap();
-    let n = 3 * contacts.len();
-    let m_rows = 6 + contacts.len() * faces;
+    clarabel_problem_of(&g, MU, faces, wrench)
+}
+
+fn clarabel_problem_of(
+    g: &GraspMap,
+    mu: f64,
+    faces: usize,
+    wrench: &[f64; 6],
+) -> (CscMatrix<f64>, CscMatrix<f64>, Vec<f64>, usize) {
+    let rows = friction_cone_rows(mu, faces).unwrap();
+    let contact_count = g.contact_count();
+    let n = 3 * contact_count;
+    let m_rows = 6 + contact_count * faces;
     let mut dense = vec![vec![0.0; n]; m_rows];
     for (r, row) in dense.iter_mut().enumerate().take(6) {
         for (c, value) in row.iter_mut().enumerate() {
             *value = g.get(r, c).unwrap();
         }
     }
-    for i in 0..contacts.len() {
+    for i in 0..contact_count {
         for (j, face) in rows.iter().enumerate() {
             for c in 0..3 {
                 dense[6 + i * faces + j][3 * i + c] = face[c];
@@ -105,6 +120,124 @@ fn clarabel_problem(
         *bi = -wi;
     }
     (p, a, b, m_rows - 6)
+}
+
+/// Clarabel (default settings) on one problem: the time of setup + solve, us, and `|f|`.
+fn clarabel_solve(problem: &(CscMatrix<f64>, CscMatrix<f64>, Vec<f64>, usize)) -> (f64, f64) {
+    let (p, a, b, cone_rows) = problem;
+    let q = vec![0.0; p.n];
+    let mut builder = DefaultSettingsBuilder::default();
+    builder.verbose(false);
+    let settings = builder.build().unwrap();
+    let cones = [ZeroConeT(6), NonnegativeConeT(*cone_rows)];
+    let start = Instant::now();
+    let mut solver = DefaultSolver::new(p, &q, a, b, &cones, settings).unwrap();
+    solver.solve();
+    let elapsed = start.elapsed().as_secs_f64() * 1e6;
+    assert!(matches!(
+        solver.solution.status,
+        SolverStatus::Solved | SolverStatus::AlmostSolved
+    ));
+    let norm = solver.solution.x.iter().map(|v| v * v).sum::<f64>().sqrt();
+    (elapsed, norm)
+}
+
+/// The grasp map of eq. 2.54 (0.86, 1.73, 2.59 are sqrt(3)/2, sqrt(3), 1.5 sqrt(3)).
+fn thesis_grasp_map() -> GraspMap {
+    let r3 = 3.0f64.sqrt();
+    let h = r3 / 2.0;
+    let t = 1.5 * r3;
+    GraspMap::from_rows(&[
+        vec![-h, 0.5, 0.0, 1.0, 0.0, 0.0, -h, 0.5, 0.0],
+        vec![-0.5, -h, 0.0, 0.0, 1.0, 0.0, 0.5, h, 0.0],
+        vec![0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0],
+        vec![0.0, 0.0, t, 0.0, 0.0, 0.0, 0.0, 0.0, -t],
+        vec![0.0, 0.0, -0.5, 0.0, 0.0, 1.0, 0.0, 0.0, -0.5],
+        vec![2.0, -r3, 0.0, 0.0, -1.0, 0.0, -2.0, r3, 0.0],
+    ])
+    .unwrap()
+}
+
+/// The rotation of sec. 2.4, `TURNS` turns of 100 samples: per method the median and p99 of
+/// one period's solve and the largest relative difference of `|f|` from the cold solve.
+fn rotation() {
+    const TURNS: usize = 20;
+    const ROTATION_MU: f64 = 0.3;
+    println!();
+    println!("Rotation of thesis sec. 2.4 (grasp of eq. 2.54, mu = {ROTATION_MU}), {TURNS} turns x 100 samples; times per period");
+    println!();
+    println!("| m | method | median (us) | p99 (us) | median vs Clarabel | max rel. diff of norm vs cold |");
+    println!("|---|---|---|---|---|---|");
+    let g = thesis_grasp_map();
+    let wrench = |k: usize| {
+        let theta = 2.0 * std::f64::consts::PI * (k % 100) as f64 / 100.0;
+        [theta.sin(), -theta.cos(), 0.0, 0.0, 0.0, 0.0]
+    };
+    let samples = 100 * TURNS;
+    for faces in [12, 20] {
+        let mut cold_norms = Vec::with_capacity(samples);
+        let mut rows: Vec<(String, Vec<f64>, f64)> = Vec::new();
+        let mut times = Vec::with_capacity(samples);
+        for k in 0..samples {
+            let start = Instant::now();
+            let s = Allocator::new(Method::ActiveSet)
+                .solve_grasp_map(&g, ROTATION_MU, faces, wrench(k))
+                .unwrap();
+            times.push(start.elapsed().as_secs_f64() * 1e6);
+            assert_eq!(s.status, Status::Optimal);
+            cold_norms.push(s.norm_n);
+        }
+        rows.push(("cold solve (grasp map to forces)".into(), times, 0.0));
+
+        let mut allocator = Allocator::new(Method::ActiveSet);
+        let (mut times, mut worst) = (Vec::with_capacity(samples), 0.0f64);
+        for (k, cold) in cold_norms.iter().enumerate() {
+            let start = Instant::now();
+            let s = allocator
+                .solve_grasp_map(&g, ROTATION_MU, faces, wrench(k))
+                .unwrap();
+            times.push(start.elapsed().as_secs_f64() * 1e6);
+            worst = worst.max((s.norm_n - cold).abs() / cold);
+        }
+        rows.push((
+            "warm start, problem rebuilt each period".into(),
+            times,
+            worst,
+        ));
+
+        let mut allocator = Allocator::new(Method::ActiveSet);
+        let mut prepared = PreparedGrasp::new(&g, ROTATION_MU, faces).unwrap();
+        let (mut times, mut worst) = (Vec::with_capacity(samples), 0.0f64);
+        for (k, cold) in cold_norms.iter().enumerate() {
+            let start = Instant::now();
+            let s = allocator.solve_prepared(&mut prepared, wrench(k)).unwrap();
+            times.push(start.elapsed().as_secs_f64() * 1e6);
+            worst = worst.max((s.norm_n - cold).abs() / cold);
+        }
+        rows.push((
+            "warm path (PreparedGrasp + previous active set)".into(),
+            times,
+            worst,
+        ));
+
+        // Clarabel on every sample of one turn (it has no warm start across problems).
+        let (mut times, mut worst) = (Vec::new(), 0.0f64);
+        for (k, cold) in cold_norms.iter().enumerate().take(100) {
+            let (elapsed, norm) =
+                clarabel_solve(&clarabel_problem_of(&g, ROTATION_MU, faces, &wrench(k)));
+            times.push(elapsed);
+            worst = worst.max((norm - cold).abs() / cold);
+        }
+        let (clarabel_median, _) = stats(&mut times);
+        rows.push(("Clarabel 0.11 (default settings)".into(), times, worst));
+        for (label, mut times, worst) in rows {
+            let (median, p99) = stats(&mut times);
+            println!(
+                "| {faces} | {label} | {median:.2} | {p99:.2} | {:.1}x faster | {worst:.1e} |",
+                clarabel_median / median
+            );
+        }
+    }
 }
 
 fn main() {
@@ -223,4 +356,5 @@ fn main() {
             println!("| {faces} | {label} | {median:.2} | {p99:.2} | {worst:.1e} |");
         }
     }
+    rotation();
 }

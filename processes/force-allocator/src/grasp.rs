@@ -231,15 +231,132 @@ const CERTIFICATE_MARGIN: f64 = 2.0;
 /// rank, the same `f^p` and the same null space (the bases may differ by an orthogonal
 /// transform of `h`, which leaves the minimiser `f` unchanged); the QR is several times cheaper.
 pub(crate) fn decompose(g: &GraspMap, wrench_ext: &[f64; 6]) -> Result<Decomposition, AllocError> {
-    match decompose_qr(g, wrench_ext) {
-        Some(decomposition) => Ok(decomposition),
-        None => decompose_svd(g, wrench_ext),
+    Ok(Factor::new(g)?.decomposition(g, wrench_ext))
+}
+
+/// The part of the decomposition that depends on `G` alone: `N`, and what gives `f^p` for any
+/// wrench. `Factor::new(g)?.decomposition(g, w)` is [`decompose`]`(g, w)`, the same operations
+/// in the same order, so a factor kept across wrenches gives bit for bit the same `f^p`.
+#[derive(Debug, Clone)]
+pub(crate) struct Factor {
+    rank: usize,
+    null_basis: Vec<f64>,
+    kind: FactorKind,
+}
+
+#[derive(Debug, Clone)]
+enum FactorKind {
+    /// The Householder vectors and `R` of `G'` (see [`QrFactor`]).
+    Qr(Box<QrFactor>),
+    /// `u_k` (6 entries each), `sigma_k` and `v_k` (`3n` each) of the SVD, `k < rank`.
+    Svd {
+        u: Vec<[f64; 6]>,
+        sigma: Vec<f64>,
+        v: Vec<Vec<f64>>,
+    },
+}
+
+/// The Householder QR of `G' = Q [R; 0]`: `a[j]` holds the Householder vectors `v_k` (rows
+/// `k..n` of column `k`, `v_k[k] = 1`) below and on the diagonal and `R`'s strict upper
+/// triangle above (`R[i][j] = a[j][i]`, `i < j`), `diag` the diagonal of `R`.
+#[derive(Debug, Clone)]
+struct QrFactor {
+    n: usize,
+    a: [[f64; MAX_COLUMNS]; 6],
+    tau: [f64; 6],
+    diag: [f64; 6],
+}
+
+impl QrFactor {
+    fn r(&self, i: usize, j: usize) -> f64 {
+        if i == j {
+            self.diag[i]
+        } else {
+            self.a[j][i]
+        }
+    }
+
+    /// Applies `Q = H_0 H_1 ... H_5` to `x` in place.
+    fn apply_q(&self, x: &mut [f64]) {
+        let n = self.n;
+        for k in (0..6).rev() {
+            let v = &self.a[k][k..n];
+            let y = &mut x[k..n];
+            let s = self.tau[k] * dot(v, y);
+            for (yi, vi) in y.iter_mut().zip(v) {
+                *yi -= s * vi;
+            }
+        }
     }
 }
 
-/// The decomposition from the Householder QR of `G' = Q [R; 0]` (`3n × 6`, `R` upper
-/// triangular `6 × 6`): with `Q = [Q1 Q2]`, `G = R' Q1'`, so `N = Q2` and
-/// `f^p = -G⁺ w_ext = -Q1 R'⁻¹ w_ext` (the minimum-norm solution).
+impl Factor {
+    /// The QR of `G'` when it certifies full rank, else the SVD.
+    pub(crate) fn new(g: &GraspMap) -> Result<Self, AllocError> {
+        match factor_qr(g) {
+            Some(factor) => Ok(factor),
+            None => factor_svd(g),
+        }
+    }
+
+    /// `f^p` and `|G f^p + w_ext|` for `wrench_ext`, with `N`.
+    pub(crate) fn decomposition(&self, g: &GraspMap, wrench_ext: &[f64; 6]) -> Decomposition {
+        let particular = self.particular(g.columns.len(), wrench_ext);
+        let range_residual = range_residual(g, &particular, wrench_ext);
+        Decomposition {
+            rank: self.rank,
+            particular,
+            null_basis: self.null_basis.clone(),
+            range_residual,
+        }
+    }
+
+    /// `f^p = -G⁺ w_ext`, length `cols` (`3n`).
+    pub(crate) fn particular(&self, cols: usize, wrench_ext: &[f64; 6]) -> Vec<f64> {
+        let mut particular = vec![0.0; cols];
+        match &self.kind {
+            FactorKind::Qr(qr) => {
+                // f^p = -Q [R'⁻¹ w; 0]: forward substitution with R', then Q.
+                for i in 0..6 {
+                    let s: f64 = (0..i).map(|l| qr.r(l, i) * particular[l]).sum();
+                    particular[i] = (wrench_ext[i] - s) / qr.diag[i];
+                }
+                qr.apply_q(&mut particular);
+                for value in &mut particular {
+                    *value = -*value;
+                }
+            }
+            FactorKind::Svd { u, sigma, v } => {
+                // f^p = -sum_k v_k (u_k' w) / sigma_k over the range.
+                for ((uk, sk), vk) in u.iter().zip(sigma).zip(v) {
+                    let coefficient = (0..6).map(|r| uk[r] * wrench_ext[r]).sum::<f64>() / sk;
+                    for (value, vi) in particular.iter_mut().zip(vk) {
+                        *value -= vi * coefficient;
+                    }
+                }
+            }
+        }
+        particular
+    }
+}
+
+/// [`decompose`] by the QR of `G'` alone: `None` where it does not certify full rank.
+#[cfg(test)]
+pub(crate) fn decompose_qr(g: &GraspMap, wrench_ext: &[f64; 6]) -> Option<Decomposition> {
+    factor_qr(g).map(|f| f.decomposition(g, wrench_ext))
+}
+
+/// [`decompose`] by the SVD of `G` alone (any rank).
+#[cfg(test)]
+pub(crate) fn decompose_svd(
+    g: &GraspMap,
+    wrench_ext: &[f64; 6],
+) -> Result<Decomposition, AllocError> {
+    Ok(factor_svd(g)?.decomposition(g, wrench_ext))
+}
+
+/// The QR factor of `G'` (`3n × 6`, `R` upper triangular `6 × 6`): with `Q = [Q1 Q2]`,
+/// `G = R' Q1'`, so `N = Q2` and `f^p = -G⁺ w_ext = -Q1 R'⁻¹ w_ext` (the minimum-norm solution).
 ///
 /// `None` (use the SVD) unless `G` has full row rank by the SVD's own test
 /// `sigma_min > RANK_TOLERANCE sigma_max`, certified without the singular values (those of `G`
@@ -247,14 +364,11 @@ pub(crate) fn decompose(g: &GraspMap, wrench_ext: &[f64; 6]) -> Result<Decomposi
 /// `|R|_F |R⁻¹|_F < 1 / (CERTIFICATE_MARGIN RANK_TOLERANCE)`. The bound is pessimistic by at
 /// most a factor `6 CERTIFICATE_MARGIN`, so grasps within a factor 12 of the tolerance (and
 /// any non-finite intermediate) go to the SVD, which decides exactly as before.
-pub(crate) fn decompose_qr(g: &GraspMap, wrench_ext: &[f64; 6]) -> Option<Decomposition> {
+fn factor_qr(g: &GraspMap) -> Option<Factor> {
     let n = g.columns.len();
     if !(6..=MAX_COLUMNS).contains(&n) {
         return None;
     }
-    // `a[j]` is column `j` of `G'` (row `j` of `G`); after the factorisation it holds the
-    // Householder vectors `v_k` (rows `k..n` of column `k`, `v_k[k] = 1`) below and on the
-    // diagonal and `R`'s strict upper triangle above (`R[i][j] = a[j][i]`, `i < j`).
     let mut a = [[0.0; MAX_COLUMNS]; 6];
     for (i, column) in g.columns.iter().enumerate() {
         for (row, &value) in a.iter_mut().zip(column) {
@@ -291,7 +405,7 @@ pub(crate) fn decompose_qr(g: &GraspMap, wrench_ext: &[f64; 6]) -> Option<Decomp
             }
         }
     }
-    let r = |i: usize, j: usize| if i == j { diag[i] } else { a[j][i] };
+    let qr = QrFactor { n, a, tau, diag };
 
     // Full-rank certificate, written so that NaN fails it: first the cheap necessary test on
     // the diagonal (`sigma_min / sigma_max <= min |R_kk| / max |R_kk|`), then the bound.
@@ -309,58 +423,31 @@ pub(crate) fn decompose_qr(g: &GraspMap, wrench_ext: &[f64; 6]) -> Option<Decomp
         let mut x = [0.0; 6];
         x[j] = 1.0 / diag[j];
         for i in (0..j).rev() {
-            let s: f64 = (i + 1..=j).map(|l| r(i, l) * x[l]).sum();
+            let s: f64 = (i + 1..=j).map(|l| qr.r(i, l) * x[l]).sum();
             x[i] = -s / diag[i];
         }
         inverse_frobenius2 += x.iter().map(|v| v * v).sum::<f64>();
-        r_frobenius2 += (0..=j).map(|i| r(i, j) * r(i, j)).sum::<f64>();
+        r_frobenius2 += (0..=j).map(|i| qr.r(i, j) * qr.r(i, j)).sum::<f64>();
     }
     let certified = (r_frobenius2 * inverse_frobenius2).sqrt() * threshold < 1.0;
     if !certified {
         return None;
     }
-
-    // Applies Q = H_0 H_1 ... H_5 to x in place.
-    let apply_q = |x: &mut [f64]| {
-        for k in (0..6).rev() {
-            let v = &a[k][k..n];
-            let y = &mut x[k..n];
-            let s = tau[k] * dot(v, y);
-            for (yi, vi) in y.iter_mut().zip(v) {
-                *yi -= s * vi;
-            }
-        }
-    };
-    // f^p = -Q [R'⁻¹ w; 0]: forward substitution with R', then Q.
-    let mut particular = vec![0.0; n];
-    for i in 0..6 {
-        let s: f64 = (0..i).map(|l| r(l, i) * particular[l]).sum();
-        particular[i] = (wrench_ext[i] - s) / diag[i];
-    }
-    apply_q(&mut particular);
-    for value in &mut particular {
-        *value = -*value;
-    }
     // N = Q2 = Q [0; I].
     let mut null_basis = vec![0.0; n * (n - 6)];
     for (j, column) in null_basis.chunks_exact_mut(n).enumerate() {
         column[6 + j] = 1.0;
-        apply_q(column);
+        qr.apply_q(column);
     }
-    let range_residual = range_residual(g, &particular, wrench_ext);
-    Some(Decomposition {
+    Some(Factor {
         rank: 6,
-        particular,
         null_basis,
-        range_residual,
+        kind: FactorKind::Qr(Box::new(qr)),
     })
 }
 
-/// The decomposition from the SVD of `G` (faer): any rank.
-pub(crate) fn decompose_svd(
-    g: &GraspMap,
-    wrench_ext: &[f64; 6],
-) -> Result<Decomposition, AllocError> {
+/// The SVD factor of `G` (faer): any rank.
+fn factor_svd(g: &GraspMap) -> Result<Factor, AllocError> {
     let cols = g.columns.len();
     let matrix = faer::Mat::<f64>::from_fn(6, cols, |r, c| {
         g.columns
@@ -380,32 +467,32 @@ pub(crate) fn decompose_svd(
     let rank = (0..size)
         .filter(|&k| s[k] > RANK_TOLERANCE * sigma_max && s[k] > 0.0)
         .count();
-
-    // f^p = -sum_k v_k (u_k' w) / sigma_k over the range.
-    let mut particular = vec![0.0; cols];
-    for k in 0..rank {
-        let coefficient = (0..6).map(|r| u[(r, k)] * wrench_ext[r]).sum::<f64>() / s[k];
-        for (i, value) in particular.iter_mut().enumerate() {
-            *value -= v[(i, k)] * coefficient;
-        }
-    }
+    let u_range = (0..rank)
+        .map(|k| std::array::from_fn(|r| u[(r, k)]))
+        .collect();
+    let sigma = (0..rank).map(|k| s[k]).collect();
+    let v_range = (0..rank)
+        .map(|k| (0..cols).map(|i| v[(i, k)]).collect())
+        .collect();
     let mut null_basis = Vec::with_capacity(cols * (cols - rank));
     for k in rank..cols {
         for i in 0..cols {
             null_basis.push(v[(i, k)]);
         }
     }
-    let range_residual = range_residual(g, &particular, wrench_ext);
-    Ok(Decomposition {
+    Ok(Factor {
         rank,
-        particular,
         null_basis,
-        range_residual,
+        kind: FactorKind::Svd {
+            u: u_range,
+            sigma,
+            v: v_range,
+        },
     })
 }
 
 /// `|G f^p + w_ext|`.
-fn range_residual(g: &GraspMap, particular: &[f64], wrench_ext: &[f64; 6]) -> f64 {
+pub(crate) fn range_residual(g: &GraspMap, particular: &[f64], wrench_ext: &[f64; 6]) -> f64 {
     let mut produced = [0.0; 6];
     for (column, value) in g.columns.iter().zip(particular) {
         for (w, gv) in produced.iter_mut().zip(column) {

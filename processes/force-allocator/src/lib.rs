@@ -39,7 +39,7 @@ mod problem;
 mod tests;
 
 pub use grasp::{Contact, GraspMap, MAX_CONTACTS};
-pub use problem::{friction_cone_rows, Kkt, ReducedProblem, MAX_FACES, MIN_FACES};
+pub use problem::{friction_cone_rows, Kkt, PreparedGrasp, ReducedProblem, MAX_FACES, MIN_FACES};
 
 /// Why an allocation could not be set up (invalid input or a numerical failure). A wrench that
 /// cannot be balanced is not an error: it is a [`Status`] of the [`Solution`].
@@ -224,6 +224,20 @@ impl Allocator {
     ) -> Result<Solution, AllocError> {
         let problem = ReducedProblem::new(grasp_map, mu, faces, wrench_ext)?;
         self.solve_reduced(&problem)
+    }
+
+    /// The warm path of a control loop: as [`Allocator::solve`] for the grasp `prepared`
+    /// holds and `wrench_ext`, with the decomposition of `G` and `A` kept from the
+    /// preparation (only `f^p` and `b` are computed) and, as every solve of an allocator, the
+    /// previous active set (or multipliers) as the first guess. The same answer, bit for bit,
+    /// as [`Allocator::solve`] on the same allocator.
+    pub fn solve_prepared(
+        &mut self,
+        prepared: &mut PreparedGrasp,
+        wrench_ext: [f64; 6],
+    ) -> Result<Solution, AllocError> {
+        let problem = prepared.problem(wrench_ext)?;
+        self.solve_reduced(problem)
     }
 
     /// As [`Allocator::solve`], from an already built reduced problem.

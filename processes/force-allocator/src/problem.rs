@@ -1,7 +1,7 @@
 //! The linearised friction cones (eqs. 2.27-2.32) and the reduced problem of eqs. 2.34-2.37:
 //! `min |h|²` subject to `A h + b <= 0`, with `A = A^c N` and `b = A^c f^p`.
 
-use crate::grasp::{decompose, dot3, Decomposition, GraspMap};
+use crate::grasp::{decompose, dot3, Contact, Decomposition, Factor, GraspMap};
 use crate::AllocError;
 
 /// The fewest and most pyramid faces accepted.
@@ -139,6 +139,27 @@ impl ReducedProblem {
         })
     }
 
+    /// Replaces the wrench: `f^p`, `b` and the range test anew from `factor` (that of
+    /// `grasp_map`, which this problem was built from), the same operations as
+    /// [`ReducedProblem::new`], so bit for bit the problem it would build.
+    fn set_wrench(&mut self, grasp_map: &GraspMap, factor: &Factor, wrench_ext: [f64; 6]) {
+        let decomposition_particular = factor.particular(3 * self.contacts, &wrench_ext);
+        self.range_residual =
+            crate::grasp::range_residual(grasp_map, &decomposition_particular, &wrench_ext);
+        self.wrench_norm = wrench_ext.iter().map(|v| v * v).sum::<f64>().sqrt();
+        for i in 0..self.contacts {
+            let fp = [
+                decomposition_particular[3 * i],
+                decomposition_particular[3 * i + 1],
+                decomposition_particular[3 * i + 2],
+            ];
+            for (j, row) in self.cone_rows.iter().enumerate() {
+                self.b[i * self.faces + j] = dot3(row, &fp);
+            }
+        }
+        self.particular = decomposition_particular;
+    }
+
     /// Number of contacts `n`.
     pub fn contact_count(&self) -> usize {
         self.contacts
@@ -246,6 +267,68 @@ impl ReducedProblem {
 
     pub(crate) fn a(&self) -> &[f64] {
         &self.a
+    }
+}
+
+/// A grasp, friction coefficient and face count prepared once for many wrenches: the
+/// decomposition of `G` (the QR of `G'` or its SVD), `N` and `A = A^c N` are kept, and each
+/// wrench costs only `f^p` and `b` (the 1 kHz loop, where only gravity in the object frame
+/// turns). The problem it gives for a wrench is bit for bit [`ReducedProblem::new`]'s.
+#[derive(Debug, Clone)]
+pub struct PreparedGrasp {
+    grasp_map: GraspMap,
+    /// The contacts it was built from, when built from contacts.
+    contacts: Option<Vec<Contact>>,
+    mu: f64,
+    factor: Factor,
+    problem: ReducedProblem,
+}
+
+impl PreparedGrasp {
+    /// Prepares `grasp_map` with friction `mu` and `faces` pyramid faces.
+    pub fn new(grasp_map: &GraspMap, mu: f64, faces: usize) -> Result<Self, AllocError> {
+        let factor = Factor::new(grasp_map)?;
+        let wrench = [0.0; 6];
+        let decomposition = factor.decomposition(grasp_map, &wrench);
+        let problem = ReducedProblem::with_decomposition(grasp_map, mu, faces, wrench, |_, _| {
+            Ok(decomposition)
+        })?;
+        Ok(Self {
+            grasp_map: grasp_map.clone(),
+            contacts: None,
+            mu,
+            factor,
+            problem,
+        })
+    }
+
+    /// Prepares the grasp of `contacts` (object frame).
+    pub fn from_contacts(contacts: &[Contact], mu: f64, faces: usize) -> Result<Self, AllocError> {
+        let mut prepared = Self::new(&GraspMap::from_contacts(contacts)?, mu, faces)?;
+        prepared.contacts = Some(contacts.to_vec());
+        Ok(prepared)
+    }
+
+    /// Whether this was prepared from exactly these contacts, `mu` and `faces`.
+    pub fn is_for(&self, contacts: &[Contact], mu: f64, faces: usize) -> bool {
+        self.contacts.as_deref() == Some(contacts)
+            && self.mu.to_bits() == mu.to_bits()
+            && self.problem.faces == faces
+    }
+
+    /// The grasp map.
+    pub fn grasp_map(&self) -> &GraspMap {
+        &self.grasp_map
+    }
+
+    /// The reduced problem for `wrench_ext` (`[force_n; torque_n_m]`, object frame).
+    pub fn problem(&mut self, wrench_ext: [f64; 6]) -> Result<&ReducedProblem, AllocError> {
+        if !wrench_ext.iter().all(|v| v.is_finite()) {
+            return Err(AllocError::InvalidWrench);
+        }
+        self.problem
+            .set_wrench(&self.grasp_map, &self.factor, wrench_ext);
+        Ok(&self.problem)
     }
 }
 

@@ -934,3 +934,105 @@ fn rank_deficient_grasps_take_the_svd_path() {
         assert!(max_abs_diff(&qr.particular, &svd.particular) <= 1e-9 * scale);
     }
 }
+
+/// The rotation of sec. 2.4 (`turns` times round, 100 samples a turn): `w_ext` at sample `k`.
+fn rotation_wrench(k: usize) -> [f64; 6] {
+    let theta = 2.0 * std::f64::consts::PI * (k % 100) as f64 / 100.0;
+    [theta.sin(), -theta.cos(), 0.0, 0.0, 0.0, 0.0]
+}
+
+fn same_problem(a: &ReducedProblem, b: &ReducedProblem) {
+    assert_eq!(a.rank(), b.rank());
+    assert_eq!(a.wrench_in_range(), b.wrench_in_range());
+    assert_eq!(a.particular_force(), b.particular_force());
+    assert_eq!(a.b(), b.b());
+    for r in 0..a.constraint_count() {
+        assert_eq!(a.a_row(r), b.a_row(r));
+    }
+    for k in 0..a.null_dim() {
+        assert_eq!(a.null_basis_column(k), b.null_basis_column(k));
+    }
+}
+
+#[test]
+fn prepared_grasp_gives_the_problem_built_from_scratch() {
+    let two = [
+        Contact::planar([-1.0, 0.0], [1.0, 0.0]).unwrap(),
+        Contact::planar([1.0, 0.0], [-1.0, 0.0]).unwrap(),
+    ];
+    let grasps = [
+        ("thesis eq. 2.54", thesis_contacts()),
+        ("two contacts, rank 5 (SVD)", two.to_vec()),
+    ];
+    for (name, contacts) in grasps {
+        let g = GraspMap::from_contacts(&contacts).unwrap();
+        for faces in [4, 12] {
+            let mut prepared = PreparedGrasp::from_contacts(&contacts, 0.3, faces).unwrap();
+            assert!(prepared.is_for(&contacts, 0.3, faces), "{name}");
+            assert!(!prepared.is_for(&contacts, 0.31, faces), "{name}");
+            assert!(!prepared.is_for(&contacts, 0.3, faces + 1), "{name}");
+            assert!(!prepared.is_for(&contacts[1..], 0.3, faces), "{name}");
+            for k in [0, 7, 31, 50, 99] {
+                let mut w = rotation_wrench(k);
+                w[2] = 0.1 * k as f64 - 2.0; // out of the plane: outside a rank-5 G's range
+                let cold = ReducedProblem::new(&g, 0.3, faces, w).unwrap();
+                same_problem(prepared.problem(w).unwrap(), &cold);
+            }
+            assert_eq!(
+                prepared.problem([f64::NAN; 6]).err(),
+                Some(AllocError::InvalidWrench)
+            );
+        }
+    }
+}
+
+/// The warm path across Table 2.3's rotation (three turns): every answer the cold solve's to
+/// 1e-9, and bit for bit that of a warm-started allocator building each problem anew.
+#[test]
+fn warm_path_gives_the_cold_optimum_across_the_rotation() {
+    let g = GraspMap::from_rows(&thesis_grasp_map_rows()).unwrap();
+    for faces in [4, 12, 20] {
+        let mut prepared = PreparedGrasp::new(&g, 0.3, faces).unwrap();
+        let mut warm = Allocator::new(Method::ActiveSet);
+        let mut rebuilt = Allocator::new(Method::ActiveSet);
+        let mut warm_iterations = 0;
+        for k in 0..300 {
+            let w = rotation_wrench(k);
+            let fast = warm.solve_prepared(&mut prepared, w).unwrap();
+            let cold = Allocator::new(Method::ActiveSet)
+                .solve_grasp_map(&g, 0.3, faces, w)
+                .unwrap();
+            assert_eq!(fast.status, Status::Optimal);
+            assert_eq!(cold.status, Status::Optimal);
+            assert!(
+                (fast.norm_n - cold.norm_n).abs() <= 1e-9 * cold.norm_n,
+                "m {faces} sample {k}: {} vs {}",
+                fast.norm_n,
+                cold.norm_n
+            );
+            for (a, b) in fast
+                .forces_n
+                .iter()
+                .flatten()
+                .zip(cold.forces_n.iter().flatten())
+            {
+                assert!((a - b).abs() <= 1e-9 * cold.norm_n, "m {faces} sample {k}");
+            }
+            let problem = ReducedProblem::new(&g, 0.3, faces, w).unwrap();
+            check_answer(&g, &problem, &w, &fast);
+            assert_eq!(
+                fast,
+                rebuilt.solve_reduced(&problem).unwrap(),
+                "m {faces} sample {k}"
+            );
+            if k > 0 {
+                warm_iterations = warm_iterations.max(fast.iterations);
+            }
+        }
+        // The previous active set is the first guess: a warm solve takes a step or two.
+        assert!(
+            warm_iterations <= 3,
+            "m {faces}: {warm_iterations} iterations"
+        );
+    }
+}

@@ -36,7 +36,10 @@
 //! With contacts: every control period (`rate_hz`, the loop's own interval) and at once when
 //! the contacts (or the friction coefficient) or the set of contacts bearing load change,
 //! warm-started from the previous solve (one [`Allocator`] kept across periods, reset when
-//! the set of contacts solved for changes). Without
+//! the set of contacts solved for changes) on the grasp prepared once ([`PreparedGrasp`]:
+//! the decomposition of the grasp map and the cone rows in its null space kept while the
+//! contacts, `mu` and `faces` stay, so that a period computes only what the wrench changes).
+//! Without
 //! contacts (no plan yet, or a plan without usable contacts): a `NoContacts` setpoint once per
 //! [`HEARTBEAT_PERIOD`], and at once when the contacts go away.
 //!
@@ -56,7 +59,7 @@ use ipc_types::{
     ProcessState, HEARTBEAT_PERIOD, MAX_CONTACTS,
 };
 
-use force_allocator::{Allocator, Contact, Method, Status, MAX_FACES, MIN_FACES};
+use force_allocator::{Allocator, Contact, Method, PreparedGrasp, Status, MAX_FACES, MIN_FACES};
 
 /// The process name: its node name and its heartbeat service `health/force-allocator`.
 pub const PROCESS_NAME: &str = "force-allocator";
@@ -181,6 +184,8 @@ impl Outcome {
 pub struct AllocatorNode {
     settings: AllocatorSettings,
     allocator: Allocator,
+    /// The grasp of the last solve, prepared for the next wrenches.
+    prepared: Option<PreparedGrasp>,
     input: Input,
     /// `seq` of the last plan received.
     plan_seq: u64,
@@ -208,6 +213,7 @@ impl AllocatorNode {
         world.validate()?;
         Ok(Self {
             allocator: Allocator::new(settings.method),
+            prepared: None,
             object_mass_kg: world.object.mass_kg,
             gravity_world_m_per_s2: world.gravity_m_per_s2,
             settings,
@@ -399,9 +405,16 @@ impl AllocatorNode {
         }
         let contacts: Vec<Contact> = active.iter().map(|&i| grasp.contacts[i]).collect();
         let started = Instant::now();
-        let result = self
-            .allocator
-            .solve(&contacts, grasp.mu, self.settings.faces, wrench);
+        let faces = self.settings.faces;
+        let prepared = match self.prepared.take() {
+            Some(p) if p.is_for(&contacts, grasp.mu, faces) => Ok(p),
+            _ => PreparedGrasp::from_contacts(&contacts, grasp.mu, faces),
+        };
+        let result = prepared.and_then(|mut p| {
+            let solution = self.allocator.solve_prepared(&mut p, wrench);
+            self.prepared = Some(p);
+            solution
+        });
         message.solve_ns = u64::try_from(started.elapsed().as_nanos()).unwrap_or(u64::MAX);
         let outcome = match result {
             Ok(solution) => {

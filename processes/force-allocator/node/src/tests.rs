@@ -314,6 +314,47 @@ fn a_turning_object_is_followed_with_warm_starts() {
     assert!(warm_zero > 50, "iterations {iterations:?}");
 }
 
+/// The node's warm path (the grasp prepared once, the previous active set first) gives the
+/// cold solve's forces, to 1e-9, all the way round and through a change of contacts.
+#[test]
+fn warm_path_forces_are_the_cold_solves() {
+    let mut node =
+        AllocatorNode::new(AllocatorSettings::default(), &World::default()).expect("node");
+    let mut contacts = three_on_ellipse();
+    node.on_plan(&plan(1, &contacts, 0.5));
+    for k in 0..200 {
+        if k == 120 {
+            contacts[0] = on_ellipse(PI / 2.0 + 0.3);
+            assert!(node.on_plan(&plan(2, &contacts, 0.5)));
+        }
+        let theta = 2.0 * PI * f64::from(k) / 100.0;
+        assert!(node.on_state(&state(k as u64 + 1, theta, 0.0)));
+        let setpoint = node.setpoint();
+        let cold = Allocator::new(Method::ActiveSet)
+            .solve(
+                &library_contacts(&contacts),
+                0.5,
+                node.settings().faces,
+                node.wrench_ext(),
+            )
+            .expect("cold solve");
+        assert_eq!(status(&setpoint), AllocationStatus::Optimal, "k = {k}");
+        assert_eq!(cold.status, Status::Optimal);
+        assert!(
+            (setpoint.norm_n - cold.norm_n).abs() <= 1e-9 * cold.norm_n,
+            "k = {k}"
+        );
+        for (a, b) in setpoint
+            .forces_n
+            .iter()
+            .flatten()
+            .zip(cold.forces_n.iter().flatten())
+        {
+            assert!((a - b).abs() <= 1e-9 * cold.norm_n, "k = {k}: {a} vs {b}");
+        }
+    }
+}
+
 #[test]
 fn contacts_change_and_are_re_solved() {
     let mut node =
