@@ -36,6 +36,9 @@ enum Command {
     SimulateGrasp(commands::simulate_grasp::Args),
     /// Track a grasp along an image sequence: synthesis, translation, analysis, e_av and e_max (thesis ch. 3).
     Track(commands::track::Args),
+    /// Every thesis table this project reproduces, row by row, as Markdown (REPRODUCTION.md);
+    /// exits 1 when a row is outside its tolerance.
+    Reproduce(commands::reproduce::Args),
 }
 
 impl Command {
@@ -51,12 +54,32 @@ impl Command {
             Command::SimulateContact(args) => simulate_contact::run(args),
             Command::SimulateGrasp(args) => simulate_grasp::run(args),
             Command::Track(args) => track::run(args),
+            Command::Reproduce(_) => Err(ToolError::Usage(
+                "reproduce answers Markdown, not JSON".into(),
+            )),
         }
     }
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if let Command::Reproduce(args) = cli.command {
+        return match commands::reproduce::run(args) {
+            Ok((text, all_within)) => {
+                print!("{text}");
+                if all_within {
+                    ExitCode::SUCCESS
+                } else {
+                    eprintln!("dexpipe-tool: a row is outside its tolerance");
+                    ExitCode::FAILURE
+                }
+            }
+            Err(err) => {
+                eprintln!("dexpipe-tool: {err}");
+                ExitCode::from(err.exit_code() as u8)
+            }
+        };
+    }
     match cli.command.run() {
         Ok(answer) => {
             let text = if cli.pretty {

@@ -38,6 +38,10 @@ pub struct DesignChoices {
     pub x1d_m: Option<f64>,
     /// Used when `x1d_m` is `None`; > 1.
     pub x1d_factor: f64,
+    /// Whether the derived x1^d (`x1d_m` = `None`) is capped where the position controller
+    /// alone would push f_c^d (x1^P <= x1^F). The thesis does not cap: its Table 4.1 is
+    /// `x1d_factor` = 2 with k_p = 2 N/mm (per unit mass) and no cap.
+    pub x1d_capped: bool,
     /// Where gamma1 lies in its interval (0, gamma1_max), in (0, 1).
     pub gamma1_fraction: f64,
     /// Where gamma2 lies in its interval (4.10), in (0, 1).
@@ -51,6 +55,9 @@ pub struct DesignChoices {
     pub saturated_damping_ns_per_m: Option<f64>,
     /// Saturation level u_F of the force controller, N; `None` = 2 f_c^d.
     pub force_saturation_n: Option<f64>,
+    /// Whether the contact detection low-passes the measured force (time constant from the
+    /// force noise). `false`: the thesis's bare hysteresis on the raw measurement (sec. 4.4.3).
+    pub detection_filter: bool,
 }
 
 impl Default for DesignChoices {
@@ -66,12 +73,14 @@ impl Default for DesignChoices {
             kd_ns_per_m: None,
             x1d_m: None,
             x1d_factor: 2.0,
+            x1d_capped: true,
             gamma1_fraction: 0.5,
             gamma2_fraction: 0.5,
             saturated: false,
             position_saturation_n: None,
             saturated_damping_ns_per_m: None,
             force_saturation_n: None,
+            detection_filter: true,
         }
     }
 }
@@ -213,7 +222,8 @@ pub struct Design {
     pub abc: (f64, f64, f64),
     /// r of (4.17): the level of L_VF(r), in the units of V_F (P scaled by p1, p2).
     pub level_r: f64,
-    /// Time constant of the contact-detection force filter, s (0 = unfiltered).
+    /// Time constant of the contact-detection force filter, s (0 = unfiltered: no noise, or
+    /// `detection_filter` off).
     pub detection_filter_time_constant_s: f64,
     /// Saturation levels when the saturated controllers were asked for.
     pub saturation: Option<Saturation>,
@@ -458,8 +468,13 @@ pub fn design(request: &DesignRequest) -> Result<Design, DesignError> {
                     ),
                 });
             }
-            // Not beyond the point where the position controller alone would push f_c^d.
-            (request.choices.x1d_factor * x1d_min).min(x1f * (kp + kc) / kp)
+            let x1d = request.choices.x1d_factor * x1d_min;
+            if request.choices.x1d_capped {
+                // Not beyond the point where the position controller alone would push f_c^d.
+                x1d.min(x1f * (kp + kc) / kp)
+            } else {
+                x1d
+            }
         }
     };
     checks.push(check(
@@ -588,7 +603,7 @@ pub fn design(request: &DesignRequest) -> Result<Design, DesignError> {
     // deviations, fits in the smaller of gamma2 (free space, f = 0) and f_c^d - gamma1
     // (in contact). Var of y[k+1] = y + alpha (x - y) for white x: sigma^2 alpha / (2 - alpha).
     let gap = gamma2.min(fd - gamma1);
-    let tau = if request.force_noise_sigma_n > 0.0 {
+    let tau = if request.choices.detection_filter && request.force_noise_sigma_n > 0.0 {
         let g = (gap / (6.0 * request.force_noise_sigma_n)).powi(2);
         let alpha = 2.0 * g / (1.0 + g);
         if alpha >= 1.0 {

@@ -8,10 +8,9 @@ fn thesis(kc_n_per_mm: f64) -> DesignRequest {
 
 #[test]
 fn table_4_1_kf_and_impact_velocity_are_reproduced() {
-    // (k_c N/mm, x2* mm/s, k_f) from Table 4.1, with p2/p1 = 1/400. The row k_c = 10 N/mm
-    // (x2* = 0.9054, k_f = 16) is not consistent with the others: with k_f = 16 the same
-    // construction gives x2* = 2.08 mm/s (p2/p1 = 1/160), so it is left out; the row k_c = 1
-    // matches with p2/p1 = 1/430 (its k_f = 430 is the printed value).
+    // (k_c N/mm, x2* mm/s, k_f) from Table 4.1, with p2/p1 = 1/400 and the default choices.
+    // The rows k_c = 1 and the misprinted k_c = 10 are in
+    // `table_4_1_all_four_columns_with_the_thesis_choices`.
     for (kc, x2_star, kf) in [
         (5.0, 9.8115, 80.0),
         (20.0, 1.3727, 20.0),
@@ -1141,4 +1140,101 @@ fn a_jump_waits_for_the_others_to_carry_the_allocation_without_it() {
             stage: MoveStage::Unload
         }
     );
+}
+
+/// The thesis's choices behind Table 4.1: p2/p1 = 1/400, k_p = 2 N/mm per unit mass, x1^d
+/// twice the lower bound of (4.8), not capped.
+fn thesis_table_4_1(kc_n_per_mm: f64) -> DesignRequest {
+    let mut r = thesis(kc_n_per_mm);
+    r.choices.kp_n_per_m = Some(2.0 * r.mass_kg);
+    r.choices.x1d_factor = 2.0;
+    r.choices.x1d_capped = false;
+    r
+}
+
+#[test]
+fn table_4_1_all_four_columns_with_the_thesis_choices() {
+    // (k_c N/mm, x1^d mm, x2* mm/s, k_f) as printed. The row printed k_c = 10 is the design at
+    // 25 N/mm (Fig. 4.14's stiffness): all three columns match there.
+    for (kc, x1d, x2_star, kf) in [
+        (1.0, 14.55821, 16.1757, 430.0),
+        (5.0, 4.1208, 9.8115, 80.0),
+        (25.0, 0.2934, 0.9054, 16.0),
+        (20.0, 0.4530, 1.3727, 20.0),
+        (50.0, 0.0736, 0.2360, 8.0),
+        (100.0, 0.0182, 0.0596, 4.0),
+        (200.0, 0.0045, 0.0149, 2.0),
+        (500.0, 0.0007, 0.0024, 0.8),
+    ] {
+        let d = design(&thesis_table_4_1(kc)).expect("design");
+        assert!(d.checks.iter().all(|c| c.satisfied), "kc {kc}");
+        let got_x1d = d.x1d_m * 1e3;
+        let got_x2 = d.impact_velocity_max_m_per_s * 1e3;
+        // Printed to 4 decimals (half a unit: 5e-5), or 1e-5 relative for the 5-decimal row.
+        let tol = |v: f64| 5e-5f64.max(1e-5 * v);
+        assert!(
+            (got_x1d - x1d).abs() <= tol(x1d),
+            "kc {kc}: x1d {got_x1d} vs {x1d}"
+        );
+        assert!(
+            (got_x2 - x2_star).abs() <= tol(x2_star),
+            "kc {kc}: x2* {got_x2} vs {x2_star}"
+        );
+        assert!(
+            (d.kf - kf).abs() <= 0.01 * kf,
+            "kc {kc}: kf {} vs {kf}",
+            d.kf
+        );
+    }
+    // At the printed 10 N/mm none of the three columns matches.
+    let d = design(&thesis_table_4_1(10.0)).expect("design");
+    assert!((d.kf - 16.0).abs() > 0.5 * 16.0);
+    assert!((d.impact_velocity_max_m_per_s * 1e3 - 0.9054).abs() > 1.0);
+    assert!((d.x1d_m * 1e3 - 0.2934).abs() > 1.0);
+}
+
+#[test]
+fn x1d_cap_is_a_choice() {
+    // k_c = 5 N/mm, k_p = 1 N/mm: twice the (4.8) bound lies beyond x1^P = x1^F, so the cap
+    // binds; without it x1^d is exactly twice the bound.
+    let capped = design(&thesis(5.0)).expect("capped");
+    let mut r = thesis(5.0);
+    r.choices.x1d_capped = false;
+    let free = design(&r).expect("free");
+    assert!(
+        free.x1d_m > capped.x1d_m * 1.01,
+        "{} {}",
+        free.x1d_m,
+        capped.x1d_m
+    );
+    assert!((capped.x1p_m - capped.x1f_m).abs() < 1e-12);
+    let x1d_min = free.gamma2_interval_n.0 * (free.kp_n_per_m + r.kc_n_per_m)
+        / (free.kp_n_per_m * r.kc_n_per_m);
+    assert!((free.x1d_m - 2.0 * x1d_min).abs() < 1e-12 * free.x1d_m);
+    assert!(free.checks.iter().all(|c| c.satisfied));
+}
+
+#[test]
+fn detection_filter_off_is_the_bare_hysteresis() {
+    let mut r = thesis(10.0);
+    r.force_noise_sigma_n = 0.5;
+    let filtered = design(&r).expect("filtered");
+    assert!(filtered.detection_filter_time_constant_s > 0.0);
+    r.choices.detection_filter = false;
+    let bare = design(&r).expect("bare");
+    assert_eq!(bare.detection_filter_time_constant_s, 0.0);
+    // Without a filter the switch sees the raw force: one sample at gamma2 switches.
+    let mut c = FingerController::new(Gains::from(&bare), Switching::Hysteresis);
+    let goal = FingerGoal::Contact {
+        force_setpoint_n: 5.0,
+    };
+    c.step(&meas(-1e-3, 0.0), goal, 1e-3).expect("step");
+    let out = c.step(&meas(0.0, bare.gamma2_n), goal, 1e-3).expect("step");
+    assert_eq!(out.mode, Mode::Force);
+    let mut c = FingerController::new(Gains::from(&filtered), Switching::Hysteresis);
+    c.step(&meas(-1e-3, 0.0), goal, 1e-3).expect("step");
+    let out = c
+        .step(&meas(0.0, filtered.gamma2_n), goal, 1e-3)
+        .expect("step");
+    assert_eq!(out.mode, Mode::Position, "the filter delays the switch");
 }
