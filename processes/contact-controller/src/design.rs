@@ -642,3 +642,238 @@ pub fn design(request: &DesignRequest) -> Result<Design, DesignError> {
         checks,
     })
 }
+
+/// The quantities of the proof of Theorem 4.7.1 (secs. 4.7.1-4.7.5, the saturated
+/// controllers), evaluated as the thesis prints them, in its units: every force and gain
+/// divided by the mass (unit mass), lengths in mm, so `k_c` reads in N/mm per unit mass and
+/// the thresholds come back in N.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SaturatedProof {
+    /// theta_P in (0, 1): half its upper bound min{1, b_P / (k2P |c2^2 - 2 c1 c2|)}.
+    pub theta_p: f64,
+    /// theta_F in (0, 1): half its upper bound (sec. 4.7.3).
+    pub theta_f: f64,
+    /// k1P..k5P of (4.21).
+    pub k_position: [f64; 5],
+    /// k1F..k6F of (4.24).
+    pub k_force: [f64; 6],
+    /// a_P, b_P, c_P of V_P.
+    pub abc_position: (f64, f64, f64),
+    /// c1, c2 of Remark 4.7.2.
+    pub c12: (f64, f64),
+    /// a_F, b_F, c_F of V_F.
+    pub abc_force: (f64, f64, f64),
+    /// c3, c4 of Remark 4.7.4.
+    pub c34: (f64, f64),
+    /// The radicands under the square roots of a_P and a_F (negative: a_P or a_F undefined).
+    pub radicands: (f64, f64),
+    /// w̄_P1 (mm) and w̄_P2 of (4.25).
+    pub w_position_bar: (f64, f64),
+    /// w̄_F1 (mm) and w̄_F2 of (4.30).
+    pub w_force_bar: (f64, f64),
+    /// Sec. 4.7.4: k_c (x1^d - w̄_P1) <= gamma2 <= k_c x1^P, N.
+    pub gamma2_interval_n: (f64, f64),
+    /// (4.35): 0 <= gamma1 <= k_c (x1^d - w̄_P1 + 2 w̄_F1), N.
+    pub gamma1_interval_n: (f64, f64),
+    /// x2* = -(k_c / b_c)(x1^d - w̄_P1 + w̄_F1), mm/s, as printed.
+    pub impact_velocity_mm_per_s: f64,
+    /// epsilon_max of sec. 4.7.5 with the design's gamma1, mm.
+    pub margin_max_mm: f64,
+    /// Every condition of secs. 4.7.3-4.7.4, evaluated (not enforced).
+    pub checks: Vec<ConstraintCheck>,
+}
+
+/// V = 1/2 w' [[a, c], [c, b]] w + ... of secs. 4.7.1-4.7.2 from the k's of (4.21) / (4.24):
+/// (a, b, c, c_odd, c_even, radicand of a); NaN where the thesis's square roots have negative
+/// arguments.
+fn saturated_lyapunov(k1: f64, k2: f64, k3: f64, k4: f64) -> (f64, f64, f64, f64, f64, f64) {
+    let s = (k2 * k3).sqrt();
+    let radicand =
+        k1 * k1 * k4 * k4 - k2 * k2 * k3 * k3 - 2.0 * k1 * k1 * k4 * s + 2.0 * k1 * k2 * k3 * s;
+    let root = radicand.sqrt();
+    let a = 2.0 * k1 * k4 * k4 - 4.0 * k1 * k4 * s
+        + k1 * k2 * k3
+        + 2.0 * k2 * k3 * s
+        + 2.0 * (k4 - s) * root;
+    let b = k2 * k2 * (2.0 * s - k4);
+    let c = k2 * k2 * k3;
+    let c_odd = -(k1 * k4 - k1 * s + root);
+    let c_even = k2 * (s - k4);
+    (a, b, c, c_odd, c_even, radicand)
+}
+
+/// Evaluates the proof of Theorem 4.7.1 for a saturated design (sec. 4.7.3-4.7.5), as printed.
+/// Errors only when the design has no saturation levels.
+pub fn saturated_proof(d: &Design) -> Result<SaturatedProof, DesignError> {
+    let Some(sat) = d.saturation else {
+        return Err(DesignError::InvalidInput {
+            field: "design.saturated",
+            reason: "the design has no saturation levels".into(),
+        });
+    };
+    let m = d.request.mass_kg;
+    // Per unit mass, lengths in mm (the thesis's N, mm, s at unit mass).
+    let (kc, bc) = (d.request.kc_n_per_m / m, d.request.bc_ns_per_m / m);
+    let (kp, kd, k) = (
+        d.kp_n_per_m / m,
+        d.kd_ns_per_m / m,
+        sat.damping_ns_per_m / m,
+    );
+    let fd = d.request.force_setpoint_n / m * 1e3;
+    let (u_p, u_f) = (
+        sat.position_saturation_n / m * 1e3,
+        sat.force_saturation_n / m * 1e3,
+    );
+    let (x1d, x1p) = (d.x1d_m * 1e3, d.x1p_m * 1e3);
+    let to_n = |per_mass_mm: f64| per_mass_mm * m * 1e-3;
+    let kf = d.kf;
+
+    let kp_ = [
+        kp / kd,
+        1.0 / kd,
+        kp * kp / kd + kc * kd - kp * (k + bc),
+        kp / kd - k - bc,
+        kc * kd * x1d,
+    ];
+    let (a_p, b_p, c_p, c1, c2, rad_p) = saturated_lyapunov(kp_[0], kp_[1], kp_[2], kp_[3]);
+    let k2f = -1.0 / (bc * (1.0 - kf));
+    let k4f = kc / bc - bc;
+    let kf_ = [
+        kc / bc,
+        k2f,
+        -(kc * kc / bc) * (1.0 - kf),
+        k4f,
+        kf * fd * k2f,
+        -kf * fd * k4f,
+    ];
+    let (a_f, b_f, c_f, c3, c4, rad_f) = saturated_lyapunov(kf_[0], kf_[1], kf_[2], kf_[3]);
+
+    let dp1 = (c1 * c1 - 2.0 * c1 * c2).abs();
+    let dp2 = (c2 * c2 - 2.0 * c1 * c2).abs();
+    let theta_p_max = 1.0f64.min(b_p / (kp_[1] * dp2));
+    let theta_p = 0.5 * theta_p_max;
+    let w_p1 = kp_[4] * c_p / (theta_p * dp1);
+    let w_p2 = kp_[4] * b_p / (theta_p * dp2);
+    let df1 = (c3 * c3 - 2.0 * c3 * c4).abs();
+    let df2 = (c4 * c4 - 2.0 * c3 * c4).abs();
+    let nf2 = (kf_[5] * b_f + kf_[4] * c_f).abs();
+    let theta_f_max = 1.0f64.min(nf2 / (kf_[1] * kf_[5].abs() * df2));
+    let theta_f = 0.5 * theta_f_max;
+    let w_f1 = (kf_[4] * a_f + kf_[5] * c_f).abs() / (theta_f * df1);
+    let w_f2 = nf2 / (theta_f * df2);
+
+    let gamma2_interval_n = (to_n(kc * (x1d - w_p1)), to_n(kc * x1p));
+    let gamma1_interval_n = (0.0, to_n(kc * (x1d - w_p1 + 2.0 * w_f1)));
+    let impact = -(kc / bc) * (x1d - w_p1 + w_f1);
+    let gamma1 = d.gamma1_n / m * 1e3;
+    let margin_max = (kc * (x1d - w_p1 + 2.0 * w_f1) - gamma1) / kc.hypot(bc);
+
+    let rel = |x: f64, y: f64| (x - y).abs() / y.abs().max(f64::MIN_POSITIVE);
+    let checks = vec![
+        check(
+            "(4.7.1) a_P real",
+            "radicand under the square root of a_P",
+            rad_p,
+            ">=",
+            0.0,
+        ),
+        check("(4.7.1) a_P > 0", "a_P of V_P", a_p, ">", 0.0),
+        check("(4.7.1) b_P > 0", "b_P of V_P", b_p, ">", 0.0),
+        check("(4.7.1) c_P > 0", "c_P of V_P", c_p, ">", 0.0),
+        check(
+            "Remark 4.7.2",
+            "relative gap between a_P and (c1^2 + k3P c_P) / k1P",
+            rel(a_p, (c1 * c1 + kp_[2] * c_p) / kp_[0]),
+            "<",
+            1e-9,
+        ),
+        check(
+            "(4.7.3) a_F real",
+            "radicand under the square root of a_F",
+            rad_f,
+            ">=",
+            0.0,
+        ),
+        check("(4.7.3) a_F > 0", "a_F of V_F", a_f, ">", 0.0),
+        // k2F k3F = k1F^2 and k4F = k1F - b_c make c3 vanish identically, so w̄_F1 divides by
+        // zero: the check states it for the design at hand.
+        check(
+            "(4.30) c3 != 0",
+            "|c3| / (k1F k4F), w̄_F1's divisor",
+            (c3 / (kf_[0] * kf_[3])).abs(),
+            ">",
+            1e-9,
+        ),
+        check("(4.7.3) b_F > 0", "b_F of V_F", b_f, ">", 0.0),
+        check("(4.7.3) c_F > 0", "c_F of V_F", c_f, ">", 0.0),
+        check(
+            "Remark 4.7.4",
+            "relative gap between a_F and (c3^2 + k3F c_F) / k1F",
+            rel(a_f, (c3 * c3 + kf_[2] * c_f) / kf_[0]),
+            "<",
+            1e-9,
+        ),
+        check("(4.27)", "w̄_P2 within the linear zone", w_p2, "<=", u_p),
+        check("(4.28)", "w̄_P2 above k2P k5P", w_p2, ">=", kp_[1] * kp_[4]),
+        check(
+            "(4.30)-(4.34)",
+            "w̄_F2 within the linear zone",
+            w_f2,
+            "<=",
+            u_f,
+        ),
+        check(
+            "(4.30)-(4.34)",
+            "w̄_F2 above k2F |k6F|",
+            w_f2,
+            ">=",
+            kf_[1] * kf_[5].abs(),
+        ),
+        check(
+            "(4.7.4) w̄_F1 <= x1^d - w̄_P1",
+            "lower end of the gamma2 interval, mm",
+            x1d - w_p1,
+            ">=",
+            w_f1,
+        ),
+        check(
+            "(4.7.4) x1^d - w̄_P1 <= x1^P",
+            "lower end of the gamma2 interval, mm",
+            x1d - w_p1,
+            "<=",
+            x1p,
+        ),
+        check(
+            "(4.7.4) gamma2",
+            "the design's gamma2 within k_c (x1^d - w̄_P1) .. k_c x1^P, N",
+            d.gamma2_n,
+            ">=",
+            gamma2_interval_n.0,
+        ),
+        check(
+            "(4.35) gamma1",
+            "the design's gamma1 below k_c (x1^d - w̄_P1 + 2 w̄_F1), N",
+            d.gamma1_n,
+            "<=",
+            gamma1_interval_n.1,
+        ),
+    ];
+    Ok(SaturatedProof {
+        theta_p,
+        theta_f,
+        k_position: kp_,
+        k_force: kf_,
+        abc_position: (a_p, b_p, c_p),
+        c12: (c1, c2),
+        abc_force: (a_f, b_f, c_f),
+        c34: (c3, c4),
+        radicands: (rad_p, rad_f),
+        w_position_bar: (w_p1, w_p2),
+        w_force_bar: (w_f1, w_f2),
+        gamma2_interval_n,
+        gamma1_interval_n,
+        impact_velocity_mm_per_s: impact,
+        margin_max_mm: margin_max,
+        checks,
+    })
+}

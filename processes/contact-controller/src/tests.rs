@@ -1238,3 +1238,42 @@ fn detection_filter_off_is_the_bare_hysteresis() {
         .expect("step");
     assert_eq!(out.mode, Mode::Position, "the filter delays the switch");
 }
+
+#[test]
+fn saturated_proof_as_printed_has_c3_identically_zero() {
+    // Sec. 4.7.3 as printed: k2F k3F = k1F^2 and k4F = k1F - b_c make c3 vanish for every
+    // stiffness and force gain, so w̄_F1 (divided by |c3^2 - 2 c3 c4|) is unbounded; Remarks
+    // 4.7.2 / 4.7.4 (a second form of a_P, a_F) agree with the first where both are defined.
+    for kc in [5.0, 10.0, 50.0] {
+        let mut r = thesis_table_4_1(kc);
+        r.choices.saturated = true;
+        let d = design(&r).expect("design");
+        let p = crate::design::saturated_proof(&d).expect("proof");
+        let (k1f, k4f) = (p.k_force[0], p.k_force[3]);
+        assert!(p.c34.0.abs() <= 1e-9 * k1f * k4f, "kc {kc}: c3 {}", p.c34.0);
+        assert!(
+            !p.w_force_bar.0.is_finite() || p.w_force_bar.0 > 1e6,
+            "kc {kc}"
+        );
+        let named = |name: &str| {
+            p.checks
+                .iter()
+                .find(|c| c.constraint == name)
+                .expect(name)
+                .satisfied
+        };
+        assert!(!named("(4.30) c3 != 0"));
+        assert!(named("Remark 4.7.4"));
+        assert!(named("(4.7.1) b_P > 0") && named("(4.7.1) c_P > 0"));
+        assert_eq!(named("Remark 4.7.2"), p.radicands.0 >= 0.0, "kc {kc}");
+    }
+    // Without saturation levels there is nothing to evaluate.
+    let d = design(&thesis(10.0)).expect("design");
+    assert!(matches!(
+        crate::design::saturated_proof(&d),
+        Err(DesignError::InvalidInput {
+            field: "design.saturated",
+            ..
+        })
+    ));
+}

@@ -11,7 +11,9 @@
 use std::fmt::Write as _;
 
 use contact_controller::control::Switching;
-use contact_controller::design::{Design, DesignChoices, DesignRequest};
+use contact_controller::design::{
+    saturated_proof, Design, DesignChoices, DesignRequest, SaturatedProof,
+};
 use force_allocator::{Allocator, GraspMap, Method, ReducedProblem, Status};
 use grasp_planner::{Boundary, MoveCosts, MoveKind, PlanStatus, RegraspPlanner};
 
@@ -912,6 +914,114 @@ fn contact_runs(rows: &mut Vec<Row>, notes: &mut Vec<String>) {
     );
 }
 
+/// Sec. 4.7: the proof of Theorem 4.7.1 evaluated for the saturated design at k_c = 10 N/mm.
+fn section_4_7(rows: &mut Vec<Row>, notes: &mut Vec<String>) {
+    const T: &str = "Sec. 4.7";
+    let proof = {
+        let mut r = DesignRequest::new(10.0 * 1e3, BC_NS_PER_M, MASS_KG, FORCE_SETPOINT_N);
+        r.choices = thesis_choices();
+        r.choices.saturated = true;
+        run_design(&r, "")
+            .map_err(|e| e.to_string())
+            .and_then(|d| saturated_proof(&d).map_err(|e| e.to_string()))
+    };
+    let quantity = |name: &str, f: &dyn Fn(&SaturatedProof) -> f64| {
+        Row::new(
+            T,
+            format!("k_c = 10 N/mm, saturated: {name}"),
+            Thesis::Text("not printed".into()),
+            proof.clone().map(|p| Ours::Value(f(&p))),
+            Tolerance::Reported,
+        )
+    };
+    rows.push(quantity("theta_P", &|p| p.theta_p));
+    rows.push(quantity("theta_F", &|p| p.theta_f));
+    rows.push(quantity("radicand of a_P", &|p| p.radicands.0));
+    rows.push(quantity("a_P", &|p| p.abc_position.0));
+    rows.push(quantity("b_P", &|p| p.abc_position.1));
+    rows.push(quantity("c_P", &|p| p.abc_position.2));
+    // c3 vanishes identically (the note): its rounding residue, and w̄_F1 divided by it, are
+    // not numbers worth printing.
+    let c3_zero = proof
+        .as_ref()
+        .map(|p| p.c34.0.abs() <= 1e-9 * (p.k_force[0] * p.k_force[3]).abs())
+        .unwrap_or(false);
+    let text_or = |name: &str, text: &str, f: &dyn Fn(&SaturatedProof) -> f64| {
+        if c3_zero {
+            Row::new(
+                T,
+                format!("k_c = 10 N/mm, saturated: {name}"),
+                Thesis::Text("not printed".into()),
+                Ok(Ours::Text(text.into())),
+                Tolerance::Reported,
+            )
+        } else {
+            quantity(name, f)
+        }
+    };
+    rows.push(text_or("c3", "0 (to rounding)", &|p| p.c34.0));
+    rows.push(quantity("a_F", &|p| p.abc_force.0));
+    rows.push(quantity("b_F", &|p| p.abc_force.1));
+    rows.push(quantity("c_F", &|p| p.abc_force.2));
+    rows.push(quantity("w̄_P1, mm", &|p| p.w_position_bar.0));
+    rows.push(quantity("w̄_P2", &|p| p.w_position_bar.1));
+    rows.push(text_or(
+        "w̄_F1, mm",
+        "unbounded (divided by c3 = 0)",
+        &|p| p.w_force_bar.0,
+    ));
+    rows.push(quantity("w̄_F2", &|p| p.w_force_bar.1));
+    rows.push(quantity(
+        "gamma2 lower bound k_c (x1^d - w̄_P1), N",
+        &|p| p.gamma2_interval_n.0,
+    ));
+    rows.push(quantity("gamma2 upper bound k_c x1^P, N", &|p| {
+        p.gamma2_interval_n.1
+    }));
+    rows.push(text_or(
+        "(4.35) gamma1 upper bound, N",
+        "unbounded (w̄_F1 is)",
+        &|p| p.gamma1_interval_n.1,
+    ));
+    rows.push(quantity("x2*, mm/s", &|p| p.impact_velocity_mm_per_s));
+    rows.push(quantity("epsilon_max, mm", &|p| p.margin_max_mm));
+    if let Ok(p) = &proof {
+        for c in &p.checks {
+            rows.push(Row::new(
+                T,
+                format!(
+                    "k_c = 10 N/mm, saturated: {} {}",
+                    c.constraint, c.description
+                ),
+                Thesis::Text("holds".into()),
+                Ok(Ours::Text(format!(
+                    "{}: {} {} {}",
+                    if c.satisfied { "holds" } else { "fails" },
+                    num(c.value),
+                    c.relation,
+                    num(c.bound)
+                ))),
+                Tolerance::Reported,
+            ));
+        }
+    }
+    notes.push(
+        "Sec. 4.7: the proof of Theorem 4.7.1 evaluated as printed (`saturated_proof`), in the \
+         thesis's units per unit mass, for Table 4.1's choices at k_c = 10 N/mm with the \
+         default saturation levels (u_P = f_c^d, k = u_P / x2*, u_F = 2 f_c^d) and theta_P, \
+         theta_F at half their upper bounds. The thesis prints no number for these, so they are \
+         reported; a condition that fails says which of the thesis's inequalities the printed \
+         construction does not meet here. Two do not hold for any design: c3 of Remark 4.7.4 \
+         is identically 0 (k2F k3F = (k_c / b_c)^2 = k1F^2 and k4F = k1F - b_c make the \
+         radicand of a_F equal k1F^2 b_c^2 and c3 = -k1F (k4F - k1F + b_c) = 0), so w̄_F1 \
+         divides by zero and the interval (4.35) is unbounded; and here the radicand of a_P is \
+         negative, so a_P, w̄_P1 and everything built on them (the gamma2 interval, x2*, \
+         epsilon) are undefined (NaN). The saturated closed loop therefore still uses the \
+         unsaturated design's thresholds."
+            .into(),
+    );
+}
+
 /// Every row and note.
 pub fn report() -> Report {
     let mut rows = Vec::new();
@@ -920,6 +1030,7 @@ pub fn report() -> Report {
     table_2(&mut rows, &mut notes);
     table_4_1(&mut rows, &mut notes);
     contact_runs(&mut rows, &mut notes);
+    section_4_7(&mut rows, &mut notes);
     Report { rows, notes }
 }
 
