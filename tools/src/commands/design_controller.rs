@@ -6,7 +6,7 @@
 use std::path::PathBuf;
 
 use contact_controller::design::{
-    design, ConstraintCheck, Design, DesignChoices, DesignError, DesignRequest,
+    design, saturated_proof, ConstraintCheck, Design, DesignChoices, DesignError, DesignRequest,
 };
 use serde::Deserialize;
 use serde_json::{json, Value};
@@ -85,6 +85,34 @@ fn check_json(c: &ConstraintCheck) -> Value {
     })
 }
 
+/// Sec. 4.7's proof as printed, in the thesis's units per unit mass (lengths in mm, thresholds
+/// in N; null where undefined), or null for an unsaturated design.
+fn saturated_proof_json(d: &Design) -> Value {
+    let Ok(p) = saturated_proof(d) else {
+        return Value::Null;
+    };
+    json!({
+        "theta_p": p.theta_p,
+        "theta_f": p.theta_f,
+        "a_p": p.abc_position.0,
+        "b_p": p.abc_position.1,
+        "c_p": p.abc_position.2,
+        "a_f": p.abc_force.0,
+        "b_f": p.abc_force.1,
+        "c_f": p.abc_force.2,
+        "c3": p.c34.0,
+        "w_p1_bar_mm": p.w_position_bar.0,
+        "w_p2_bar": p.w_position_bar.1,
+        "w_f1_bar_mm": p.w_force_bar.0,
+        "w_f2_bar": p.w_force_bar.1,
+        "gamma2_interval_n": [p.gamma2_interval_n.0, p.gamma2_interval_n.1],
+        "gamma1_interval_n": [p.gamma1_interval_n.0, p.gamma1_interval_n.1],
+        "impact_velocity_mm_per_s": p.impact_velocity_mm_per_s,
+        "margin_max_mm": p.margin_max_mm,
+        "constraints": p.checks.iter().map(check_json).collect::<Vec<_>>(),
+    })
+}
+
 /// The JSON form of a design.
 pub fn design_json(d: &Design) -> Value {
     let (a, b, c) = d.abc;
@@ -121,6 +149,7 @@ pub fn design_json(d: &Design) -> Value {
         })),
         "constraints": d.checks.iter().map(check_json).collect::<Vec<_>>(),
         "all_satisfied": d.checks.iter().all(|c| c.satisfied),
+        "saturated_proof": saturated_proof_json(d),
     })
 }
 
@@ -149,6 +178,15 @@ mod tests {
         assert_eq!(v["all_satisfied"], true);
         assert!((v["x1f_m"].as_f64().expect("x1f") - 5e-4).abs() < 1e-15);
         assert!(v["constraints"].as_array().expect("checks").len() >= 12);
+        assert!(v["saturated_proof"].is_null());
+        let v = answer(
+            r#"{"kc_n_per_m": 1e4, "bc_ns_per_m": 300, "mass_kg": 1000, "force_setpoint_n": 5,
+                "design": {"saturated": true}}"#,
+        )
+        .expect("saturated design");
+        let proof = &v["saturated_proof"];
+        assert!(proof["b_p"].as_f64().expect("b_P") > 0.0, "{proof}");
+        assert!(proof["constraints"].as_array().expect("checks").len() >= 15);
     }
 
     #[test]
