@@ -816,12 +816,13 @@ fn contact_run(
 }
 
 /// Fig. 4.10 (k_c = 10) and Fig. 4.14 (5, 25, 50 N/mm): from x1^0 = -1 mm at rest.
-const FIGURE_RUNS: [(&str, f64, f64); 5] = [
+const FIGURE_RUNS: [(&str, f64, f64); 6] = [
     ("Fig. 4.10", 10.0, -1.0),
     ("Fig. 4.14", 5.0, -1.0),
     ("Fig. 4.14", 25.0, -1.0),
     ("Fig. 4.14", 50.0, -1.0),
     ("Sec. 4.6", 10.0, -15.0),
+    ("Sec. 4.6", 10.0, -100.0),
 ];
 
 /// Sec. 4.6.1's noise levels (force N and position mm alike).
@@ -867,6 +868,38 @@ fn contact_runs(rows: &mut Vec<Row>, notes: &mut Vec<String>) {
             Tolerance::Rel(1e-3),
         ));
     }
+    // The set K of Theorem 4.5.1 along the starts at rest: under the critically damped
+    // position controller the free-space speed on reaching the surface tends to
+    // sqrt(k_p / m) x1^d from far away and stays below it, so when that is below x2* every start
+    // at rest is in K.
+    let k_at_rest = thesis_design(10.0).map(|d| {
+        let limit = (d.kp_n_per_m / d.request.mass_kg).sqrt() * d.x1d_m * 1e3;
+        let x2_star = d.impact_velocity_max_m_per_s * 1e3;
+        (limit, x2_star)
+    });
+    rows.push(Row::new(
+        "Sec. 4.6",
+        "k_c = 10 N/mm: lowest start at rest in the set K, mm",
+        Thesis::Unusable(match &k_at_rest {
+            Ok((limit, x2_star)) => format!(
+                "-15 depends on k_d, which the thesis does not state; with k_d = 2 sqrt(k_p m) \
+                 the impact speed from any start at rest stays below sqrt(k_p / m) x1^d = {} \
+                 mm/s {} x2* = {} mm/s",
+                num(*limit),
+                if limit < x2_star { "<" } else { ">=" },
+                num(*x2_star)
+            ),
+            Err(e) => e.clone(),
+        }),
+        k_at_rest.map(|(limit, x2_star)| {
+            Ours::Text(if limit < x2_star {
+                "unbounded (every start at rest)".into()
+            } else {
+                "bounded".into()
+            })
+        }),
+        Tolerance::Reported,
+    ));
     for sigma in NOISE_SIGMAS {
         for filter in [true, false] {
             let o = contact_run(10.0, -1.0, sigma, filter, 10.0);
