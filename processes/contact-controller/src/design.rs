@@ -747,6 +747,13 @@ pub fn saturated_proof(d: &Design) -> Result<SaturatedProof, DesignError> {
         -kf * fd * k4f,
     ];
     let (a_f, b_f, c_f, c3, c4, rad_f) = saturated_lyapunov(kf_[0], kf_[1], kf_[2], kf_[3]);
+    // c3 is analytically 0 (k2F k3F = k1F^2, k4F = k1F - b_c); what is left is rounding, and
+    // w̄_F1, divided by it, is then infinite rather than a rounding-sized quotient.
+    let c3 = if c3.abs() <= 1e-9 * (kf_[0] * kf_[3]).abs() {
+        0.0
+    } else {
+        c3
+    };
 
     let dp1 = (c1 * c1 - 2.0 * c1 * c2).abs();
     let dp2 = (c2 * c2 - 2.0 * c1 * c2).abs();
