@@ -125,6 +125,14 @@ fn default_backoff() -> f64 {
 fn default_limit() -> u32 {
     3
 }
+/// Most restarts `restart_limit` may allow: far more than a run can use (with the backoff
+/// doubling, restart 64 of a 1 ms backoff already waits 5.8e8 years), and few enough that the
+/// restart count (a `u32`) can never overflow.
+pub const MAX_RESTART_LIMIT: u32 = 10_000;
+/// Shortest `heartbeat_timeout_s`: two heartbeat periods, so that a child is never killed as
+/// silent between two of its beats.
+pub const MIN_HEARTBEAT_TIMEOUT_S: f64 = 2.0 * ipc_types::HEARTBEAT_PERIOD.as_secs_f64();
+
 fn default_true() -> bool {
     true
 }
@@ -300,14 +308,27 @@ fn check_values(schema: &FileSchema, file: &str) -> Result<(), ConfigError> {
     ];
     for (key, value) in positive {
         if !(value.is_finite() && value > 0.0) {
-            return Err(err(key.into(), "expected a positive number of seconds"));
+            return Err(err(
+                key.into(),
+                &format!("expected a positive number of seconds, got {value}"),
+            ));
         }
+    }
+    if p.heartbeat_timeout_s < MIN_HEARTBEAT_TIMEOUT_S {
+        return Err(err(
+            "pipeline.heartbeat_timeout_s".into(),
+            &format!(
+                "expected at least {MIN_HEARTBEAT_TIMEOUT_S} s (two heartbeat periods: a \
+                 shorter silence is a healthy child between two beats), got {}",
+                p.heartbeat_timeout_s
+            ),
+        ));
     }
     if let Some(d) = p.duration_s {
         if !(d.is_finite() && d > 0.0) {
             return Err(err(
                 "pipeline.duration_s".into(),
-                "expected a positive number of seconds",
+                &format!("expected a positive number of seconds, got {d}"),
             ));
         }
     }
@@ -348,7 +369,19 @@ fn check_values(schema: &FileSchema, file: &str) -> Result<(), ConfigError> {
         if !(s.restart_backoff_s.is_finite() && s.restart_backoff_s >= 0.0) {
             return Err(err(
                 format!("processes.{name}.restart_backoff_s"),
-                "expected a non-negative number of seconds",
+                &format!(
+                    "expected a non-negative number of seconds, got {}",
+                    s.restart_backoff_s
+                ),
+            ));
+        }
+        if s.restart_limit > MAX_RESTART_LIMIT {
+            return Err(err(
+                format!("processes.{name}.restart_limit"),
+                &format!(
+                    "expected at most {MAX_RESTART_LIMIT} restarts, got {}",
+                    s.restart_limit
+                ),
             ));
         }
         if s.binary.is_empty() {
@@ -601,6 +634,57 @@ depends_on = ["b", "a"]
             .contains("pipeline.prefix"));
         let text = BASE.replace("prefix = \"t_\"", "prefix = \"t_\"\nduration_s = -1.0");
         assert!(parse(&text).unwrap_err().to_string().contains("duration_s"));
+    }
+
+    #[test]
+    fn every_number_is_bounded_and_named_from_the_top_of_the_file() {
+        let pipeline = |line: &str| BASE.replace("prefix = \"t_\"", &format!("prefix = \"t_\"\n{line}"));
+        let process = |line: &str| {
+            BASE.replace(
+                "[processes.a]\nbinary = \"true\"",
+                &format!("[processes.a]\nbinary = \"true\"\n{line}"),
+            )
+        };
+        let cases = [
+            (
+                pipeline("grace_period_s = 0.0"),
+                "test.toml: key `pipeline.grace_period_s`: expected a positive number of seconds, got 0",
+            ),
+            (
+                pipeline("startup_timeout_s = nan"),
+                "test.toml: key `pipeline.startup_timeout_s`: expected a positive number of seconds, got NaN",
+            ),
+            (
+                pipeline("heartbeat_timeout_s = inf"),
+                "test.toml: key `pipeline.heartbeat_timeout_s`: expected a positive number of seconds, got inf",
+            ),
+            (
+                pipeline("heartbeat_timeout_s = 0.15"),
+                "test.toml: key `pipeline.heartbeat_timeout_s`: expected at least 0.2 s (two heartbeat \
+                 periods: a shorter silence is a healthy child between two beats), got 0.15",
+            ),
+            (
+                pipeline("duration_s = -inf"),
+                "test.toml: key `pipeline.duration_s`: expected a positive number of seconds, got -inf",
+            ),
+            (
+                process("restart_backoff_s = -0.5"),
+                "test.toml: key `processes.a.restart_backoff_s`: expected a non-negative number of seconds, got -0.5",
+            ),
+            (
+                process("restart_limit = 10001"),
+                "test.toml: key `processes.a.restart_limit`: expected at most 10000 restarts, got 10001",
+            ),
+        ];
+        for (text, expected) in cases {
+            assert_eq!(parse(&text).unwrap_err().to_string(), expected);
+        }
+        // The bounds themselves are accepted.
+        parse(&pipeline("heartbeat_timeout_s = 0.2")).expect("two heartbeat periods");
+        parse(&process("restart_limit = 10000\nrestart_backoff_s = 0.0")).expect("the limit");
+        // A restart_limit past u32 is a type error naming the key, not a wrapped number.
+        let err = parse(&process("restart_limit = 4294967296")).unwrap_err().to_string();
+        assert!(err.contains("restart_limit"), "{err}");
     }
 
     #[test]
