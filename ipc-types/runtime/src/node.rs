@@ -66,8 +66,44 @@ impl core::fmt::Debug for Transport {
     }
 }
 
+/// Makes the prefix's global management segment owner-only (0600).
+///
+/// Every file iceoryx2 0.10 creates for a run is its owner's alone (0600) but one: the node
+/// counter every node of the prefix increments for its id,
+/// `/dev/shm/<prefix><40 hex>_node.<version>.global_mgmt`, is created world-writable on
+/// purpose (`enable_global_access`), so that any user's node can join the prefix. A run is one
+/// user's: its first node takes that away, so that another user can neither change the counter
+/// nor create a node under the prefix. Files of other prefixes (`<prefix>x_...`) are not
+/// matched; a file of another owner cannot be changed and is left as it is.
+fn restrict_global_management(prefix: &str) {
+    use std::os::unix::fs::PermissionsExt;
+    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let Some(rest) = name.to_str().and_then(|n| n.strip_prefix(prefix)) else {
+            continue;
+        };
+        let (hash, tail) = rest.split_at(rest.len().min(40));
+        let ours = hash.len() == 40
+            && hash.bytes().all(|b| b.is_ascii_hexdigit())
+            && tail.starts_with("_node.")
+            && tail.ends_with(".global_mgmt");
+        if ours {
+            let path = entry.path();
+            if let Err(err) =
+                std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600))
+            {
+                log::debug!("cannot make {} owner-only: {err}", path.display());
+            }
+        }
+    }
+}
+
 impl Transport {
-    /// Opens the transport of `process` under `prefix`.
+    /// Opens the transport of `process` under `prefix`; the prefix's node counter becomes
+    /// owner-only (see `restrict_global_management`).
     pub fn open(process: &str, prefix: &str) -> Result<Self, TransportError> {
         let config = config_for_prefix(prefix)?;
         let node_err = |reason: String| TransportError::Node {
@@ -81,6 +117,7 @@ impl Transport {
             .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
             .create::<Ipc>()
             .map_err(|err| node_err(format!("{err:?}")))?;
+        restrict_global_management(prefix);
         Ok(Self {
             node,
             process: process.to_string(),
