@@ -42,6 +42,10 @@ use contact_controller::{
 /// The process name: its node name and its heartbeat service `health/contact-controller`.
 pub const PROCESS_NAME: &str = "contact-controller";
 
+/// Most `stale_limit_periods`: a watchdog that waits longer than this many control periods
+/// (1 s at 1 kHz) for a plant state no longer protects the hand.
+pub const MAX_STALE_LIMIT_PERIODS: u32 = 1000;
+
 /// The settings of the process (`[processes.contact-controller.settings]`); every key is
 /// optional. The contact the gains are designed for, the fingers, the force sensor's noise and
 /// the control period are `[hand]`'s: the plant's own.
@@ -116,19 +120,38 @@ impl ControllerSettings {
                 format!("{} must be at most {MAX_FINGERS}", hand.fingers),
             );
         }
-        if self.stale_limit_periods == 0 {
-            return err("stale_limit_periods", "must be at least 1".into());
+        if !(1..=MAX_STALE_LIMIT_PERIODS).contains(&self.stale_limit_periods) {
+            return err(
+                "stale_limit_periods",
+                format!(
+                    "must be in 1..={MAX_STALE_LIMIT_PERIODS}, got {}",
+                    self.stale_limit_periods
+                ),
+            );
         }
         let task = &self.task;
         for (key, v) in [
-            ("task.open_position_m", task.open_position_m),
             ("task.hold_s", task.hold_s),
             ("task.unload_s", task.unload_s),
-            ("task.force_rate_n_per_s", task.force_rate_n_per_s),
         ] {
-            if !v.is_finite() || (key != "task.open_position_m" && v < 0.0) {
-                return err(key, format!("{v} must be finite (and >= 0 for a time)"));
+            if !(v.is_finite() && v >= 0.0) {
+                return err(key, format!("must be finite and >= 0, got {v}"));
             }
+        }
+        if !task.open_position_m.is_finite() {
+            return err(
+                "task.open_position_m",
+                format!("must be finite, got {}", task.open_position_m),
+            );
+        }
+        if !(task.force_rate_n_per_s.is_finite() && task.force_rate_n_per_s > 0.0) {
+            return err(
+                "task.force_rate_n_per_s",
+                format!(
+                    "must be finite and > 0 (held set-points would never follow), got {}",
+                    task.force_rate_n_per_s
+                ),
+            );
         }
         let d = design(&self.design_request(hand)).map_err(|e| match e {
             DesignError::InvalidInput { field, reason } => {

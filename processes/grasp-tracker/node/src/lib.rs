@@ -20,8 +20,8 @@ use ipc_types::{
     HEARTBEAT_PERIOD, MAX_CONTACTS,
 };
 
-use grasp_tracker::homography::HomographySettings;
-use grasp_tracker::rrp::RrpSettings;
+use grasp_tracker::homography::{HomographyError, HomographySettings};
+use grasp_tracker::rrp::{RrpError, RrpSettings};
 use grasp_tracker::{
     AnalysisSettings, Grasp, GraspKind, GraspTracker, Method, Point, Status, TrackError,
     TrackOutput, TrackerSettings,
@@ -91,9 +91,29 @@ impl TrackerNodeSettings {
                 ),
             ));
         }
-        self.tracker(model)
-            .validate()
-            .map_err(|e| InvalidSetting::new("tracker", e.to_string()))
+        // Each part names its own key (`homography.samples`), from the top of the file.
+        self.homography.validate().map_err(|e| match e {
+            HomographyError::InvalidSettings { name, reason } => {
+                InvalidSetting::new(format!("homography.{name}"), reason)
+            }
+            other => InvalidSetting::new("homography", other.to_string()),
+        })?;
+        self.rrp.validate().map_err(|e| match e {
+            RrpError::InvalidSettings { field, reason } => {
+                InvalidSetting::new(format!("rrp.{field}"), reason)
+            }
+            other => InvalidSetting::new("rrp", other.to_string()),
+        })?;
+        self.tracker(model).validate().map_err(|e| match e {
+            // The library says `key: why`, its keys relative to the tracker's settings.
+            TrackError::Settings(text) => match text.split_once(": ") {
+                Some(("fingers", why)) => InvalidSetting::new("hand.fingers", why),
+                Some(("mu", why)) => InvalidSetting::new("world.object.friction_coefficient", why),
+                Some((key, why)) => InvalidSetting::new(key, why),
+                None => InvalidSetting::new("(settings)", text),
+            },
+            other => InvalidSetting::new("(settings)", other.to_string()),
+        })
     }
 }
 
