@@ -180,5 +180,8 @@ fn the_cases_reach_accepted_messages() {
         accepted[1] += usize::from(message::<ForceSetpoint>(&w, true).validate().is_ok());
         accepted[2] += usize::from(message::<Health>(&w, true).validate().is_ok());
     }
-    assert!(accepted.iter().all(|&n| n > 0), "accepted per type: {accepted:?}");
+    assert!(
+        accepted.iter().all(|&n| n > 0),
+        "accepted per type: {accepted:?}"
+    );
 }

@@ -150,8 +150,14 @@ fn any_value() -> impl Strategy<Value = Value> {
         (-4i64..2000).prop_map(Value::Integer),
         any::<f64>().prop_map(Value::Float),
         (-3.0f64..3.0).prop_map(Value::Float),
-        prop::sample::select(vec![f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -0.0])
-            .prop_map(Value::Float),
+        prop::sample::select(vec![
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            1e300,
+            -0.0
+        ])
+        .prop_map(Value::Float),
         any::<bool>().prop_map(Value::Boolean),
         prop::collection::vec(any::<char>(), 0..8)
             .prop_map(|c| Value::String(c.into_iter().collect())),
@@ -175,12 +181,24 @@ fn shipped_configs() -> Vec<(String, Table)> {
         .filter(|p| p.extension().is_some_and(|e| e == "toml"))
         .map(|p| {
             let text = std::fs::read_to_string(&p).expect("readable config");
-            let name = p.file_name().expect("file name").to_string_lossy().into_owned();
-            (name, text.parse::<Table>().expect("a shipped config parses"))
+            let name = p
+                .file_name()
+                .expect("file name")
+                .to_string_lossy()
+                .into_owned();
+            (
+                name,
+                text.parse::<Table>().expect("a shipped config parses"),
+            )
         })
         .collect();
     configs.sort_by(|a, b| a.0.cmp(&b.0));
-    assert!(configs.len() >= 4, "only {} configs in {}", configs.len(), dir.display());
+    assert!(
+        configs.len() >= 4,
+        "only {} configs in {}",
+        configs.len(),
+        dir.display()
+    );
     configs
 }
 
@@ -208,7 +226,8 @@ fn check_process(binary: &str, process: &str, file: &Path) -> Result<bool, Strin
             Ok((settings, model)) => {
                 // A node refusing what its check accepted is a bug too, but not a panic:
                 // it is reported as a failure of the case.
-                build(settings, &model).map_err(|e| format!("accepted, then the node refused: {e}"))?;
+                build(settings, &model)
+                    .map_err(|e| format!("accepted, then the node refused: {e}"))?;
                 Ok(true)
             }
             Err(err) => {
@@ -232,43 +251,71 @@ fn check_process(binary: &str, process: &str, file: &Path) -> Result<bool, Strin
             process,
             file,
             |c: &contour_extraction::ExtractorConfig, _| c.validate(),
-            |c, _| contour_extraction_node::ExtractorNode::new(&c).map(drop).map_err(|e| s(&e)),
+            |c, _| {
+                contour_extraction_node::ExtractorNode::new(&c)
+                    .map(drop)
+                    .map_err(|e| s(&e))
+            },
         ),
         "grasp-planner" => load(
             process,
             file,
             |p: &grasp_planner_node::PlannerSettings, _| p.validate(),
-            |p, m| grasp_planner_node::PlannerNode::new(p, &m.world).map(drop).map_err(|e| s(&e)),
+            |p, m| {
+                grasp_planner_node::PlannerNode::new(p, &m.world)
+                    .map(drop)
+                    .map_err(|e| s(&e))
+            },
         ),
         "grasp-tracker" => load(
             process,
             file,
             |t: &grasp_tracker_node::TrackerNodeSettings, m| t.validate(m),
-            |t, m| grasp_tracker_node::TrackerNode::new(t, m).map(drop).map_err(|e| s(&e)),
+            |t, m| {
+                grasp_tracker_node::TrackerNode::new(t, m)
+                    .map(drop)
+                    .map_err(|e| s(&e))
+            },
         ),
         "force-allocator" => load(
             process,
             file,
             |a: &force_allocator_node::AllocatorSettings, _| a.validate(),
-            |a, m| force_allocator_node::AllocatorNode::new(a, &m.world).map(drop).map_err(|e| s(&e)),
+            |a, m| {
+                force_allocator_node::AllocatorNode::new(a, &m.world)
+                    .map(drop)
+                    .map_err(|e| s(&e))
+            },
         ),
         "plant-simulator" => load(
             process,
             file,
             |p: &plant_simulator_node::PlantSettings, m| p.validate(m),
-            |p, m| plant_simulator_node::PlantNode::new(&p, m).map(drop).map_err(|e| s(&e)),
+            |p, m| {
+                plant_simulator_node::PlantNode::new(&p, m)
+                    .map(drop)
+                    .map_err(|e| s(&e))
+            },
         ),
         "camera-ingest" => load(
             process,
             file,
             |c: &camera_ingest_node::CameraSettings, m| c.validate(&m.world),
-            |c, m| camera_ingest_node::Source::new(&c, &m.world).map(drop).map_err(|e| s(&e)),
+            |c, m| {
+                camera_ingest_node::Source::new(&c, &m.world)
+                    .map(drop)
+                    .map_err(|e| s(&e))
+            },
         ),
         "contact-controller" => load(
             process,
             file,
             |c: &contact_controller_node::ControllerSettings, m| c.validate(&m.hand),
-            |c, m| contact_controller_node::ControllerNode::new(c, &m.hand).map(drop).map_err(|e| s(&e)),
+            |c, m| {
+                contact_controller_node::ControllerNode::new(c, &m.hand)
+                    .map(drop)
+                    .map_err(|e| s(&e))
+            },
         ),
         "plant-bridge" => load(
             process,
@@ -280,9 +327,15 @@ fn check_process(binary: &str, process: &str, file: &Path) -> Result<bool, Strin
             process,
             file,
             |f: &fake_hand::FakeHandSettings, m| f.validate(m),
-            |f, m| fake_hand::FakeHand::new(&f, m, 1).map(drop).map_err(|e| s(&e)),
+            |f, m| {
+                fake_hand::FakeHand::new(&f, m, 1)
+                    .map(drop)
+                    .map_err(|e| s(&e))
+            },
         ),
-        other => Err(format!("no loader for the binary {other:?}: add it to this test")),
+        other => Err(format!(
+            "no loader for the binary {other:?}: add it to this test"
+        )),
     }
 }
 
@@ -380,7 +433,9 @@ impl Fuzz {
             };
             let file = self.scratch.join(format!("{name}.settings.toml"));
             std::fs::write(&file, child_text).expect("scratch settings file");
-            timed(name, &mut || no_panic(|| check_process(binary, name, &file).map(drop))?);
+            timed(name, &mut || {
+                no_panic(|| check_process(binary, name, &file).map(drop))?
+            });
         }
         failures
     }

@@ -85,16 +85,22 @@ fn a_runs_resources_are_its_owners_alone() {
             readable.push(format!("{} {mode:o}", file.display()));
         }
     }
-    assert!(readable.is_empty(), "resources others can use: {readable:?}");
+    assert!(
+        readable.is_empty(),
+        "resources others can use: {readable:?}"
+    );
 
     if second_user_available() {
         let shm: Vec<_> = files.iter().filter(|f| f.starts_with("/dev/shm")).collect();
         for file in &shm {
             let path = file.to_string_lossy();
-            let read = as_nobody(Path::new("sh"), &["-c", "exec cat \"$0\" > /dev/null", &path])
-                .stderr(Stdio::null())
-                .status()
-                .expect("setpriv");
+            let read = as_nobody(
+                Path::new("sh"),
+                &["-c", "exec cat \"$0\" > /dev/null", &path],
+            )
+            .stderr(Stdio::null())
+            .status()
+            .expect("setpriv");
             assert!(!read.success(), "nobody read {path}");
             let write = as_nobody(Path::new("sh"), &["-c", "exec printf x >> \"$0\"", &path])
                 .stderr(Stdio::null())
@@ -106,7 +112,11 @@ fn a_runs_resources_are_its_owners_alone() {
         // test/sequence and would run until stopped. It can be executed (its `--check` passes) ...
         let sink = binary("test-sink");
         let check = as_nobody(&sink, &["--check"]);
-        assert_eq!(exit_within(check, Duration::from_secs(20)), Some(0), "nobody runs test-sink --check");
+        assert_eq!(
+            exit_within(check, Duration::from_secs(20)),
+            Some(0),
+            "nobody runs test-sink --check"
+        );
         // ... but under the run's prefix it fails at once.
         let mut join = as_nobody(&sink, &[]);
         join.env("DEXPIPE_PREFIX", &prefix);
@@ -123,13 +133,13 @@ fn a_runs_resources_are_its_owners_alone() {
             }
         }
         // The owner's run is intact: its subscriber still receives.
-        states.publish(None, |_| {}).expect("publish after the attempt");
+        states
+            .publish(None, |_| {})
+            .expect("publish after the attempt");
         let received = std::iter::from_fn(|| _subscriber.receive()).count();
         assert_eq!(received, 2, "the owner's subscriber");
     } else {
-        eprintln!(
-            "no second user here (not root, or no setpriv): only the modes were checked"
-        );
+        eprintln!("no second user here (not root, or no setpriv): only the modes were checked");
     }
     drop(states);
     drop(_subscriber);

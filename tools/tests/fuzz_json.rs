@@ -89,7 +89,11 @@ fn value_paths(value: &Value) -> Vec<Vec<String>> {
     fn walk(value: &Value, path: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
         let children: Vec<(String, &Value)> = match value {
             Value::Object(o) => o.iter().map(|(k, v)| (k.clone(), v)).collect(),
-            Value::Array(a) => a.iter().enumerate().map(|(i, v)| (i.to_string(), v)).collect(),
+            Value::Array(a) => a
+                .iter()
+                .enumerate()
+                .map(|(i, v)| (i.to_string(), v))
+                .collect(),
             _ => Vec::new(),
         };
         for (step, child) in children {
@@ -156,7 +160,8 @@ fn any_json() -> impl Strategy<Value = Value> {
         any::<i64>().prop_map(|i| json!(i)),
         (-2.0f64..2.0).prop_map(|f| json!(f)),
         any::<f64>().prop_map(|f| json!(f)),
-        prop::collection::vec(any::<char>(), 0..8).prop_map(|c| json!(c.into_iter().collect::<String>())),
+        prop::collection::vec(any::<char>(), 0..8)
+            .prop_map(|c| json!(c.into_iter().collect::<String>())),
     ];
     leaf.prop_recursive(3, 24, 4, |inner| {
         prop_oneof![
@@ -197,25 +202,40 @@ fn every_value_of_every_problem_on_adversarial_values() {
     let mut failures = Vec::new();
     let mut cases = 0;
     for (name, run, problem) in commands() {
-        assert_eq!(no_panic(run, &file, &problem), Ok(true), "{name}: the base problem is answered");
+        assert_eq!(
+            no_panic(run, &file, &problem),
+            Ok(true),
+            "{name}: the base problem is answered"
+        );
         for path in value_paths(&problem) {
             for value in adversarial_values() {
                 cases += 1;
-                if let Err(panic) = no_panic(run, &file, &replaced(&problem, &path, value.clone())) {
-                    failures.push(format!("{name}: {} = {value:.40}: panicked: {panic}", path.join(".")));
+                if let Err(panic) = no_panic(run, &file, &replaced(&problem, &path, value.clone()))
+                {
+                    failures.push(format!(
+                        "{name}: {} = {value:.40}: panicked: {panic}",
+                        path.join(".")
+                    ));
                 }
             }
         }
         for value in adversarial_values() {
             cases += 1;
             if let Err(panic) = no_panic(run, &file, &value) {
-                failures.push(format!("{name}: the problem {value:.40}: panicked: {panic}"));
+                failures.push(format!(
+                    "{name}: the problem {value:.40}: panicked: {panic}"
+                ));
             }
         }
     }
     let _ = std::fs::remove_file(&file);
     assert!(cases > 500, "only {cases} cases");
-    assert!(failures.is_empty(), "{} panics:\n{}", failures.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} panics:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
 }
 
 proptest! {

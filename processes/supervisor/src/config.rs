@@ -638,7 +638,8 @@ depends_on = ["b", "a"]
 
     #[test]
     fn every_number_is_bounded_and_named_from_the_top_of_the_file() {
-        let pipeline = |line: &str| BASE.replace("prefix = \"t_\"", &format!("prefix = \"t_\"\n{line}"));
+        let pipeline =
+            |line: &str| BASE.replace("prefix = \"t_\"", &format!("prefix = \"t_\"\n{line}"));
         let process = |line: &str| {
             BASE.replace(
                 "[processes.a]\nbinary = \"true\"",
@@ -683,7 +684,9 @@ depends_on = ["b", "a"]
         parse(&pipeline("heartbeat_timeout_s = 0.2")).expect("two heartbeat periods");
         parse(&process("restart_limit = 10000\nrestart_backoff_s = 0.0")).expect("the limit");
         // A restart_limit past u32 is a type error naming the key, not a wrapped number.
-        let err = parse(&process("restart_limit = 4294967296")).unwrap_err().to_string();
+        let err = parse(&process("restart_limit = 4294967296"))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("restart_limit"), "{err}");
     }
 

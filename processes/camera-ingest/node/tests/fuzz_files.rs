@@ -58,10 +58,8 @@ struct Dir(PathBuf);
 
 impl Dir {
     fn new(case: u64) -> Self {
-        let dir = std::env::temp_dir().join(format!(
-            "dexpipe_fuzz_files_{}_{case}",
-            std::process::id()
-        ));
+        let dir =
+            std::env::temp_dir().join(format!("dexpipe_fuzz_files_{}_{case}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).expect("scratch directory");
         Dir(dir)
