@@ -164,6 +164,8 @@ impl Run {
             std::thread::sleep(Duration::from_millis(20));
         };
         let left = admin::resource_files(&self.prefix);
+        // The logs and the recording are kept only when the run could not be stopped.
+        let _ = std::fs::remove_dir_all(&self.scratch);
         Ok((code, left))
     }
 
