@@ -542,6 +542,15 @@ fn drops(h: &Health) -> u64 {
     h.invalid_in + h.missed_in
 }
 
+/// One process at one time of a soak.
+struct Sample {
+    t_s: f64,
+    pid: u32,
+    rss_kib: u64,
+    drops: u64,
+    overruns: u64,
+}
+
 fn soak(seconds: f64, warm_up_s: f64, every_s: f64) -> anyhow::Result<bool> {
     let run = Run::start("soak", seconds + 60.0, |_| {})?;
     let transport = Transport::open("dexpipe-measure", &run.prefix)?;
@@ -552,8 +561,7 @@ fn soak(seconds: f64, warm_up_s: f64, every_s: f64) -> anyhow::Result<bool> {
     let start = Instant::now();
     let every = secs(every_s)?;
     let mut next = start;
-    // Per process: (t_s, pid, rss KiB, drops, overruns) per sample.
-    let mut samples: BTreeMap<String, Vec<(f64, u32, u64, u64, u64)>> = BTreeMap::new();
+    let mut samples: BTreeMap<String, Vec<Sample>> = BTreeMap::new();
     let mut stamps = Stamps::new();
     while start.elapsed() < secs(seconds)? {
         streams.pump(&waiter, Duration::from_millis(100), &mut stamps, &mut beats)?;
@@ -563,13 +571,13 @@ fn soak(seconds: f64, warm_up_s: f64, every_s: f64) -> anyhow::Result<bool> {
             let t = start.elapsed().as_secs_f64();
             for (name, h) in &beats {
                 if let Some(rss) = rss_kib(h.pid) {
-                    samples.entry(name.clone()).or_default().push((
-                        t,
-                        h.pid,
-                        rss,
-                        drops(h),
-                        h.cycle_overruns,
-                    ));
+                    samples.entry(name.clone()).or_default().push(Sample {
+                        t_s: t,
+                        pid: h.pid,
+                        rss_kib: rss,
+                        drops: drops(h),
+                        overruns: h.cycle_overruns,
+                    });
                 }
             }
         }
@@ -586,18 +594,18 @@ fn soak(seconds: f64, warm_up_s: f64, every_s: f64) -> anyhow::Result<bool> {
             println!("| {name} | - | - | - | - | - | - | no heartbeat |");
             continue;
         };
-        let Some(warm) = v.iter().find(|s| s.0 >= warm_up_s).or(v.first()) else {
+        let Some(warm) = v.iter().find(|s| s.t_s >= warm_up_s).or(v.first()) else {
             continue;
         };
         let Some(last) = v.last() else { continue };
-        let growth = (last.2 as f64 - warm.2 as f64) / warm.2 as f64 * 100.0;
-        let pids: std::collections::BTreeSet<u32> = v.iter().map(|s| s.1).collect();
+        let growth = (last.rss_kib as f64 - warm.rss_kib as f64) / warm.rss_kib as f64 * 100.0;
+        let pids: std::collections::BTreeSet<u32> = v.iter().map(|s| s.pid).collect();
         let restarts = pids.len() - 1;
-        let good = growth < 5.0 && last.3 == warm.3 && restarts == 0;
+        let good = growth < 5.0 && last.drops == warm.drops && restarts == 0;
         ok &= good;
         println!(
             "| {name} | {} | {} | {growth:+.1} % | {} | {} | {} | {restarts} |",
-            warm.2, last.2, warm.3, last.3, last.4
+            warm.rss_kib, last.rss_kib, warm.drops, last.drops, last.overruns
         );
     }
     drop(_attached);
