@@ -175,10 +175,18 @@ impl Run {
 }
 
 impl Drop for Run {
+    /// A run left on an error: stopped like `stop` (SIGKILL after 30 s), then the prefix's
+    /// stale resources removed, so that an aborted measurement leaves nothing in /dev/shm.
     fn drop(&mut self) {
         if let Ok(None) = self.child.try_wait() {
+            dexpipe_tests::send_signal(self.child.id(), libc::SIGTERM);
+            let deadline = Instant::now() + Duration::from_secs(30);
+            while matches!(self.child.try_wait(), Ok(None)) && Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(20));
+            }
             let _ = self.child.kill();
             let _ = self.child.wait();
+            let _ = admin::remove_stale_resources(&self.prefix);
         }
     }
 }
