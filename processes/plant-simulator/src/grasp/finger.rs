@@ -25,8 +25,14 @@ use super::polygon::AxisHint;
 use super::pose::{cross, dot, finite, norm, sub, Pose2, Rot2, Vec2};
 use crate::contact::{ContactKind, ContactModel};
 
-/// How far a planned contact point may lie from the boundary, m.
+/// How far a given contact point may lie from the boundary, m.
 pub const BOUNDARY_TOLERANCE_M: f64 = 1e-3;
+
+/// How far a commanded pre-shape's point may lie from the boundary, m: the point comes from a
+/// contact planned on a vision-made contour, which is off the true boundary by the contour's
+/// error (more than a millimetre while the camera is still far), and the finger closes along
+/// the axis until it touches wherever the axis meets the boundary.
+pub const PRESHAPE_TOLERANCE_M: f64 = 5e-3;
 
 /// How far a given normal or direction may be from unit length.
 pub const UNIT_TOLERANCE: f64 = 1e-6;
@@ -78,16 +84,22 @@ impl FingerParams {
 /// Where a finger is to close, in the object frame (from the planned contact).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PreShape {
-    /// A point on or near the boundary (within [`BOUNDARY_TOLERANCE_M`]), object frame, m.
+    /// A point on or near the boundary (within [`PRESHAPE_TOLERANCE_M`] for a command,
+    /// [`BOUNDARY_TOLERANCE_M`] for a given contact), object frame, m.
     pub point_m: Vec2,
     /// The closing direction, a unit vector into the object, object frame.
     pub inward_direction: Vec2,
 }
 
 impl PreShape {
-    /// Checks the point is within [`BOUNDARY_TOLERANCE_M`] of `object`'s boundary and the
-    /// direction is a unit vector pointing into the object there; `index` names the contact.
-    pub(crate) fn validate(&self, object: &RigidObject, index: usize) -> Result<(), GraspError> {
+    /// Checks the point is within `tolerance_m` of `object`'s boundary and the direction is a
+    /// unit vector pointing into the object there; `index` names the contact.
+    pub(crate) fn validate(
+        &self,
+        object: &RigidObject,
+        index: usize,
+        tolerance_m: f64,
+    ) -> Result<(), GraspError> {
         if !(finite(self.point_m) && finite(self.inward_direction)) {
             return Err(invalid(
                 format!("contacts[{index}]"),
@@ -103,11 +115,11 @@ impl PreShape {
         }
         let p = object.object_to_centroid_frame(self.point_m);
         let b = object.polygon.closest_boundary_point(p);
-        if b.distance_m > BOUNDARY_TOLERANCE_M {
+        if b.distance_m > tolerance_m {
             return Err(GraspError::PointOffBoundary {
                 contact: index,
                 distance_m: b.distance_m,
-                limit_m: BOUNDARY_TOLERANCE_M,
+                limit_m: tolerance_m,
             });
         }
         if dot(self.inward_direction, object.polygon.inward_normal(b.edge)) <= 0.0 {

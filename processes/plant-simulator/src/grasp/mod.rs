@@ -35,7 +35,8 @@ pub mod wrench;
 pub use body::ObjectSpec;
 pub use error::GraspError;
 pub use finger::{
-    ClosingAxis, FingerParams, PreShape, PreShapeMotion, BOUNDARY_TOLERANCE_M, UNIT_TOLERANCE,
+    ClosingAxis, FingerParams, PreShape, PreShapeMotion, BOUNDARY_TOLERANCE_M,
+    PRESHAPE_TOLERANCE_M, UNIT_TOLERANCE,
 };
 pub use friction::TangentialModel;
 pub use mass::{polygon_mass_properties, MassProperties};

@@ -404,7 +404,7 @@ impl GraspPlant {
     }
 
     /// Checks that `preshape` is one `finger` could be sent to (or slid to): within
-    /// [`super::finger::BOUNDARY_TOLERANCE_M`] of the boundary, its direction a unit vector
+    /// [`super::finger::PRESHAPE_TOLERANCE_M`] of the boundary, its direction a unit vector
     /// into the object there.
     pub fn check_preshape(&self, finger: usize, preshape: &PreShape) -> Result<(), GraspError> {
         if finger >= self.fingers.len() {
@@ -412,7 +412,7 @@ impl GraspPlant {
                 reason: "no such finger",
             });
         }
-        preshape.validate(&self.object, finger)
+        preshape.validate(&self.object, finger, super::finger::PRESHAPE_TOLERANCE_M)
     }
 
     /// Sends `finger` to `preshape` (object frame, mapped to the world at the object's pose

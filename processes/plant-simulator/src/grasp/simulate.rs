@@ -127,7 +127,7 @@ pub fn grasp_plant(scenario: &GraspScenario) -> Result<GraspPlant, GraspError> {
             point_m: c.point_m,
             inward_direction: c.inward_normal,
         };
-        preshape.validate(&object, i)?;
+        preshape.validate(&object, i, super::finger::BOUNDARY_TOLERANCE_M)?;
         let axis = ClosingAxis::from_preshape(&world_from_object, &preshape);
         let entry = object
             .polygon

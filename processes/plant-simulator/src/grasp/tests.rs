@@ -353,6 +353,13 @@ fn a_finger_reaches_its_preshape_then_closes_onto_the_planned_point() {
         plant.preshape(0, &off),
         Err(GraspError::PointOffBoundary { .. })
     ));
+    // One 3 mm off (a contact planned on a vision-made contour) is taken: the finger closes
+    // along its axis until it touches.
+    let near = PreShape {
+        point_m: [-0.023, 0.0],
+        inward_direction: [1.0, 0.0],
+    };
+    assert!(plant.check_preshape(0, &near).is_ok());
 }
 
 #[test]
