@@ -1,5 +1,5 @@
-//! `dexpipe-recording`: what can be done with a recording besides looking at it (`replay`);
-//! `dexpipe replay` runs it, so that only this crate links rerun.
+//! `dexpipe-recording`: what can be done with a recording besides looking at it (`replay`,
+//! `summary`); `dexpipe replay` runs it, so that only this crate links rerun.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -8,8 +8,9 @@ use clap::{Parser, Subcommand};
 
 use crate::recording::Recording;
 use crate::replay::{replay_into, ReplayError, ReplayOptions};
+use crate::summary::summarise;
 
-/// Replay a dexpipe recording into a running pipeline.
+/// Replay a dexpipe recording into a running pipeline, or summarise it.
 #[derive(Parser)]
 #[command(name = "dexpipe-recording", version, about, long_about = None)]
 struct Cli {
@@ -23,6 +24,13 @@ enum Command {
     /// timing (scaled by --speed). Exits 2 on a file that is not a recording of this schema
     /// version, or a truncated one.
     Replay(ReplayArgs),
+    /// Print what a run did as JSON, read from its recording alone: task phases with their
+    /// times, the plant's verdict, regrasp steps completed, restarts and drop counters per
+    /// process, message counts and rates per stream.
+    Summary {
+        /// The recording (.rrd) written by the tap.
+        recording: PathBuf,
+    },
 }
 
 /// The arguments of `replay` (also `dexpipe replay`'s).
@@ -52,6 +60,16 @@ struct ReplayArgs {
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
+        Command::Summary { recording } => match Recording::read(&recording) {
+            Ok(recording) => match serde_json::to_string_pretty(&summarise(&recording)) {
+                Ok(json) => {
+                    println!("{json}");
+                    ExitCode::SUCCESS
+                }
+                Err(err) => fail(&err, 1),
+            },
+            Err(err) => fail(&err, 2),
+        },
         Command::Replay(args) => {
             let recording = match Recording::read(&args.recording) {
                 Ok(recording) => recording,

@@ -1,5 +1,8 @@
 //! rerun-tap: subscribes to every dexpipe stream and logs it to rerun, as an `.rrd` recording
-//! or to a live viewer. The only crate that depends on the rerun SDK.
+//! or to a live viewer, each message's exact bytes beside what the viewer shows ([`raw`]); and
+//! reads a recording back ([`recording`]) to replay it into a pipeline ([`replay`]) or
+//! summarise the run ([`summary`]), the `dexpipe-recording` binary ([`cli`]). The only crate
+//! that depends on the rerun SDK.
 //!
 //! Every message is logged at its own time: the `stamp` timeline holds the message's
 //! `header.stamp_ns` (`CLOCK_MONOTONIC`, so streams of all processes line up) and the `seq`
@@ -30,6 +33,7 @@ pub mod cli;
 pub mod raw;
 pub mod recording;
 pub mod replay;
+pub mod summary;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;

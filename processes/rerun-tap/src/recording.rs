@@ -118,11 +118,11 @@ impl Recording {
         if read < file_len {
             return Err(RecordingError::Truncated {
                 path: path.to_path_buf(),
-                reason: format!("{} of its {file_len} bytes form whole messages", read),
+                reason: format!("{read} of its {file_len} bytes form whole messages"),
             });
         }
         // A recording closed properly ends with a footer (its manifest).
-        if messages.rrd_manifests().map_or(true, |m| m.is_empty()) {
+        if !messages.rrd_manifests().is_ok_and(|m| !m.is_empty()) {
             return Err(RecordingError::Truncated {
                 path: path.to_path_buf(),
                 reason: "no end-of-stream footer".into(),
