@@ -110,6 +110,18 @@ fn a_file_that_is_not_a_recording_is_refused() {
     let (code, stderr) = replay(&path, &dexpipe_tests::unique_prefix("replay_not_rrd"));
     assert_eq!(code, 2, "{stderr}");
     assert!(stderr.contains("not a rerun recording"), "{stderr}");
+    // `dexpipe replay` runs this binary and exits with its code.
+    let (code, _, stderr) = dexpipe_tests::run_to_end(
+        &dexpipe_tests::binary("dexpipe"),
+        &[
+            "replay",
+            path.to_str().expect("path"),
+            "--prefix",
+            &dexpipe_tests::unique_prefix("replay_not_rrd"),
+        ],
+    );
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("not a rerun recording"), "{stderr}");
 }
 
 #[test]
