@@ -40,6 +40,8 @@ depends_on = ["plant-simulator"]
 [processes.contact-controller.settings]
 force_setpoint_n = {FORCE_SETPOINT_N}
 stale_limit_periods = 3
+# The thesis's force regulation against a fixed surface: no grip stiffness on top.
+grip = {{ stiffness_n_per_m = 0.0, damping_ns_per_m = 0.0 }}
 "#,
         tap_dep = if with_tap {
             "depends_on = [\"rerun-tap\"]"
