@@ -470,6 +470,14 @@ fn latency(seconds: f64) -> anyhow::Result<bool> {
     // Each frame's publication, by its stamp; each contour's, by its frame's.
     let frame_at: std::collections::BTreeSet<u64> = frames.iter().map(|&(s, _)| s).collect();
     let contour_at: BTreeMap<u64, u64> = contours.iter().map(|&(s, o)| (o, s)).collect();
+    // Publication minus origin stamp, of the messages that carry an origin.
+    let since_origin = |stamps: &[(u64, u64)]| -> Vec<u64> {
+        stamps
+            .iter()
+            .filter(|(s, o)| *o > 0 && s >= o)
+            .map(|&(s, o)| s - o)
+            .collect()
+    };
     let hops: Vec<(&str, Vec<u64>)> = vec![
         (
             "camera/frame -> vision/contour (extraction)",
@@ -488,27 +496,15 @@ fn latency(seconds: f64) -> anyhow::Result<bool> {
         ),
         (
             "camera/frame -> grasp/tracked (vision, end to end)",
-            tracked
-                .iter()
-                .filter(|(s, o)| *o > 0 && s >= o)
-                .map(|&(s, o)| s - o)
-                .collect(),
+            since_origin(&tracked),
         ),
         (
             "plant/state -> force/setpoint (allocation)",
-            setpoints
-                .iter()
-                .filter(|(s, o)| *o > 0 && s >= o)
-                .map(|&(s, o)| s - o)
-                .collect(),
+            since_origin(&setpoints),
         ),
         (
             "plant/state -> control/command (control, end to end)",
-            commands
-                .iter()
-                .filter(|(s, o)| *o > 0 && s >= o)
-                .map(|&(s, o)| s - o)
-                .collect(),
+            since_origin(&commands),
         ),
     ];
     println!("latency: default pipeline, {seconds} s of messages after the hold began");
