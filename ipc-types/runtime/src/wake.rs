@@ -70,39 +70,54 @@ mod tests {
 
     use crate::{Waiter, Woken};
 
-    #[test]
-    fn a_wake_from_another_thread_ends_the_wait_and_fires_once() {
-        let waiter = Waiter::new().expect("waiter");
-        let (attachment, waker) = waiter.waker().expect("waker");
+    /// Waits until `attachment` fires, failing after 30 s.
+    fn wait_until_fired(waiter: &Waiter, attachment: &crate::Attachment<'_, 'static>) {
         let mut woken = Woken::default();
-        // Nothing yet: the wait times out.
-        waiter
-            .wait(Duration::from_millis(10), &mut woken)
-            .expect("wait")
-            .expect("no signal");
-        assert!(!woken.fired(&attachment));
-        let thread = std::thread::spawn(move || {
-            waker.wake();
-            waker.wake();
-        });
         let started = Instant::now();
         let long = Duration::from_secs(30);
-        while !woken.fired(&attachment) {
-            assert!(
-                started.elapsed() < long,
-                "the wake did not reach the waiter"
-            );
+        while !woken.fired(attachment) {
+            assert!(started.elapsed() < long, "the wake did not reach the waiter");
             waiter
                 .wait(long, &mut woken)
                 .expect("wait")
                 .expect("no signal");
         }
-        thread.join().expect("thread");
-        // Both wakes were one event, drained: the next wait times out again.
+    }
+
+    /// The next short wait times out without the attachment firing.
+    fn assert_quiet(waiter: &Waiter, attachment: &crate::Attachment<'_, 'static>, why: &str) {
+        let mut woken = Woken::default();
         waiter
             .wait(Duration::from_millis(10), &mut woken)
             .expect("wait")
             .expect("no signal");
-        assert!(!woken.fired(&attachment), "a wake fired twice");
+        assert!(!woken.fired(attachment), "{why}");
+    }
+
+    #[test]
+    fn a_wake_from_another_thread_ends_the_wait() {
+        let waiter = Waiter::new().expect("waiter");
+        let (attachment, waker) = waiter.waker().expect("waker");
+        assert_quiet(&waiter, &attachment, "fired before any wake");
+        // The thread may wake before or during the wait: either way the wait ends.
+        let thread = std::thread::spawn(move || waker.wake());
+        wait_until_fired(&waiter, &attachment);
+        thread.join().expect("thread");
+        assert_quiet(&waiter, &attachment, "one wake fired twice");
+    }
+
+    #[test]
+    fn wakes_before_a_wait_coalesce_into_one() {
+        let waiter = Waiter::new().expect("waiter");
+        let (attachment, waker) = waiter.waker().expect("waker");
+        // Both wakes land before the wait (the thread is joined first), so they are one event.
+        std::thread::spawn(move || {
+            waker.wake();
+            waker.wake();
+        })
+        .join()
+        .expect("thread");
+        wait_until_fired(&waiter, &attachment);
+        assert_quiet(&waiter, &attachment, "two wakes before a wait fired twice");
     }
 }
