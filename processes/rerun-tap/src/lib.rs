@@ -1,5 +1,8 @@
 //! rerun-tap: subscribes to every dexpipe stream and logs it to rerun, as an `.rrd` recording
-//! or to a live viewer. The only crate that depends on the rerun SDK.
+//! or to a live viewer, each message's exact bytes beside what the viewer shows ([`raw`]); and
+//! reads a recording back ([`recording`]) to replay it into a pipeline ([`replay`]) or
+//! summarise the run ([`summary`]), the `dexpipe-recording` binary ([`cli`]). The only crate
+//! that depends on the rerun SDK.
 //!
 //! Every message is logged at its own time: the `stamp` timeline holds the message's
 //! `header.stamp_ns` (`CLOCK_MONOTONIC`, so streams of all processes line up) and the `seq`
@@ -22,8 +25,15 @@
 //! | `plant/state` | `verdict/plant` (0 free, 1 held, 2 slipping, 3 dropped) | Scalars, beside `verdict/tracker` |
 //! | `health/<p>` | `health/<p>/msgs_in`, `msgs_out`, `invalid_in`, `missed_in`, `latency_us`, `cycle_us` | Scalars |
 //! | status changes | `log/<source>` | TextLog |
+//! | every stream | `raw/<service>` (`raw/camera/frame` at `image_rate_hz` only), static `raw` | Blob `bytes`: the message's exact bytes; Scalar `schema_version` ([`raw`]) |
 //!
 //! Adding a stream is one line in [`Tap::subscribe_all`] plus its [`Tapped`] impl.
+
+pub mod cli;
+pub mod raw;
+pub mod recording;
+pub mod replay;
+pub mod summary;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -411,12 +421,13 @@ struct Stream<T: Tapped>(Subscriber<T>);
 
 impl<T: Tapped> Drain for Stream<T> {
     fn drain(&self, state: &mut TapState, counts: &mut TapCounts) -> Result<(), TapError> {
-        drain_one(&self.0, state, counts)
+        drain_one(&self.0, T::SERVICE.name, state, counts)
     }
 }
 
 fn drain_one<T: Tapped>(
     sub: &Subscriber<T>,
+    service: &str,
     state: &mut TapState,
     counts: &mut TapCounts,
 ) -> Result<(), TapError> {
@@ -425,6 +436,7 @@ fn drain_one<T: Tapped>(
         set_time(&state.rec, message.header());
         message
             .log_to(state)
+            .and_then(|()| raw::log_message(&state.rec, service, &*message))
             .map_err(|err| TapError::Rerun(err.to_string()))?;
         n += 1;
     }
@@ -459,6 +471,7 @@ impl<'t> Tap<'t> {
             Sink::Viewer(url) => builder.connect_grpc_opts(url.as_str()),
         }
         .map_err(|err| TapError::Rerun(err.to_string()))?;
+        raw::log_schema_version(&rec).map_err(|err| TapError::Rerun(err.to_string()))?;
         let mut tap = Self {
             transport,
             state: TapState {
@@ -516,8 +529,9 @@ impl<'t> Tap<'t> {
         for stream in &self.streams {
             stream.drain(&mut self.state, &mut self.counts)?;
         }
-        for sub in self.health.values() {
-            drain_one(sub, &mut self.state, &mut self.counts)?;
+        for (process, sub) in &self.health {
+            let service = health_service_name(process);
+            drain_one(sub, &service, &mut self.state, &mut self.counts)?;
         }
         Ok(())
     }
@@ -551,6 +565,7 @@ impl<'t> Tap<'t> {
             self.state
                 .rec
                 .log("camera/image", &archetypes::Image::from_l8(pixels, [w, h]))
+                .and_then(|()| raw::log_frame(&self.state.rec, header, frame.pixels()))
                 .map_err(|err| TapError::Rerun(err.to_string()))?;
             *self
                 .counts

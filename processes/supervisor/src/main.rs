@@ -67,6 +67,41 @@ enum Command {
     /// alignment and field offsets, every service's payload type name and QoS (for clients
     /// in other languages, e.g. the Python client's layout check).
     Layouts,
+    /// Publish a recording's messages into a running pipeline: `dexpipe replay RUN.rrd
+    /// --prefix P [--streams camera/frame,plant/state] [--speed X] [--from S --to S]`. Runs
+    /// `dexpipe-recording replay` (installed beside `dexpipe`: only the tap's crate reads
+    /// rerun recordings); exits 2 on a file that is not a recording of this schema version.
+    #[command(disable_help_flag = true)]
+    Replay {
+        /// The arguments of `dexpipe-recording replay` (`--help` lists them).
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true, num_args = 0..)]
+        args: Vec<std::ffi::OsString>,
+    },
+}
+
+/// The binary that reads recordings (rerun-tap's), installed beside `dexpipe`.
+const RECORDING_TOOL: &str = "dexpipe-recording";
+
+/// Runs `dexpipe-recording <command> args...` and exits with its code (2 when it is missing).
+fn run_recording_tool(command: &str, args: &[std::ffi::OsString]) -> ExitCode {
+    let Some(exe) = bin_dir().map(|dir| dir.join(RECORDING_TOOL)) else {
+        eprintln!("dexpipe: cannot locate its own directory to find {RECORDING_TOOL}");
+        return ExitCode::from(2);
+    };
+    match std::process::Command::new(&exe)
+        .arg(command)
+        .args(args)
+        .status()
+    {
+        Ok(status) => match status.code() {
+            Some(code) => ExitCode::from(u8::try_from(code).unwrap_or(1)),
+            None => ExitCode::FAILURE,
+        },
+        Err(err) => {
+            eprintln!("dexpipe: cannot run {}: {err}", exe.display());
+            ExitCode::from(2)
+        }
+    }
 }
 
 fn bin_dir() -> Option<PathBuf> {
@@ -167,6 +202,7 @@ fn main() -> ExitCode {
         Command::Status { prefix } => {
             report(inspect::status(&prefix, Duration::from_millis(500)).map(|t| print!("{t}")))
         }
+        Command::Replay { args } => run_recording_tool("replay", &args),
         Command::Layouts => {
             print!("{}", ipc_types::layouts::wire_format().to_json());
             ExitCode::SUCCESS

@@ -1,0 +1,209 @@
+//! One default run, recorded, and what its recording gives back:
+//! - replay is deterministic where the pipeline is: the recorded camera frames replayed into a
+//!   fresh contour extractor under another prefix give, point by point, the contours the
+//!   run's extractor extracted from the same frames (found in the recording by origin stamp);
+//! - `dexpipe-recording summary` agrees with the supervisor's own summary of the run.
+
+use std::path::Path;
+use std::time::Duration;
+
+use dexpipe_runtime::{admin, Transport};
+use ipc_types::*;
+use rerun_tap::raw;
+use rerun_tap::recording::Recording;
+
+#[test]
+fn a_recorded_run_replays_its_contours_and_summarises_as_the_supervisor_did() {
+    let _serial = dexpipe_tests::serial();
+    let scratch = dexpipe_tests::Scratch::new("replay_determinism");
+    // The default run, with a heartbeat timeout that a loaded test machine does not reach: a
+    // recorder killed as silent restarts into a new file, and the comparisons below are of
+    // one recording of the whole run.
+    let default = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/pipeline.toml"),
+    )
+    .expect("config/pipeline.toml");
+    let patient = default.replace("heartbeat_timeout_s = 1.5", "heartbeat_timeout_s = 10.0");
+    assert_ne!(
+        patient, default,
+        "config/pipeline.toml's heartbeat_timeout_s moved"
+    );
+    let config = scratch.write("pipeline.toml", &patient);
+    let run = dexpipe_tests::run_config(
+        &config,
+        &scratch,
+        "replay_determinism",
+        Duration::from_secs(120),
+    );
+    assert_eq!(run.code, 0, "{}", run.output);
+    let recording = Recording::read(&run.rrd).expect("the run's recording reads back");
+    summary_agrees_with_the_supervisor(&run.rrd, &run.output);
+
+    // The recorded contour of each recorded frame, by the frame's stamp (none when the run's
+    // extractor skipped that frame for a newer one).
+    let contours: Vec<Contour> = recording
+        .stream(Contour::SERVICE.name)
+        .iter()
+        .map(|b| raw::decode_message(Contour::SERVICE.name, b).expect("a contour"))
+        .collect();
+    let expected: Vec<Option<Contour>> = recording
+        .stream(CAMERA_FRAME.name)
+        .iter()
+        .map(|b| {
+            let (frame, _) = raw::decode_frame(b).expect("a frame");
+            contours
+                .iter()
+                .find(|c| c.header.origin_stamp_ns == frame.header.stamp_ns)
+                .copied()
+        })
+        .collect();
+    let with_contour = expected.iter().flatten().count();
+    assert!(
+        with_contour >= 3 && 2 * with_contour >= expected.len(),
+        "{with_contour} of {} recorded frames have their recorded contour",
+        expected.len()
+    );
+    assert!(expected
+        .iter()
+        .flatten()
+        .any(|c| c.status == ContourStatus::Found.to_wire() && c.len > 0));
+
+    // A fresh extractor with the default run's settings, under a prefix of its own.
+    let prefix = dexpipe_tests::unique_prefix("replay_extract");
+    let mut extractor = dexpipe_tests::NodeRun::start(
+        dexpipe_tests::binary("contour-extraction")
+            .to_str()
+            .expect("path"),
+        "contour-extraction",
+        &prefix,
+        // config/pipeline.toml's [processes.contour-extraction.settings].
+        "threshold = \"otsu\"\npolarity = \"bright_object\"\nselection = \"largest\"\n\
+         min_object_area_px2 = 16.0\n",
+    );
+    let mut got = Vec::new();
+    {
+        let transport = Transport::open("determinism-test", &prefix).expect("transport");
+        let health = transport
+            .health_subscriber("contour-extraction")
+            .expect("health subscriber");
+        let out = transport
+            .subscriber::<Contour>()
+            .expect("contour subscriber");
+        extractor.wait_for("the extractor's first heartbeat", || {
+            health.receive().map(|_| ())
+        });
+        let (code, _, stderr) = dexpipe_tests::run_to_end(
+            Path::new(env!("CARGO_BIN_EXE_dexpipe-recording")),
+            &[
+                "replay",
+                run.rrd.to_str().expect("path"),
+                "--prefix",
+                &prefix,
+                "--streams",
+                CAMERA_FRAME.name,
+                "--speed",
+                "4",
+            ],
+        );
+        assert_eq!(code, 0, "{stderr}");
+        // The replayed frames are numbered from 1: a contour names its frame.
+        let last = expected.len() as u64;
+        extractor.wait_for("the contour of the last replayed frame", || {
+            while let Some(contour) = out.receive() {
+                got.push(*contour);
+            }
+            got.iter().any(|c| c.source_frame_seq == last).then_some(())
+        });
+    }
+    extractor.stop_cleanly();
+    admin::remove_unused_node_counter(&prefix);
+    assert!(dexpipe_tests::leftovers(&prefix).is_empty());
+
+    let mut compared = 0;
+    for got in &got {
+        let i = (got.source_frame_seq as usize).wrapping_sub(1);
+        let Some(Some(want)) = expected.get(i) else {
+            continue;
+        };
+        assert_eq!(got.status, want.status, "frame {i}");
+        assert_eq!(
+            got.points(),
+            want.points(),
+            "frame {i}: the contour's points"
+        );
+        assert_eq!(got.area_px2, want.area_px2, "frame {i}");
+        assert_eq!(got.principal_axis_rad, want.principal_axis_rad, "frame {i}");
+        compared += 1;
+    }
+    assert!(
+        2 * compared >= with_contour && compared >= 3,
+        "compared {compared} of {with_contour} contours"
+    );
+}
+
+/// The supervisor's summary lines (`dexpipe_supervisor::summary`) against the recording's.
+fn summary_agrees_with_the_supervisor(rrd: &Path, supervisor: &str) {
+    let (code, json, stderr) = dexpipe_tests::run_to_end(
+        Path::new(env!("CARGO_BIN_EXE_dexpipe-recording")),
+        &["summary", rrd.to_str().expect("path")],
+    );
+    assert_eq!(code, 0, "{stderr}");
+    let summary: serde_json::Value = serde_json::from_str(&json).expect("JSON");
+    let line = |start: &str| {
+        supervisor
+            .lines()
+            .map(str::trim)
+            .find_map(|l| l.strip_prefix(start))
+            .unwrap_or_else(|| panic!("no `{start}` line in:\n{supervisor}"))
+            .trim()
+            .to_string()
+    };
+    let phases: Vec<&str> = summary["phases"]
+        .as_array()
+        .expect("phases")
+        .iter()
+        .map(|p| p["phase"].as_str().expect("a phase"))
+        .collect();
+    assert_eq!(phases.join(" -> "), line("task:     phases"), "{json}");
+    let times: Vec<f64> = summary["phases"]
+        .as_array()
+        .expect("phases")
+        .iter()
+        .map(|p| p["at_s"].as_f64().expect("a time"))
+        .collect();
+    assert!(times.windows(2).all(|w| w[0] <= w[1]), "{json}");
+    let end = summary["verdict"]["final_status"]
+        .as_str()
+        .expect("a verdict");
+    assert!(
+        line("object ").starts_with(&format!("{end} at the end")),
+        "{json}\n{supervisor}"
+    );
+    let steps = summary["regrasp_steps_completed"].as_u64().expect("steps");
+    if steps > 0 {
+        assert_eq!(
+            line("regrasp steps completed:"),
+            steps.to_string(),
+            "{json}"
+        );
+    }
+    // Every process's restarts and drop counters, as in the supervisor's table.
+    let processes = summary["processes"].as_object().expect("processes");
+    assert!(processes.len() >= 7, "{json}");
+    for (name, p) in processes {
+        let row: Vec<&str> = supervisor
+            .lines()
+            .map(str::split_whitespace)
+            .map(Iterator::collect::<Vec<_>>)
+            .find(|cols| cols.first() == Some(&name.as_str()) && cols.len() >= 8)
+            .unwrap_or_else(|| panic!("no row for {name} in:\n{supervisor}"));
+        assert_eq!(row[2], p["restarts"].to_string(), "{name} restarts");
+        // The tap stops last: its own final heartbeat is after the counters the supervisor saw.
+        if name != "rerun-tap" {
+            assert_eq!(row[5], p["invalid_in"].to_string(), "{name} invalid_in");
+        }
+    }
+    let plant = &summary["streams"]["plant/state"];
+    assert!(plant["messages"].as_u64().expect("count") > 0, "{json}");
+    assert!(plant["rate_hz"].as_f64().expect("rate") > 0.0, "{json}");
+}

@@ -1,0 +1,160 @@
+//! `dexpipe-recording replay` on recordings written here with the tap's own raw format: a good
+//! one is published message for message, a file that is not a recording, a truncated one and
+//! one of another schema version are refused with exit 2 and a clear error.
+
+use std::path::Path;
+use std::time::Duration;
+
+use dexpipe_runtime::{admin, Transport};
+use ipc_types::*;
+use re_sdk_types::{components, AnyValues};
+use rerun_tap::raw;
+
+const EXE: &str = env!("CARGO_BIN_EXE_dexpipe-recording");
+
+fn plant_state(seq: u64, force_n: f64) -> PlantState {
+    let mut state = PlantState::zeroed();
+    state.header.seq = seq;
+    state.header.stamp_ns = 1_000_000 * seq;
+    state.header.origin_stamp_ns = state.header.stamp_ns;
+    state.header.schema_version = SCHEMA_VERSION;
+    state.status = PlantStatus::Ok.to_wire();
+    state.world_from_camera = IDENTITY_TRANSFORM;
+    state.world_from_object = IDENTITY_TRANSFORM;
+    state.num_fingers = 3;
+    state.fingers[0].force_n = force_n;
+    state
+}
+
+/// Writes a recording of `states` as the tap does, its `raw` schema version `version`.
+fn write_recording(path: &Path, version: u32, states: &[PlantState]) {
+    let rec = re_sdk::RecordingStreamBuilder::new("dexpipe-test")
+        .save(path)
+        .expect("open recording");
+    rec.log_static(
+        raw::RAW_ROOT,
+        &AnyValues::default()
+            .with_component::<components::Scalar>(raw::SCHEMA_VERSION_FIELD, [f64::from(version)]),
+    )
+    .expect("log version");
+    for state in states {
+        rec.set_time("stamp", Duration::from_nanos(state.header.stamp_ns));
+        raw::log_message(&rec, PlantState::SERVICE.name, state).expect("log state");
+    }
+    rec.flush_blocking().expect("flush");
+    drop(rec);
+}
+
+fn replay(path: &Path, prefix: &str) -> (i32, String) {
+    let (code, _, stderr) = dexpipe_tests::run_to_end(
+        Path::new(EXE),
+        &[
+            "replay",
+            path.to_str().expect("path"),
+            "--prefix",
+            prefix,
+            "--speed",
+            "10",
+        ],
+    );
+    (code, stderr)
+}
+
+#[test]
+fn a_recording_is_published_message_for_message() {
+    let scratch = dexpipe_tests::Scratch::new("replay_good");
+    let rrd = scratch.path.join("good.rrd");
+    let states: Vec<PlantState> = (1..=5).map(|i| plant_state(i, 0.5 * i as f64)).collect();
+    write_recording(&rrd, SCHEMA_VERSION, &states);
+    let prefix = dexpipe_tests::unique_prefix("replay_good");
+    let transport = Transport::open("replay-test", &prefix).expect("transport");
+    let sub = transport.subscriber::<PlantState>().expect("subscriber");
+    // Received while the replay runs: iceoryx2 takes the samples no subscriber has taken
+    // yet with their publisher when it goes.
+    let replaying = {
+        let (rrd, prefix) = (rrd.clone(), prefix.clone());
+        std::thread::spawn(move || replay(&rrd, &prefix))
+    };
+    let mut received = Vec::new();
+    dexpipe_tests::wait_until(Duration::from_secs(10), "the replayed states", || {
+        while let Some(state) = sub.receive() {
+            received.push(*state);
+        }
+        received.len() >= states.len()
+    });
+    let (code, stderr) = replaying.join().expect("the replay thread");
+    assert_eq!(code, 0, "{stderr}");
+    assert!(stderr.contains("replayed 5 messages"), "{stderr}");
+    assert_eq!(received.len(), states.len());
+    for (got, sent) in received.iter().zip(&states) {
+        // Byte for byte but the header, which the replay's publisher stamps anew.
+        let (mut got, mut sent) = (*got, *sent);
+        got.header = MsgHeader::default();
+        sent.header = MsgHeader::default();
+        assert_eq!(raw::message_bytes(&got), raw::message_bytes(&sent));
+    }
+    drop(sub);
+    drop(transport);
+    admin::remove_unused_node_counter(&prefix);
+    assert!(
+        dexpipe_tests::leftovers(&prefix).is_empty(),
+        "{:?}",
+        dexpipe_tests::leftovers(&prefix)
+    );
+}
+
+#[test]
+fn a_file_that_is_not_a_recording_is_refused() {
+    let scratch = dexpipe_tests::Scratch::new("replay_not_rrd");
+    let path = scratch.write("notes.rrd", "these are not the bytes of a recording\n");
+    let (code, stderr) = replay(&path, &dexpipe_tests::unique_prefix("replay_not_rrd"));
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("not a rerun recording"), "{stderr}");
+    // `dexpipe replay` runs this binary and exits with its code.
+    let (code, _, stderr) = dexpipe_tests::run_to_end(
+        &dexpipe_tests::binary("dexpipe"),
+        &[
+            "replay",
+            path.to_str().expect("path"),
+            "--prefix",
+            &dexpipe_tests::unique_prefix("replay_not_rrd"),
+        ],
+    );
+    assert_eq!(code, 2, "{stderr}");
+    assert!(stderr.contains("not a rerun recording"), "{stderr}");
+}
+
+#[test]
+fn a_truncated_recording_is_refused() {
+    let scratch = dexpipe_tests::Scratch::new("replay_truncated");
+    let rrd = scratch.path.join("whole.rrd");
+    let states: Vec<PlantState> = (1..=50).map(|i| plant_state(i, 1.0)).collect();
+    write_recording(&rrd, SCHEMA_VERSION, &states);
+    let bytes = std::fs::read(&rrd).expect("read");
+    // The whole file replays (the check below can fail) ...
+    let prefix = dexpipe_tests::unique_prefix("replay_truncated");
+    let (code, stderr) = replay(&rrd, &prefix);
+    assert_eq!(code, 0, "{stderr}");
+    // ... and cut anywhere it is refused.
+    for cut in [bytes.len() / 2, bytes.len() - 1] {
+        let short = scratch.path.join(format!("cut-{cut}.rrd"));
+        std::fs::write(&short, &bytes[..cut]).expect("write");
+        let (code, stderr) = replay(&short, &prefix);
+        assert_eq!(code, 2, "cut at {cut}: {stderr}");
+        assert!(stderr.contains("truncated"), "cut at {cut}: {stderr}");
+    }
+    assert!(dexpipe_tests::leftovers(&prefix).is_empty());
+}
+
+#[test]
+fn a_recording_of_another_schema_version_is_refused() {
+    let scratch = dexpipe_tests::Scratch::new("replay_version");
+    let rrd = scratch.path.join("other.rrd");
+    write_recording(&rrd, SCHEMA_VERSION + 1, &[plant_state(1, 1.0)]);
+    let (code, stderr) = replay(&rrd, &dexpipe_tests::unique_prefix("replay_version"));
+    assert_eq!(code, 2, "{stderr}");
+    assert!(
+        stderr.contains(&format!("schema version {}", SCHEMA_VERSION + 1)),
+        "{stderr}"
+    );
+}
