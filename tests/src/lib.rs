@@ -345,8 +345,15 @@ pub struct Supervisor {
 impl Supervisor {
     /// Starts `dexpipe` with `args`.
     pub fn start(args: &[&str]) -> Self {
+        Self::start_in(Path::new("."), args)
+    }
+
+    /// Starts `dexpipe` with `args` in the directory `cwd` (where relative paths of its
+    /// pipeline file's `args` are found, as in a user's shell).
+    pub fn start_in(cwd: &Path, args: &[&str]) -> Self {
         let mut child = Command::new(binary("dexpipe"))
             .args(args)
+            .current_dir(cwd)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -469,21 +476,26 @@ pub struct FinishedRun {
 }
 
 /// Runs `dexpipe run config` as a user does, to its end (at most `timeout`), under a prefix of
-/// its own, logging and recording into `scratch`; checks it left nothing in shared memory.
+/// its own, in `scratch` (its working directory), logging and recording there; checks it left
+/// nothing in shared memory.
 pub fn run_config(config: &Path, scratch: &Scratch, name: &str, timeout: Duration) -> FinishedRun {
     let prefix = unique_prefix(name);
     let logs = scratch.path.join("logs");
     let rrd = scratch.path.join(format!("{name}.rrd"));
-    let mut sup = Supervisor::start(&[
-        "run",
-        config.to_str().expect("path"),
-        "--prefix",
-        &prefix,
-        "--log-dir",
-        logs.to_str().expect("path"),
-        "--record",
-        rrd.to_str().expect("path"),
-    ]);
+    let config = std::path::absolute(config).expect("the config's absolute path");
+    let mut sup = Supervisor::start_in(
+        &scratch.path,
+        &[
+            "run",
+            config.to_str().expect("path"),
+            "--prefix",
+            &prefix,
+            "--log-dir",
+            logs.to_str().expect("path"),
+            "--record",
+            rrd.to_str().expect("path"),
+        ],
+    );
     let code = sup.wait_exit(timeout);
     let output = sup.output();
     assert!(

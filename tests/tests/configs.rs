@@ -50,13 +50,41 @@ fn every_shipped_config_runs_to_success_as_a_user_runs_it() {
     let rerun = rerun_cli().expect(
         "the rerun CLI is needed to verify recordings: pip install rerun-sdk==0.36.3 (.ci/run installs it)",
     );
-    for file in configs() {
+    // The default run's recording: config/replay.toml replays `dexpipe.rrd` of its working
+    // directory, as a user's `dexpipe run` leaves it there.
+    let kept = Scratch::new("config_default_recording");
+    let mut default_recording = None;
+    let mut files = configs();
+    // The replay after the run it replays.
+    files.sort_by_key(|f| f.ends_with("replay.toml"));
+    for file in files {
         let name = file.file_stem().and_then(|s| s.to_str()).expect("name");
         let scratch = Scratch::new(&format!("config_{name}"));
+        if name == "replay" {
+            let recorded: &PathBuf = default_recording.as_ref().expect("pipeline.toml ran first");
+            std::fs::copy(recorded, scratch.path.join("dexpipe.rrd")).expect("copy dexpipe.rrd");
+        }
         // The longest shipped run is 15 s; starting on a busy 2-core machine takes a while.
         let run = run_config(&file, &scratch, name, Duration::from_secs(120));
         assert_eq!(run.code, 0, "{}:\n{}", file.display(), run.output);
+        if name == "replay" {
+            // Every recorded frame went through the extractor: none was skipped or lost.
+            let replayed = run
+                .output
+                .lines()
+                .find(|l| l.contains("dexpipe-recording: replayed"))
+                .expect("the replay's report");
+            assert!(
+                replayed.contains("\"camera/frame\"") && !replayed.contains("not seen consumed"),
+                "{replayed}"
+            );
+        }
         let rrd = run.rrd;
+        if name == "pipeline" {
+            let copy = kept.path.join("dexpipe.rrd");
+            std::fs::copy(&rrd, &copy).expect("keep the default run's recording");
+            default_recording = Some(copy);
+        }
         let verify = Command::new(&rerun)
             .args(["rrd", "verify"])
             .arg(&rrd)

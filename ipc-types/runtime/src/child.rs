@@ -12,7 +12,7 @@ use clap::{CommandFactory, FromArgMatches};
 use dexpipe_world::{InvalidSetting, Model};
 use serde::de::DeserializeOwned;
 
-use crate::{prefix_from_env, Transport};
+use crate::{prefix_from_env, process_from_env, Transport};
 
 /// The arguments every process binary takes, and the process's own (`A`, e.g. the tap's
 /// `--record`; [`NoArgs`] for none).
@@ -136,7 +136,7 @@ fn deserialize_at<T: DeserializeOwned>(
 }
 
 /// The whole `main` of a process binary: parses [`ChildArgs`] (with `about` as the help text),
-/// loads and validates the settings, exits after `--check`, opens the transport of `process`
+/// loads and validates the settings, exits after `--check`, opens the transport (named by [`PROCESS_ENV`], else `process`)
 /// under the run's prefix and runs `node` until it returns (on SIGINT/SIGTERM).
 pub fn main<S, E>(
     process: &'static str,
@@ -177,7 +177,9 @@ where
         Ok(args) => args,
         Err(err) => err.exit(),
     };
-    let (settings, model) = match load_settings(process, args.settings.as_deref(), validate) {
+    // The supervisor's name for this process (its table and heartbeat), else the binary's.
+    let name = process_from_env(process);
+    let (settings, model) = match load_settings(&name, args.settings.as_deref(), validate) {
         Ok(loaded) => loaded,
         Err(err) => {
             eprintln!("{process}: {err}");
@@ -188,7 +190,7 @@ where
         return ExitCode::SUCCESS;
     }
     let prefix = args.prefix.unwrap_or_else(prefix_from_env);
-    let transport = match Transport::open(process, &prefix) {
+    let transport = match Transport::open(&name, &prefix) {
         Ok(transport) => transport,
         Err(err) => {
             eprintln!("{process}: cannot open the transport under the prefix {prefix:?}: {err}");

@@ -63,6 +63,7 @@ impl Transport {
             publisher,
             notifier,
             seq: 0,
+            stamp_ns: 0,
             capacity: max_frame_bytes,
             counters: self.counters().clone(),
         })
@@ -96,6 +97,8 @@ pub struct FramePublisher {
     publisher: IoxPublisher<Ipc, [u8], FrameHeader>,
     notifier: Notifier<Ipc>,
     seq: u64,
+    /// `stamp_ns` of the last published message (0 before the first).
+    stamp_ns: u64,
     capacity: usize,
     counters: Arc<Counters>,
 }
@@ -153,6 +156,7 @@ impl FramePublisher {
         // Stamped once the pixels are written: the stamp is the publish time.
         self.seq += 1;
         let now = monotonic_now_ns();
+        self.stamp_ns = now;
         let user_header = sample.user_header_mut();
         *user_header = header;
         user_header.header = MsgHeader {
@@ -166,6 +170,12 @@ impl FramePublisher {
         self.notifier.notify().map_err(|err| send_err(name, err))?;
         self.counters.message_out();
         Ok(Ok(self.seq))
+    }
+
+    /// `stamp_ns` of the last published frame (0 before the first): what the messages derived
+    /// from it carry as their `origin_stamp_ns`.
+    pub fn last_stamp_ns(&self) -> u64 {
+        self.stamp_ns
     }
 
     /// The largest frame, in bytes, this publisher can carry.

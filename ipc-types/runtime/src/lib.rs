@@ -78,7 +78,10 @@ pub use cycle::{Cycle, CycleTimer};
 pub use error::TransportError;
 pub use frame::{Frame, FramePublisher, FrameSubscriber};
 pub use heartbeat::{Heartbeat, PacedHeartbeat};
-pub use node::{config_for_prefix, prefix_from_env, Ipc, Transport, DEFAULT_PREFIX, PREFIX_ENV};
+pub use node::{
+    config_for_prefix, prefix_from_env, process_from_env, Ipc, Transport, DEFAULT_PREFIX,
+    PREFIX_ENV, PROCESS_ENV,
+};
 pub use publisher::Publisher;
 pub use subscriber::{Received, Subscriber};
 pub use waiter::{Attachment, Stop, Waiter, Wakeable, Woken};

@@ -17,6 +17,10 @@ pub type Ipc = ipc::Service;
 
 /// Environment variable through which the supervisor hands every child the run's prefix.
 pub const PREFIX_ENV: &str = "DEXPIPE_PREFIX";
+/// Environment variable through which the supervisor hands every child its name in the
+/// pipeline file (`[processes.<name>]`): the name of its node and of its heartbeat service
+/// `health/<name>`, which is where the supervisor listens.
+pub const PROCESS_ENV: &str = "DEXPIPE_PROCESS";
 /// Prefix used when neither the command line nor the environment names one.
 pub const DEFAULT_PREFIX: &str = "dexpipe_";
 
@@ -57,6 +61,16 @@ fn handle_termination_signals_now(node: &Node<Ipc>) {
 /// The prefix named by [`PREFIX_ENV`], else [`DEFAULT_PREFIX`].
 pub fn prefix_from_env() -> String {
     std::env::var(PREFIX_ENV).unwrap_or_else(|_| DEFAULT_PREFIX.to_string())
+}
+
+/// The process name named by [`PROCESS_ENV`], else `default` (the binary's own name, for a
+/// process started by hand). A name that is not a valid node name is refused by
+/// [`Transport::open`].
+pub fn process_from_env(default: &str) -> String {
+    std::env::var(PROCESS_ENV)
+        .ok()
+        .filter(|name| !name.is_empty())
+        .unwrap_or_else(|| default.to_string())
 }
 
 /// One process's connection to a pipeline run: an iceoryx2 node under the run's prefix.

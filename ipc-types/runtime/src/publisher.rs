@@ -34,6 +34,7 @@ impl Transport {
             publisher,
             notifier,
             seq: 0,
+            stamp_ns: 0,
             service: name.to_string(),
             counters: self.counters().clone(),
         })
@@ -46,6 +47,8 @@ pub struct Publisher<T: Message> {
     publisher: IoxPublisher<Ipc, T, ()>,
     notifier: Notifier<Ipc>,
     seq: u64,
+    /// `stamp_ns` of the last published message (0 before the first).
+    stamp_ns: u64,
     service: String,
     counters: Arc<Counters>,
 }
@@ -75,6 +78,7 @@ impl<T: Message> Publisher<T> {
         let header = message.header_mut();
         header.seq = self.seq;
         header.stamp_ns = now;
+        self.stamp_ns = now;
         header.origin_stamp_ns = origin_stamp_ns.unwrap_or(now).min(now);
         header.schema_version = SCHEMA_VERSION;
         sample.send().map_err(|err| send_err(&self.service, err))?;
@@ -88,5 +92,11 @@ impl<T: Message> Publisher<T> {
     /// Sequence number of the last published message.
     pub fn last_seq(&self) -> u64 {
         self.seq
+    }
+
+    /// `stamp_ns` of the last published message (0 before the first): what the messages
+    /// derived from it carry as their `origin_stamp_ns`.
+    pub fn last_stamp_ns(&self) -> u64 {
+        self.stamp_ns
     }
 }

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use crate::recording::Recording;
-use crate::replay::{replay_into, ReplayError, ReplayOptions};
+use crate::replay::{replay_into, Consumed, Pace, ReplayError, ReplayOptions};
 use crate::summary::summarise;
 
 /// Replay a dexpipe recording into a running pipeline, or summarise it.
@@ -21,8 +21,9 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Publish a recording's messages into a running pipeline, with their recorded relative
-    /// timing (scaled by --speed). Exits 2 on a file that is not a recording of this schema
-    /// version, or a truncated one.
+    /// timing (scaled by --speed) or as fast as the pipeline consumes them. Exits 2 on a file
+    /// that is not a recording of this schema version, or a truncated one. Beats on
+    /// health/<process> while it runs, so it can be a process (a source) of a pipeline file.
     Replay(ReplayArgs),
     /// Print what a run did as JSON, read from its recording alone: task phases with their
     /// times, the plant's verdict, regrasp steps completed, restarts and drop counters per
@@ -38,26 +39,56 @@ enum Command {
 struct ReplayArgs {
     /// The recording (.rrd) written by the tap.
     recording: PathBuf,
-    /// iceoryx2 prefix of the pipeline to publish into.
+    /// iceoryx2 prefix of the pipeline to publish into (default: $DEXPIPE_PREFIX, as a
+    /// supervisor sets it, else dexpipe_).
     #[arg(long, value_name = "P")]
-    prefix: String,
+    prefix: Option<String>,
     /// The streams to publish (default: every recorded stream but the heartbeats).
     #[arg(long, value_delimiter = ',', value_name = "STREAM,...")]
     streams: Vec<String>,
-    /// Recorded time per replayed time (2: twice as fast).
-    #[arg(long, value_name = "X", default_value_t = 1.0)]
-    speed: f64,
+    /// Recorded time per replayed time (2: twice as fast; default 1, and none with
+    /// --as-fast-as-consumed alone).
+    #[arg(long, value_name = "X")]
+    speed: Option<f64>,
+    /// Publish each message of the paced stream (--pace-on) only once a message derived from
+    /// the one before has appeared on a stream that is not replayed (e.g. its contour), the
+    /// others in recorded order between them; without --speed the recorded timing is ignored,
+    /// with it the replay's clock stops while it waits.
+    #[arg(long)]
+    as_fast_as_consumed: bool,
+    /// The stream --as-fast-as-consumed waits on (default: camera/frame when it is replayed,
+    /// else the first replayed stream).
+    #[arg(long, value_name = "STREAM", requires = "as_fast_as_consumed")]
+    pace_on: Option<String>,
+    /// With --as-fast-as-consumed: how long to wait for a message's consumption before going
+    /// on (counted as not consumed).
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 2.0,
+        requires = "as_fast_as_consumed"
+    )]
+    consume_timeout: f64,
     /// Start this many seconds after the recording's first replayed message.
     #[arg(long, value_name = "S")]
     from: Option<f64>,
     /// Stop this many seconds after the recording's first replayed message.
     #[arg(long, value_name = "S")]
     to: Option<f64>,
+    /// The settings file a supervisor hands every process (the replay has no settings of its
+    /// own; the file is not read).
+    #[arg(long, value_name = "FILE")]
+    settings: Option<PathBuf>,
+    /// Read and check the whole recording and the options, publish nothing (0, or 2 with the
+    /// reason), as a supervisor does before starting a pipeline.
+    #[arg(long)]
+    check: bool,
 }
 
 /// Parses the command line and runs the command: exit 0, 1 (the transport failed) or 2 (the
 /// command line or the recording is wrong).
 pub fn main() -> ExitCode {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
     let cli = Cli::parse();
     match cli.command {
         Command::Summary { recording } => match Recording::read(&recording) {
@@ -77,16 +108,38 @@ pub fn main() -> ExitCode {
             };
             let options = ReplayOptions {
                 streams: args.streams,
-                speed: args.speed,
+                pace: if args.as_fast_as_consumed {
+                    Pace {
+                        speed: args.speed,
+                        consumed: Some(Consumed {
+                            on: args.pace_on,
+                            timeout_s: args.consume_timeout,
+                        }),
+                    }
+                } else {
+                    Pace::recorded(args.speed.unwrap_or(1.0))
+                },
                 from_s: args.from,
                 to_s: args.to,
             };
-            match replay_into(&args.prefix, &recording, &options) {
+            if args.check {
+                return match options.check(&recording) {
+                    Ok(()) => ExitCode::SUCCESS,
+                    Err(err) => fail(&err, 2),
+                };
+            }
+            let prefix = args.prefix.unwrap_or_else(dexpipe_runtime::prefix_from_env);
+            match replay_into(&prefix, &recording, &options) {
                 Ok(replayed) => {
                     let total: u64 = replayed.per_stream.values().sum();
                     eprintln!(
-                        "dexpipe-recording: replayed {total} messages {:?}{}",
+                        "dexpipe-recording: replayed {total} messages {:?}{}{}",
                         replayed.per_stream,
+                        if replayed.not_consumed > 0 {
+                            format!(", {} not seen consumed", replayed.not_consumed)
+                        } else {
+                            String::new()
+                        },
                         if replayed.complete {
                             ""
                         } else {

@@ -1,7 +1,8 @@
 //! One default run, recorded, and what its recording gives back:
 //! - replay is deterministic where the pipeline is: the recorded camera frames replayed into a
-//!   fresh contour extractor under another prefix give, point by point, the contours the
-//!   run's extractor extracted from the same frames (found in the recording by origin stamp);
+//!   fresh contour extractor under another prefix, as fast as it takes them, give one contour
+//!   per frame, and point by point the contours the run's extractor extracted from the same
+//!   frames (found in the recording by origin stamp);
 //! - `dexpipe-recording summary` agrees with the supervisor's own summary of the run.
 
 use std::path::Path;
@@ -101,11 +102,13 @@ fn a_recorded_run_replays_its_contours_and_summarises_as_the_supervisor_did() {
                 &prefix,
                 "--streams",
                 CAMERA_FRAME.name,
-                "--speed",
-                "4",
+                // Each frame once the extractor's contour of the one before is out: none is
+                // skipped, however slow this build's extractor.
+                "--as-fast-as-consumed",
             ],
         );
         assert_eq!(code, 0, "{stderr}");
+        assert!(!stderr.contains("not seen consumed"), "{stderr}");
         // The replayed frames are numbered from 1: a contour names its frame.
         let last = expected.len() as u64;
         extractor.wait_for("the contour of the last replayed frame", || {
@@ -135,8 +138,16 @@ fn a_recorded_run_replays_its_contours_and_summarises_as_the_supervisor_did() {
         assert_eq!(got.principal_axis_rad, want.principal_axis_rad, "frame {i}");
         compared += 1;
     }
-    assert!(
-        2 * compared >= with_contour && compared >= 3,
+    // Every replayed frame was extracted, so every recorded contour has its replayed twin.
+    let mut seqs: Vec<u64> = got.iter().map(|c| c.source_frame_seq).collect();
+    seqs.dedup();
+    assert_eq!(
+        seqs,
+        (1..=expected.len() as u64).collect::<Vec<_>>(),
+        "one contour per replayed frame, in order"
+    );
+    assert_eq!(
+        compared, with_contour,
         "compared {compared} of {with_contour} contours"
     );
 }

@@ -13,9 +13,13 @@ use rerun_tap::raw;
 const EXE: &str = env!("CARGO_BIN_EXE_dexpipe-recording");
 
 fn plant_state(seq: u64, force_n: f64) -> PlantState {
+    plant_state_at(seq, 1_000_000 * seq, force_n)
+}
+
+fn plant_state_at(seq: u64, stamp_ns: u64, force_n: f64) -> PlantState {
     let mut state = PlantState::zeroed();
     state.header.seq = seq;
-    state.header.stamp_ns = 1_000_000 * seq;
+    state.header.stamp_ns = stamp_ns;
     state.header.origin_stamp_ns = state.header.stamp_ns;
     state.header.schema_version = SCHEMA_VERSION;
     state.status = PlantStatus::Ok.to_wire();
@@ -62,6 +66,7 @@ fn replay(path: &Path, prefix: &str) -> (i32, String) {
 
 #[test]
 fn a_recording_is_published_message_for_message() {
+    let _serial = dexpipe_tests::serial();
     let scratch = dexpipe_tests::Scratch::new("replay_good");
     let rrd = scratch.path.join("good.rrd");
     let states: Vec<PlantState> = (1..=5).map(|i| plant_state(i, 0.5 * i as f64)).collect();
@@ -104,7 +109,117 @@ fn a_recording_is_published_message_for_message() {
 }
 
 #[test]
+fn a_replay_at_twice_the_speed_keeps_the_recorded_timing_halved() {
+    // Alone (every test of this file is serial): timing is what this test measures, and a
+    // loaded machine wakes a sleeper late.
+    let _serial = dexpipe_tests::serial();
+    let scratch = dexpipe_tests::Scratch::new("replay_2x");
+    let rrd = scratch.path.join("timed.rrd");
+    // 600 states over about 1.1 s, at irregular gaps of 0.3 to 3.3 ms (a fixed pattern).
+    let mut stamp_ns = 5_000_000_000u64;
+    let states: Vec<PlantState> = (1..=600u64)
+        .map(|i| {
+            stamp_ns += 300_000 + (i * 7919 % 11) * 300_000;
+            plant_state_at(i, stamp_ns, 0.001 * i as f64)
+        })
+        .collect();
+    write_recording(&rrd, SCHEMA_VERSION, &states);
+    let prefix = dexpipe_tests::unique_prefix("replay_2x");
+    let transport = Transport::open("replay-2x-test", &prefix).expect("transport");
+    let sub = transport.subscriber::<PlantState>().expect("subscriber");
+    let replaying = {
+        let (rrd, prefix) = (rrd.clone(), prefix.clone());
+        std::thread::spawn(move || {
+            dexpipe_tests::run_to_end(
+                Path::new(EXE),
+                &[
+                    "replay",
+                    rrd.to_str().expect("path"),
+                    "--prefix",
+                    &prefix,
+                    "--speed",
+                    "2",
+                ],
+            )
+        })
+    };
+    let mut received = Vec::new();
+    dexpipe_tests::wait_until(Duration::from_secs(20), "the replayed states", || {
+        while let Some(state) = sub.receive() {
+            received.push(*state);
+        }
+        received.len() >= states.len()
+    });
+    let (code, _, stderr) = replaying.join().expect("the replay thread");
+    assert_eq!(code, 0, "{stderr}");
+    // Every message, in order.
+    assert_eq!(received.len(), states.len(), "{stderr}");
+    for (got, sent) in received.iter().zip(&states) {
+        assert_eq!(got.fingers[0].force_n, sent.fingers[0].force_n);
+    }
+    // Each one published (its new stamp) at its recorded offset from the first, halved.
+    let mut errors_ns: Vec<u64> = received
+        .iter()
+        .zip(&states)
+        .map(|(got, sent)| {
+            let replayed = got.header.stamp_ns - received[0].header.stamp_ns;
+            let recorded = (sent.header.stamp_ns - states[0].header.stamp_ns) / 2;
+            replayed.abs_diff(recorded)
+        })
+        .collect();
+    errors_ns.sort_unstable();
+    let p99_ns = errors_ns[errors_ns.len() * 99 / 100];
+    assert!(
+        p99_ns < 1_000_000,
+        "relative timing off by {:.3} ms at p99 (max {:.3} ms)",
+        p99_ns as f64 / 1e6,
+        errors_ns[errors_ns.len() - 1] as f64 / 1e6
+    );
+    drop(sub);
+    drop(transport);
+    admin::remove_unused_node_counter(&prefix);
+    assert!(
+        dexpipe_tests::leftovers(&prefix).is_empty(),
+        "{:?}",
+        dexpipe_tests::leftovers(&prefix)
+    );
+}
+
+#[test]
+fn pacing_options_that_cannot_work_are_refused() {
+    let _serial = dexpipe_tests::serial();
+    let scratch = dexpipe_tests::Scratch::new("replay_pace_options");
+    let rrd = scratch.path.join("states.rrd");
+    write_recording(&rrd, SCHEMA_VERSION, &[plant_state(1, 1.0)]);
+    let prefix = dexpipe_tests::unique_prefix("replay_pace_options");
+    let path = rrd.to_str().expect("path");
+    for (args, says) in [
+        (
+            vec!["--as-fast-as-consumed", "--pace-on", "camera/frame"],
+            "--pace-on camera/frame: not one of the replayed streams",
+        ),
+        (vec!["--speed", "0"], "--speed: expected a positive number"),
+        (
+            vec!["--as-fast-as-consumed", "--consume-timeout", "0"],
+            "--consume-timeout: expected a positive number",
+        ),
+    ] {
+        let mut all = vec!["replay", path, "--prefix", &prefix];
+        all.extend(&args);
+        let (code, _, stderr) = dexpipe_tests::run_to_end(Path::new(EXE), &all);
+        assert_eq!(code, 2, "{args:?}: {stderr}");
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+        // `--check` refuses them the same way, as a supervisor's check before a run does.
+        all.push("--check");
+        let (code, _, stderr) = dexpipe_tests::run_to_end(Path::new(EXE), &all);
+        assert_eq!(code, 2, "{args:?} --check: {stderr}");
+    }
+    assert!(dexpipe_tests::leftovers(&prefix).is_empty());
+}
+
+#[test]
 fn a_file_that_is_not_a_recording_is_refused() {
+    let _serial = dexpipe_tests::serial();
     let scratch = dexpipe_tests::Scratch::new("replay_not_rrd");
     let path = scratch.write("notes.rrd", "these are not the bytes of a recording\n");
     let (code, stderr) = replay(&path, &dexpipe_tests::unique_prefix("replay_not_rrd"));
@@ -126,6 +241,7 @@ fn a_file_that_is_not_a_recording_is_refused() {
 
 #[test]
 fn a_truncated_recording_is_refused() {
+    let _serial = dexpipe_tests::serial();
     let scratch = dexpipe_tests::Scratch::new("replay_truncated");
     let rrd = scratch.path.join("whole.rrd");
     let states: Vec<PlantState> = (1..=50).map(|i| plant_state(i, 1.0)).collect();
@@ -148,6 +264,7 @@ fn a_truncated_recording_is_refused() {
 
 #[test]
 fn a_recording_of_another_schema_version_is_refused() {
+    let _serial = dexpipe_tests::serial();
     let scratch = dexpipe_tests::Scratch::new("replay_version");
     let rrd = scratch.path.join("other.rrd");
     write_recording(&rrd, SCHEMA_VERSION + 1, &[plant_state(1, 1.0)]);

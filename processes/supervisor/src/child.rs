@@ -109,7 +109,7 @@ pub fn command(spec: &ProcessSpec, ctx: &LaunchContext, settings: Option<&Path>)
     }
     cmd.envs(&spec.section.env)
         .env(dexpipe_runtime::PREFIX_ENV, &ctx.prefix)
-        .env("DEXPIPE_PROCESS", &spec.name);
+        .env(dexpipe_runtime::PROCESS_ENV, &spec.name);
     if std::env::var_os("RUST_LOG").is_none() {
         cmd.env("RUST_LOG", "info");
     }
