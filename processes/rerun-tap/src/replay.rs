@@ -414,13 +414,14 @@ struct Consumption {
     /// Index of the paced stream in the selected ones.
     stream: usize,
     timeout: Duration,
-    derived: Vec<Box<dyn FnMut(&mut Vec<u64>)>>,
+    derived: Vec<Origins>,
     origins: Vec<u64>,
 }
 
-fn origins_of<T: Message>(
-    transport: &Transport,
-) -> Result<Box<dyn FnMut(&mut Vec<u64>)>, ReplayError> {
+/// Receives what waits on one stream, appending each message's `origin_stamp_ns`.
+type Origins = Box<dyn FnMut(&mut Vec<u64>)>;
+
+fn origins_of<T: Message>(transport: &Transport) -> Result<Origins, ReplayError> {
     let subscriber: Subscriber<T> = transport.subscriber()?;
     Ok(Box::new(move |out| {
         while let Some(message) = subscriber.receive() {
