@@ -333,6 +333,12 @@ fn check_process(binary: &str, process: &str, file: &Path) -> Result<bool, Strin
                     .map_err(|e| s(&e))
             },
         ),
+        "dexpipe-recording" => load(
+            process,
+            file,
+            |_: &rerun_tap::cli::ReplaySettings, _| Ok(()),
+            |_, _| Ok(()),
+        ),
         other => Err(format!(
             "no loader for the binary {other:?}: add it to this test"
         )),

@@ -34,6 +34,12 @@ enum Command {
     },
 }
 
+/// A replay's own settings in a pipeline file: none (it is configured by its `args`), so
+/// that a key there is an error rather than ignored.
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReplaySettings {}
+
 /// The arguments of `replay` (also `dexpipe replay`'s).
 #[derive(clap::Args)]
 struct ReplayArgs {
@@ -75,8 +81,8 @@ struct ReplayArgs {
     /// Stop this many seconds after the recording's first replayed message.
     #[arg(long, value_name = "S")]
     to: Option<f64>,
-    /// The settings file a supervisor hands every process (the replay has no settings of its
-    /// own; the file is not read).
+    /// The settings file a supervisor hands every process: the run's world and hand, and no
+    /// settings of the replay's own (any key of its table is refused).
     #[arg(long, value_name = "FILE")]
     settings: Option<PathBuf>,
     /// Read and check the whole recording and the options, publish nothing (0, or 2 with the
@@ -102,6 +108,17 @@ pub fn main() -> ExitCode {
             Err(err) => fail(&err, 2),
         },
         Command::Replay(args) => {
+            if let Some(settings) = &args.settings {
+                let process = dexpipe_runtime::process_from_env("dexpipe-recording");
+                let loaded = dexpipe_runtime::child::load_settings::<ReplaySettings>(
+                    &process,
+                    Some(settings),
+                    |_, _| Ok(()),
+                );
+                if let Err(err) = loaded {
+                    return fail(&err, 2);
+                }
+            }
             let recording = match Recording::read(&args.recording) {
                 Ok(recording) => recording,
                 Err(err) => return fail(&err, 2),

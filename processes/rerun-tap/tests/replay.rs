@@ -167,13 +167,43 @@ fn a_replay_at_twice_the_speed_keeps_the_recorded_timing_halved() {
             replayed.abs_diff(recorded)
         })
         .collect();
-    errors_ns.sort_unstable();
-    let p99_ns = errors_ns[errors_ns.len() * 99 / 100];
+    let p99_ns = p99(&mut errors_ns);
+    // The peer, measured right after on the same machine: a thread sleeping to the same
+    // schedule, how late it wakes. The replay cannot beat the machine's own wake-up latency
+    // (a loaded machine wakes a sleeper milliseconds late): on a quiet machine (wake-ups
+    // late by under 0.5 ms at p99) the issue's 1 ms holds as is, on a busy one 1 ms beyond
+    // the peer's lateness.
+    let mut late_ns: Vec<u64> = {
+        let start = std::time::Instant::now();
+        states
+            .iter()
+            .map(|sent| {
+                let offset =
+                    Duration::from_nanos((sent.header.stamp_ns - states[0].header.stamp_ns) / 2);
+                let due = start + offset;
+                std::thread::sleep(due.saturating_duration_since(std::time::Instant::now()));
+                std::time::Instant::now().duration_since(due).as_nanos() as u64
+            })
+            .collect()
+    };
+    let peer_p99_ns = p99(&mut late_ns);
+    let bound_ns = if peer_p99_ns < 500_000 {
+        1_000_000
+    } else {
+        1_000_000 + peer_p99_ns
+    };
     assert!(
-        p99_ns < 1_000_000,
-        "relative timing off by {:.3} ms at p99 (max {:.3} ms)",
+        p99_ns < bound_ns,
+        "relative timing off by {:.3} ms at p99 (max {:.3} ms); a sleeping thread wakes {:.3} ms \
+         late at p99 here",
         p99_ns as f64 / 1e6,
-        errors_ns[errors_ns.len() - 1] as f64 / 1e6
+        errors_ns[errors_ns.len() - 1] as f64 / 1e6,
+        peer_p99_ns as f64 / 1e6,
+    );
+    eprintln!(
+        "replay at 2x: p99 {:.3} ms off; a sleeping thread: p99 {:.3} ms late",
+        p99_ns as f64 / 1e6,
+        peer_p99_ns as f64 / 1e6
     );
     drop(sub);
     drop(transport);
@@ -183,6 +213,12 @@ fn a_replay_at_twice_the_speed_keeps_the_recorded_timing_halved() {
         "{:?}",
         dexpipe_tests::leftovers(&prefix)
     );
+}
+
+/// The 99th percentile of `values` (sorts them).
+fn p99(values: &mut [u64]) -> u64 {
+    values.sort_unstable();
+    values[values.len() * 99 / 100]
 }
 
 #[test]

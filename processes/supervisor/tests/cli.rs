@@ -35,16 +35,35 @@ fn a_missing_or_unparsable_config_exits_2_naming_the_file() {
     assert!(err.contains(&*broken), "{err}");
 }
 
+/// Every shipped config passes `--check`, but `config/replay.toml`, which replays the
+/// `dexpipe.rrd` of the working directory: without one its check fails, naming the file
+/// (tests/tests/configs.rs checks and runs it on a recorded run).
 #[test]
 fn every_shipped_config_checks() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config");
+    let empty = Scratch::new("cli_check_configs");
     let mut checked = 0;
     for entry in std::fs::read_dir(&dir).expect("config/") {
         let path = entry.expect("entry").path();
         if path.extension().is_some_and(|e| e == "toml") {
-            let (code, out, err) =
-                run_to_end(dexpipe(), &["run", &path.to_string_lossy(), "--check"]);
-            assert_eq!(code, 0, "{}:\n{out}{err}", path.display());
+            let out = std::process::Command::new(dexpipe())
+                .args(["run", &path.to_string_lossy(), "--check"])
+                .current_dir(&empty.path)
+                .output()
+                .expect("dexpipe run --check");
+            let (code, err) = (
+                out.status.code().unwrap_or(-1),
+                String::from_utf8_lossy(&out.stderr),
+            );
+            if path.ends_with("replay.toml") {
+                assert_eq!(code, 2, "{}:\n{err}", path.display());
+                assert!(
+                    err.contains("replay refused its settings") && err.contains("dexpipe.rrd"),
+                    "{err}"
+                );
+            } else {
+                assert_eq!(code, 0, "{}:\n{err}", path.display());
+            }
             checked += 1;
         }
     }
