@@ -159,6 +159,13 @@ fn summary_agrees_with_the_supervisor(rrd: &Path, supervisor: &str) {
         &["summary", rrd.to_str().expect("path")],
     );
     assert_eq!(code, 0, "{stderr}");
+    // `dexpipe recording-summary` runs it.
+    let (code, via_dexpipe, stderr) = dexpipe_tests::run_to_end(
+        &dexpipe_tests::binary("dexpipe"),
+        &["recording-summary", rrd.to_str().expect("path")],
+    );
+    assert_eq!(code, 0, "{stderr}");
+    assert_eq!(via_dexpipe, json);
     let summary: serde_json::Value = serde_json::from_str(&json).expect("JSON");
     let line = |start: &str| {
         supervisor

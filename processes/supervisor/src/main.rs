@@ -68,12 +68,23 @@ enum Command {
     /// in other languages, e.g. the Python client's layout check).
     Layouts,
     /// Publish a recording's messages into a running pipeline: `dexpipe replay RUN.rrd
-    /// --prefix P [--streams camera/frame,plant/state] [--speed X] [--from S --to S]`. Runs
+    /// --prefix P [--streams camera/frame,plant/state] [--speed X] [--as-fast-as-consumed]
+    /// [--from S --to S]`. Runs
     /// `dexpipe-recording replay` (installed beside `dexpipe`: only the tap's crate reads
     /// rerun recordings); exits 2 on a file that is not a recording of this schema version.
     #[command(disable_help_flag = true)]
     Replay {
         /// The arguments of `dexpipe-recording replay` (`--help` lists them).
+        #[arg(trailing_var_arg = true, allow_hyphen_values = true, num_args = 0..)]
+        args: Vec<std::ffi::OsString>,
+    },
+    /// Print what a recorded run did as JSON, from its recording alone (`dexpipe
+    /// recording-summary RUN.rrd`): task phases with their times, the plant's verdict,
+    /// regrasp steps, restarts and drops per process, count and rate per stream. Runs
+    /// `dexpipe-recording summary`.
+    #[command(disable_help_flag = true)]
+    RecordingSummary {
+        /// The arguments of `dexpipe-recording summary` (`--help` lists them).
         #[arg(trailing_var_arg = true, allow_hyphen_values = true, num_args = 0..)]
         args: Vec<std::ffi::OsString>,
     },
@@ -203,6 +214,7 @@ fn main() -> ExitCode {
             report(inspect::status(&prefix, Duration::from_millis(500)).map(|t| print!("{t}")))
         }
         Command::Replay { args } => run_recording_tool("replay", &args),
+        Command::RecordingSummary { args } => run_recording_tool("summary", &args),
         Command::Layouts => {
             print!("{}", ipc_types::layouts::wire_format().to_json());
             ExitCode::SUCCESS

@@ -14,7 +14,15 @@ fn dexpipe() -> &'static Path {
 fn help_lists_every_command() {
     let (code, help, _) = run_to_end(dexpipe(), &["--help"]);
     assert_eq!(code, 0);
-    for command in ["run", "topics", "echo", "status"] {
+    for command in [
+        "run",
+        "topics",
+        "echo",
+        "status",
+        "layouts",
+        "replay",
+        "recording-summary",
+    ] {
         assert!(help.contains(command), "--help lacks {command}:\n{help}");
     }
 }
