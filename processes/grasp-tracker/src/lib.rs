@@ -51,7 +51,9 @@ pub use analysis::{Analyser, AnalysisSettings, Criterion, Verdict};
 pub use geometry::{ContourMoments, Point};
 pub use grasp::{Grasp, GraspDescription, GraspKind, LocationCoord, RelativeCoords, MAX_FINGERS};
 pub use synthesis::{SynthesisSettings, Synthesiser};
-pub use tracker::{BackAndForth, GraspTracker, Method, Status, TrackOutput, TrackerSettings};
+pub use tracker::{
+    BackAndForth, GraspTracker, HomographyFrom, Method, Status, TrackOutput, TrackerSettings,
+};
 
 /// Why tracking could not go on.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

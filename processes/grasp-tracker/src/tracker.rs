@@ -50,6 +50,19 @@ impl std::str::FromStr for Method {
     }
 }
 
+/// The view the homography method maps the grasp from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HomographyFrom {
+    /// The view the grasp was synthesised on, to every later view (one estimate per view
+    /// against a fixed reference: no drift, but the views drift apart).
+    #[default]
+    ReferenceView,
+    /// The previous view, its translated and refined grasp carried on (thesis Fig. 3.14:
+    /// consecutive views are close, so their curvature peaks match more easily; errors chain).
+    PreviousView,
+}
+
 /// Everything the tracker is configured by.
 #[derive(Debug, Clone, PartialEq, serde::Deserialize, serde::Serialize)]
 #[serde(deny_unknown_fields, default)]
@@ -62,6 +75,8 @@ pub struct TrackerSettings {
     pub analysis: AnalysisSettings,
     /// The homography method.
     pub homography: HomographySettings,
+    /// The view the homography method maps from.
+    pub homography_from: HomographyFrom,
     /// The RRP method.
     pub rrp: RrpSettings,
     /// The relative method takes the sign of the `I_min` axis from the third-order moment
@@ -76,6 +91,7 @@ impl Default for TrackerSettings {
             synthesis: SynthesisSettings::default(),
             analysis: AnalysisSettings::default(),
             homography: HomographySettings::default(),
+            homography_from: HomographyFrom::default(),
             rrp: RrpSettings::default(),
             min_skewness: 0.05,
         }
@@ -159,6 +175,8 @@ pub struct GraspTracker {
     estimator: HomographyEstimator,
     active: Option<ActiveContour>,
     reference: Option<Reference>,
+    /// The last view's contour and its grasp's points ([`HomographyFrom::PreviousView`]).
+    previous_view: Option<(Vec<Point>, [Point; MAX_FINGERS])>,
     previous_axis_rad: f64,
     hits: Vec<(f64, ContourPosition)>,
     raw: [Point; MAX_FINGERS],
@@ -180,6 +198,7 @@ impl GraspTracker {
             estimator,
             active: None,
             reference: None,
+            previous_view: None,
             previous_axis_rad: 0.0,
             hits: Vec::new(),
             raw: [[0.0; 2]; MAX_FINGERS],
@@ -210,6 +229,7 @@ impl GraspTracker {
     /// Forgets the grasp: the next view synthesises a new one.
     pub fn reset(&mut self) {
         self.reference = None;
+        self.previous_view = None;
         self.active = None;
         self.analyser.reset();
     }
@@ -280,6 +300,7 @@ impl GraspTracker {
             );
             return self.synthesise(contour, moments, Some(why));
         }
+        self.remember_view(contour, grasp.points_px());
         TrackOutput {
             status: Status::Translated,
             grasp: Some(grasp),
@@ -368,6 +389,7 @@ impl GraspTracker {
             self.active = Some(active);
         }
         self.previous_axis_rad = axis_rad;
+        self.remember_view(contour, grasp.points_px());
         self.reference = Some(Reference {
             contour: contour.to_vec(),
             relative: RelativeCoords::of(&grasp, &moments, axis_rad),
@@ -380,6 +402,28 @@ impl GraspTracker {
         });
         self.analyser.reset();
         Ok(())
+    }
+
+    /// Keeps `contour` and `points` as the view the next homography maps from, when the
+    /// tracker maps from the previous view.
+    fn remember_view(&mut self, contour: &[Point], points: &[Point]) {
+        if self.settings.method != Method::Homography
+            || self.settings.homography_from != HomographyFrom::PreviousView
+        {
+            return;
+        }
+        let mut kept = [[0.0; 2]; MAX_FINGERS];
+        for (slot, &p) in kept.iter_mut().zip(points) {
+            *slot = p;
+        }
+        match &mut self.previous_view {
+            Some((c, p)) => {
+                c.clear();
+                c.extend_from_slice(contour);
+                *p = kept;
+            }
+            None => self.previous_view = Some((contour.to_vec(), kept)),
+        }
     }
 
     /// The translated and refined grasp, its points' positions on the contour and the
@@ -409,11 +453,16 @@ impl GraspTracker {
                 }
             }
             Method::Homography => {
+                let (from_contour, from_points): (&[Point], &[Point]) =
+                    match (&self.previous_view, self.settings.homography_from) {
+                        (Some((c, p)), HomographyFrom::PreviousView) => (c, &p[..n]),
+                        _ => (&r.contour, r.grasp.points_px()),
+                    };
                 let estimate = self
                     .estimator
-                    .estimate(&r.contour, contour)
+                    .estimate(from_contour, contour)
                     .map_err(|err| TrackError::Translation(format!("homography: {err}")))?;
-                for (slot, &p) in self.raw.iter_mut().zip(r.grasp.points_px()) {
+                for (slot, &p) in self.raw.iter_mut().zip(from_points) {
                     *slot = estimate.image2_from_image1.apply(p).map_err(|_| {
                         TrackError::Translation("homography: a grasp point maps to infinity".into())
                     })?;

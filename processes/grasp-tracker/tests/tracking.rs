@@ -8,7 +8,9 @@
 use camera_ingest::{look_at, Intrinsics, ObjectShape, RenderOptions, Renderer, Scene};
 use contour_extraction::{ContourExtractor, ExtractorConfig, ObjectStatus};
 use dexpipe_world::geometry::Homography;
-use grasp_tracker::{BackAndForth, GraspTracker, Method, Point, Status, TrackerSettings};
+use grasp_tracker::{
+    BackAndForth, GraspTracker, HomographyFrom, Method, Point, Status, TrackerSettings,
+};
 use nalgebra::Isometry3;
 
 const W: u32 = 640;
@@ -135,22 +137,30 @@ fn six_dof(n: usize) -> Vec<Isometry3<f64>> {
 struct Run {
     mean_px: f64,
     max_px: f64,
+    /// The largest point error of each translated view, px.
+    per_view_max_px: Vec<f64>,
     statuses: Vec<Status>,
 }
 
 fn run(method: Method, fingers: usize, views: &[View]) -> Run {
-    let mut tracker = GraspTracker::new(TrackerSettings::new(method, fingers)).unwrap();
+    run_with(TrackerSettings::new(method, fingers), views)
+}
+
+fn run_with(settings: TrackerSettings, views: &[View]) -> Run {
+    let mut tracker = GraspTracker::new(settings).unwrap();
     let first = tracker.track(&views[0].contour);
     assert_eq!(first.status, Status::Synthesised, "{:?}", first.note);
     let grasp = first.grasp.unwrap();
     let (mut sum, mut count, mut max) = (0.0, 0usize, 0.0f64);
     let mut statuses = vec![first.status];
+    let mut per_view_max_px = Vec::new();
     for (k, view) in views.iter().enumerate().skip(1) {
         let out = tracker.track(&view.contour);
         statuses.push(out.status);
         if out.status != Status::Translated {
             continue;
         }
+        per_view_max_px.push(0.0f64);
         let points = out.grasp.unwrap();
         for (p, t) in points
             .points_px()
@@ -161,11 +171,15 @@ fn run(method: Method, fingers: usize, views: &[View]) -> Run {
             sum += e;
             count += 1;
             max = max.max(e);
+            if let Some(m) = per_view_max_px.last_mut() {
+                *m = m.max(e);
+            }
         }
     }
     Run {
         mean_px: sum / count.max(1) as f64,
         max_px: max,
+        per_view_max_px,
         statuses,
     }
 }
@@ -229,6 +243,41 @@ fn six_dof_tilts_homography_within_2_px_of_the_truth() {
                 assert!(resynthesised(&r.statuses).is_empty(), "{:?}", r.statuses);
                 assert!(r.mean_px < 2.0, "mean {} px", r.mean_px);
             }
+        }
+    }
+}
+
+/// The homography from the previous view (thesis Fig. 3.14) beside the one from the synthesis
+/// view, on the tilting sequence and the 4 DoF one. Both keep the grasp on every view; the
+/// reference-view one stays within the homography's 2 px. The chained one drifts: each view's
+/// error is carried into the next (the refinement pulls a point back onto the contour, not back
+/// along it), so its error grows along the sequence (printed per view), which is why the
+/// reference view is the default.
+#[test]
+fn the_consecutive_view_homography_keeps_the_grasp_and_its_errors_are_reported() {
+    for (name, views) in [
+        ("6 DoF", render(&six_dof(16), None, None)),
+        ("4 DoF", render(&four_dof(16), None, None)),
+    ] {
+        for fingers in [2, 3] {
+            let mut runs = Vec::new();
+            for from in [HomographyFrom::ReferenceView, HomographyFrom::PreviousView] {
+                let mut settings = TrackerSettings::new(Method::Homography, fingers);
+                settings.homography_from = from;
+                let r = run_with(settings, &views);
+                println!(
+                    "{name}, {fingers} fingers, from the {from:?}: mean {:.2} px, max {:.2} px, \
+                     per view {:.1?}",
+                    r.mean_px, r.max_px, r.per_view_max_px
+                );
+                assert!(
+                    resynthesised(&r.statuses).is_empty(),
+                    "{name} {from:?}: {:?}",
+                    r.statuses
+                );
+                runs.push(r);
+            }
+            assert!(runs[0].mean_px < 2.0, "{name}: {}", runs[0].mean_px);
         }
     }
 }

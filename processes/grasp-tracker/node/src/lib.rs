@@ -23,8 +23,8 @@ use ipc_types::{
 use grasp_tracker::homography::{HomographyError, HomographySettings};
 use grasp_tracker::rrp::{RrpError, RrpSettings};
 use grasp_tracker::{
-    AnalysisSettings, Grasp, GraspKind, GraspTracker, Method, Point, Status, TrackError,
-    TrackOutput, TrackerSettings,
+    AnalysisSettings, Grasp, GraspKind, GraspTracker, HomographyFrom, Method, Point, Status,
+    TrackError, TrackOutput, TrackerSettings,
 };
 
 /// The process name: its node name and its heartbeat service `health/grasp-tracker`.
@@ -48,6 +48,9 @@ pub struct TrackerNodeSettings {
     pub analysis: AnalysisSettings,
     /// The homography method.
     pub homography: HomographySettings,
+    /// The view the homography maps from: "reference_view" (the synthesis view) or
+    /// "previous_view" (consecutive views, thesis Fig. 3.14).
+    pub homography_from: HomographyFrom,
     /// The RRP method.
     pub rrp: RrpSettings,
 }
@@ -61,6 +64,7 @@ impl Default for TrackerNodeSettings {
             candidates: None,
             analysis: t.analysis,
             homography: t.homography,
+            homography_from: t.homography_from,
             rrp: t.rrp,
         }
     }
@@ -76,6 +80,7 @@ impl TrackerNodeSettings {
         }
         t.analysis = self.analysis;
         t.homography = self.homography;
+        t.homography_from = self.homography_from;
         t.rrp = self.rrp;
         t
     }
