@@ -76,6 +76,8 @@ pub struct LaunchContext {
     pub log_dir: PathBuf,
     /// The recording, passed to the recorder process.
     pub record: Option<PathBuf>,
+    /// A live viewer's URL, passed to the recorder process beside the recording (`--connect`).
+    pub view: Option<String>,
 }
 
 /// Writes the child's settings file `<log_dir>/<name>.settings.toml`: the process's own
@@ -105,6 +107,9 @@ pub fn command(spec: &ProcessSpec, ctx: &LaunchContext, settings: Option<&Path>)
     if spec.section.recorder {
         if let Some(record) = &ctx.record {
             cmd.arg("--record").arg(record);
+        }
+        if let Some(url) = &ctx.view {
+            cmd.arg("--connect").arg(url);
         }
     }
     cmd.envs(&spec.section.env)

@@ -36,6 +36,11 @@ enum Command {
         /// Directory for the per-process logs (overrides pipeline.log_dir).
         #[arg(long, value_name = "DIR")]
         log_dir: Option<PathBuf>,
+        /// Also stream to a live rerun viewer at URL (default: a local viewer's
+        /// rerun+http://127.0.0.1:9876/proxy), while the recording is still written; the tap
+        /// starts a viewer there when none listens and one can be started.
+        #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = DEFAULT_VIEWER)]
+        view: Option<String>,
         /// Check the configuration (and every process's settings) and exit.
         #[arg(long)]
         check: bool,
@@ -90,6 +95,9 @@ enum Command {
     },
 }
 
+/// Where `--view` streams without a URL: the port a local rerun viewer listens on.
+const DEFAULT_VIEWER: &str = "rerun+http://127.0.0.1:9876/proxy";
+
 /// The binary that reads recordings (rerun-tap's), installed beside `dexpipe`.
 const RECORDING_TOOL: &str = "dexpipe-recording";
 
@@ -143,6 +151,7 @@ fn main() -> ExitCode {
             record,
             prefix,
             log_dir,
+            view,
             check,
         } => {
             let config = match load(config.as_ref()) {
@@ -163,6 +172,7 @@ fn main() -> ExitCode {
                 record,
                 prefix,
                 log_dir,
+                view,
             };
             if check {
                 if let Err(err) = dexpipe_supervisor::check(&config, &options) {

@@ -35,6 +35,8 @@ pub struct RunOptions {
     pub prefix: Option<String>,
     /// Log directory (overrides `pipeline.log_dir`).
     pub log_dir: Option<PathBuf>,
+    /// A live viewer the recorder streams to besides its recording (`--view`): its gRPC URL.
+    pub view: Option<String>,
 }
 
 /// Why a run could not be carried out (before or while starting).
@@ -151,6 +153,7 @@ pub fn check(config: &PipelineConfig, options: &RunOptions) -> Result<(), RunErr
             .record
             .clone()
             .or_else(|| config.pipeline.record.clone()),
+        view: options.view.clone(),
     };
     let result = check_settings(config, &ctx).map(|_| ());
     let _ = std::fs::remove_dir_all(&scratch);
@@ -188,6 +191,7 @@ pub fn run(config: &PipelineConfig, options: &RunOptions) -> Result<RunReport, R
         prefix: prefix.clone(),
         log_dir: log_dir.clone(),
         record: record.clone(),
+        view: options.view.clone(),
     };
 
     // Check every process's settings before anything starts.
