@@ -176,7 +176,7 @@ binary = "fake-hand"
 source = true
 depends_on = ["plant-bridge"]
 restart = "on-failure"
-restart_backoff_s = 0.5
+crash_loop_backoff_s = 0.5
 [processes.fake-hand.settings]
 local_address = "127.0.0.1:{device}"
 bridge_address = "127.0.0.1:{bridge}"

@@ -25,7 +25,7 @@ fingers = 3
 binary = "plant-simulator"
 source = true
 restart = "on-failure"
-restart_backoff_s = 0.5
+crash_loop_backoff_s = 0.5
 {tap_dep}
 [processes.plant-simulator.settings]
 realtime = true

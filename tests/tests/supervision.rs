@@ -1,7 +1,7 @@
 #![allow(clippy::unwrap_used)]
 //! Every path of the supervisor with real processes: a silent child (SIGSTOP) restarted, the
-//! startup timeout of a child that never beats, the backoff doubled per restart up to
-//! `restart_limit`, `restart = "always"` against `"on-failure"`, `required = false`, a slow
+//! startup timeout of a child that never beats, a crash loop restarted at once then backed
+//! off (doubling, capped) up to `restart_limit`, `restart = "always"` against `"on-failure"`, `required = false`, a slow
 //! but beating planner that is not killed, and the lockstep plant restarted under its
 //! controller. Each waits on conditions with deadlines and leaves nothing in /dev/shm.
 
@@ -75,7 +75,7 @@ fn a_stopped_child_goes_silent_and_is_killed_and_restarted() {
     let scratch = Scratch::new("silent");
     let prefix = unique_prefix("silent");
     let config = "[pipeline]\nname = \"silent\"\nheartbeat_timeout_s = 1.0\n\
-                  [processes.test-sink]\nbinary = \"test-sink\"\nrestart_backoff_s = 0.1\n";
+                  [processes.test-sink]\nbinary = \"test-sink\"\ncrash_loop_backoff_s = 0.1\n";
     let mut sup = start(&scratch, &prefix, config);
     let pid = wait_ready(&mut sup, "test-sink", None);
     send_signal(pid, libc::SIGSTOP);
@@ -103,7 +103,7 @@ fn a_child_that_never_beats_is_killed_at_the_startup_timeout_and_the_run_fails()
         stub(
             "mute",
             "exec sleep 1000",
-            "restart_limit = 1\nrestart_backoff_s = 0.1"
+            "restart_limit = 1\ncrash_loop_backoff_s = 0.1"
         )
     );
     let mut sup = start(&scratch, &prefix, &config);
@@ -129,7 +129,7 @@ fn a_child_that_never_beats_is_killed_at_the_startup_timeout_and_the_run_fails()
     );
     assert!(
         out.contains(
-            "ended: no heartbeat at startup, signal 9 (SIGKILL); restarting in 0.10 s (1 of 1)"
+            "ended: no heartbeat at startup, signal 9 (SIGKILL); restarting at once (1 of 1)"
         ),
         "{out}"
     );
@@ -138,27 +138,34 @@ fn a_child_that_never_beats_is_killed_at_the_startup_timeout_and_the_run_fails()
 }
 
 #[test]
-fn the_backoff_doubles_per_restart_up_to_the_restart_limit() {
+fn a_crash_loop_is_restarted_at_once_then_backed_off_up_to_the_restart_limit() {
     let _serial = serial();
-    let scratch = Scratch::new("backoff");
-    let prefix = unique_prefix("backoff");
+    let scratch = Scratch::new("crashloop");
+    let prefix = unique_prefix("crashloop");
     let starts = scratch.path.join("starts.txt");
     const BASE_S: f64 = 0.2;
-    const LIMIT: u32 = 3;
+    const MAX_S: f64 = 0.4;
+    const LIMIT: u32 = 4;
     let config = format!(
-        "[pipeline]\nname = \"backoff\"\n{}",
+        "[pipeline]\nname = \"crashloop\"\n{}",
         stub(
             "crasher",
             &format!("date +%s%N >> {}; exit 1", starts.display()),
-            &format!("restart_backoff_s = {BASE_S}\nrestart_limit = {LIMIT}\nrequired = true"),
+            &format!(
+                "crash_loop_window_s = 30.0\ncrash_loop_backoff_s = {BASE_S}\n\
+                 crash_loop_backoff_max_s = {MAX_S}\nrestart_limit = {LIMIT}\nrequired = true"
+            ),
         )
     );
     let mut sup = start(&scratch, &prefix, &config);
     assert_eq!(sup.wait_exit(RUN_TIMEOUT), 1, "{}", sup.output());
     let out = sup.output();
-    // What the supervisor decided: BASE_S, 2 BASE_S, 4 BASE_S, then no more.
-    for attempt in 1..=LIMIT {
-        let backoff = BASE_S * f64::from(1u32 << (attempt - 1));
+    // What the supervisor decided: at once, then BASE_S, 2 BASE_S, capped at MAX_S, then no
+    // more.
+    let backoffs = [0.0, BASE_S, 2.0 * BASE_S, MAX_S];
+    let first = format!("ended: exit code 1; restarting at once (1 of {LIMIT})");
+    assert!(out.contains(&first), "no {first:?} in:\n{out}");
+    for (attempt, backoff) in (2..=LIMIT).zip(&backoffs[1..]) {
         let line =
             format!("ended: exit code 1; restarting in {backoff:.2} s ({attempt} of {LIMIT})");
         assert!(out.contains(&line), "no {line:?} in:\n{out}");
@@ -171,9 +178,8 @@ fn the_backoff_doubles_per_restart_up_to_the_restart_limit() {
     // before (a lower bound: a loaded machine only makes the gaps longer).
     let starts = starts_ns(&starts);
     assert_eq!(starts.len(), 1 + LIMIT as usize, "{starts:?}\n{out}");
-    for (k, pair) in starts.windows(2).enumerate() {
+    for (k, (pair, backoff)) in starts.windows(2).zip(backoffs).enumerate() {
         let gap_s = (pair[1] - pair[0]) as f64 / 1e9;
-        let backoff = BASE_S * f64::from(1u32 << k);
         assert!(
             gap_s >= backoff,
             "restart {} came {gap_s:.3} s after the start before it, within its backoff of {backoff} s",
@@ -196,12 +202,12 @@ fn restart_always_restarts_a_clean_exit_and_on_failure_does_not() {
         stub(
             "always",
             &format!("date +%s%N >> {}; exit 0", always.display()),
-            "restart = \"always\"\nrestart_backoff_s = 0.05\nrestart_limit = 2",
+            "restart = \"always\"\ncrash_loop_backoff_s = 0.05\nrestart_limit = 2",
         ),
         stub(
             "once",
             &format!("date +%s%N >> {}; exit 0", once.display()),
-            "restart = \"on-failure\"\nrestart_backoff_s = 0.05",
+            "restart = \"on-failure\"\ncrash_loop_backoff_s = 0.05",
         )
     );
     let mut sup = start(&scratch, &prefix, &config);
@@ -213,8 +219,8 @@ fn restart_always_restarts_a_clean_exit_and_on_failure_does_not() {
     });
     let out = stop(sup, &prefix);
     assert!(
-        out.contains("ended: exit code 0; restarting in 0.05 s (1 of 2)")
-            && out.contains("ended: exit code 0; restarting in 0.10 s (2 of 2)"),
+        out.contains("ended: exit code 0; restarting at once (1 of 2)")
+            && out.contains("ended: exit code 0; restarting in 0.05 s (2 of 2)"),
         "{out}"
     );
     assert_eq!(starts_ns(&always).len(), 3, "{out}");
@@ -353,7 +359,7 @@ fn the_lockstep_plant_closes_the_loop_again_after_its_controller_is_killed() {
                   [processes.plant-simulator]\nbinary = \"plant-simulator\"\nsource = true\n\
                   [processes.plant-simulator.settings]\nrealtime = false\nlift = false\n\
                   [processes.contact-controller]\nbinary = \"contact-controller\"\n\
-                  depends_on = [\"plant-simulator\"]\nrestart_backoff_s = 0.1\n\
+                  depends_on = [\"plant-simulator\"]\ncrash_loop_backoff_s = 0.1\n\
                   [processes.contact-controller.settings]\nforce_setpoint_n = 5.0\n";
     let mut sup = start(&scratch, &prefix, config);
     wait_ready(&mut sup, "plant-simulator", None);

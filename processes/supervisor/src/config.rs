@@ -119,15 +119,20 @@ fn default_silence() -> f64 {
 fn default_log_dir() -> PathBuf {
     PathBuf::from("dexpipe-logs")
 }
-fn default_backoff() -> f64 {
+fn default_crash_loop_window() -> f64 {
+    10.0
+}
+fn default_crash_loop_backoff() -> f64 {
     0.5
+}
+fn default_crash_loop_backoff_max() -> f64 {
+    8.0
 }
 fn default_limit() -> u32 {
     3
 }
-/// Most restarts `restart_limit` may allow: far more than a run can use (with the backoff
-/// doubling, restart 64 of a 1 ms backoff already waits 5.8e8 years), and few enough that the
-/// restart count (a `u32`) can never overflow.
+/// Most restarts `restart_limit` may allow: far more than a run can use, and few enough that
+/// the restart count (a `u32`) can never overflow.
 pub const MAX_RESTART_LIMIT: u32 = 10_000;
 /// Shortest `heartbeat_timeout_s`: two heartbeat periods, so that a child is never killed as
 /// silent between two of its beats.
@@ -167,9 +172,16 @@ pub struct ProcessSection {
     /// Restart policy.
     #[serde(default = "default_restart")]
     pub restart: RestartPolicy,
-    /// Delay before the first restart, doubled for each further one, s.
-    #[serde(default = "default_backoff")]
-    pub restart_backoff_s: f64,
+    /// An exit within this long of the previous exit (of the process it restarted) continues
+    /// a crash loop, s. The first exit of a loop is restarted at once.
+    #[serde(default = "default_crash_loop_window")]
+    pub crash_loop_window_s: f64,
+    /// Delay before the second restart of a crash loop, doubled for each further one, s.
+    #[serde(default = "default_crash_loop_backoff")]
+    pub crash_loop_backoff_s: f64,
+    /// Longest delay before a restart in a crash loop, s.
+    #[serde(default = "default_crash_loop_backoff_max")]
+    pub crash_loop_backoff_max_s: f64,
     /// Most restarts in one run.
     #[serde(default = "default_limit")]
     pub restart_limit: u32,
@@ -366,14 +378,17 @@ fn check_values(schema: &FileSchema, file: &str) -> Result<(), ConfigError> {
                 "process names are 1 to 32 characters of [A-Za-z0-9_-]",
             ));
         }
-        if !(s.restart_backoff_s.is_finite() && s.restart_backoff_s >= 0.0) {
-            return Err(err(
-                format!("processes.{name}.restart_backoff_s"),
-                &format!(
-                    "expected a non-negative number of seconds, got {}",
-                    s.restart_backoff_s
-                ),
-            ));
+        for (key, value) in [
+            ("crash_loop_window_s", s.crash_loop_window_s),
+            ("crash_loop_backoff_s", s.crash_loop_backoff_s),
+            ("crash_loop_backoff_max_s", s.crash_loop_backoff_max_s),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(err(
+                    format!("processes.{name}.{key}"),
+                    &format!("expected a non-negative number of seconds, got {value}"),
+                ));
+            }
         }
         if s.restart_limit > MAX_RESTART_LIMIT {
             return Err(err(
@@ -669,8 +684,16 @@ depends_on = ["b", "a"]
                 "test.toml: key `pipeline.duration_s`: expected a positive number of seconds, got -inf",
             ),
             (
-                process("restart_backoff_s = -0.5"),
-                "test.toml: key `processes.a.restart_backoff_s`: expected a non-negative number of seconds, got -0.5",
+                process("crash_loop_backoff_s = -0.5"),
+                "test.toml: key `processes.a.crash_loop_backoff_s`: expected a non-negative number of seconds, got -0.5",
+            ),
+            (
+                process("crash_loop_backoff_max_s = -1.0"),
+                "test.toml: key `processes.a.crash_loop_backoff_max_s`: expected a non-negative number of seconds, got -1",
+            ),
+            (
+                process("crash_loop_window_s = -2.0"),
+                "test.toml: key `processes.a.crash_loop_window_s`: expected a non-negative number of seconds, got -2",
             ),
             (
                 process("restart_limit = 10001"),
@@ -682,7 +705,10 @@ depends_on = ["b", "a"]
         }
         // The bounds themselves are accepted.
         parse(&pipeline("heartbeat_timeout_s = 0.2")).expect("two heartbeat periods");
-        parse(&process("restart_limit = 10000\nrestart_backoff_s = 0.0")).expect("the limit");
+        parse(&process(
+            "restart_limit = 10000\ncrash_loop_backoff_s = 0.0",
+        ))
+        .expect("the limit");
         // A restart_limit past u32 is a type error naming the key, not a wrapped number.
         let err = parse(&process("restart_limit = 4294967296"))
             .unwrap_err()

@@ -26,6 +26,21 @@ pub(crate) fn backoff(base_s: f64, restarts: u32) -> Option<Duration> {
     secs(base_s * 2f64.powi(exponent))
 }
 
+/// The delay before restarting a process whose exit is number `loop_exits` of a crash loop
+/// (0: the first exit, no other within the window before it): none for the first, then
+/// `base_s` doubled for each further exit, at most `max_s`. `None` (never) only when `max_s`
+/// itself is too long to represent and the doubled delay is too.
+pub(crate) fn crash_loop_backoff(base_s: f64, max_s: f64, loop_exits: u32) -> Option<Duration> {
+    let Some(doublings) = loop_exits.checked_sub(1) else {
+        return Some(Duration::ZERO);
+    };
+    match (backoff(base_s, doublings), secs(max_s)) {
+        (Some(delay), Some(max)) => Some(delay.min(max)),
+        (delay, None) => delay,
+        (None, max) => max,
+    }
+}
+
 /// `span` after `from`; `None` (never) when `span` is `None` or the sum overflows.
 pub(crate) fn after(from: Duration, span: Option<Duration>) -> Option<Duration> {
     span.and_then(|span| from.checked_add(span))
@@ -96,6 +111,27 @@ mod tests {
         // A restart count past i32::MAX must not wrap to a negative exponent (a tiny delay).
         assert_eq!(backoff(0.5, u32::MAX), None);
         assert_eq!(backoff(0.5, i32::MAX as u32 + 1), None);
+    }
+
+    #[test]
+    fn a_crash_loop_restarts_at_once_then_backs_off_doubling_up_to_its_cap() {
+        let b = |n| crash_loop_backoff(0.5, 3.0, n).map(|d| d.as_secs_f64());
+        assert_eq!(b(0), Some(0.0), "the first exit is restarted at once");
+        assert_eq!(b(1), Some(0.5));
+        assert_eq!(b(2), Some(1.0));
+        assert_eq!(b(3), Some(2.0));
+        assert_eq!(b(4), Some(3.0), "capped");
+        assert_eq!(b(u32::MAX), Some(3.0), "capped, also past any doubling");
+        // A cap too long to represent does not cap; the doubled delay still may be never.
+        assert_eq!(
+            crash_loop_backoff(0.5, 1e300, 2).map(|d| d.as_secs_f64()),
+            Some(1.0)
+        );
+        assert_eq!(crash_loop_backoff(0.5, 1e300, 5000), None);
+        assert_eq!(
+            crash_loop_backoff(0.0, 1e300, u32::MAX),
+            Some(Duration::ZERO)
+        );
     }
 
     #[test]

@@ -16,7 +16,9 @@
 //! What it decides: start in dependency order, a dependant only once its dependencies sent
 //! their first heartbeat (or finished cleanly); kill a child that sends no first heartbeat
 //! within the startup timeout or goes silent for the heartbeat timeout; restart an exited
-//! child by its policy, after a backoff doubled per restart, up to its limit; end the run at
+//! child by its policy, at once the first time, after a backoff doubled per further exit of a
+//! crash loop (each exit within `crash_loop_window_s` of the one before) up to
+//! `crash_loop_backoff_max_s`, up to its restart limit; end the run at
 //! its duration, when every source finished, when a required process failed for good, or on
 //! a stop request; then stop in data-flow order (`stop_order`), each child getting SIGKILL a
 //! grace period after its own SIGTERM.
@@ -226,6 +228,9 @@ struct Process {
     restarts: u32,
     failed: bool,
     last_ending: Option<Ending>,
+    /// When it last exited (to be restarted), and how many exits of a crash loop that made
+    /// (0: that exit began none).
+    last_exit: Option<(Time, u32)>,
 }
 
 impl Process {
@@ -281,6 +286,7 @@ impl Machine {
                     restarts: 0,
                     failed: false,
                     last_ending: None,
+                    last_exit: None,
                 })
                 .collect(),
             timing,
@@ -472,7 +478,19 @@ impl Machine {
         };
         let name = p.spec.name.clone();
         if restart && p.restarts < section.restart_limit {
-            let backoff = deadline::backoff(section.restart_backoff_s, p.restarts);
+            // A crash loop: each exit within the window of the one before. Its first exit is
+            // restarted at once; only a repeat backs off, so a loop cannot spin.
+            let window = deadline::secs(section.crash_loop_window_s);
+            let loop_exits = match p.last_exit {
+                Some((at, exits)) if !reached(now, after(at, window)) => exits.saturating_add(1),
+                _ => 0,
+            };
+            p.last_exit = Some((now, loop_exits));
+            let backoff = deadline::crash_loop_backoff(
+                section.crash_loop_backoff_s,
+                section.crash_loop_backoff_max_s,
+                loop_exits,
+            );
             out.push(Action::Say(Notice::Restarting {
                 process: name,
                 pid,

@@ -186,6 +186,17 @@ impl fmt::Display for Notice {
                 process,
                 pid,
                 exit,
+                backoff: Some(Duration::ZERO),
+                attempt,
+                limit,
+            } => write!(
+                f,
+                "{process} (pid {pid}) ended: {exit}; restarting at once ({attempt} of {limit})"
+            ),
+            Notice::Restarting {
+                process,
+                pid,
+                exit,
                 backoff: Some(backoff),
                 attempt,
                 limit,

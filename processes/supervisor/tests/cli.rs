@@ -70,11 +70,15 @@ grace_period_s = 1e300
 [processes.source]
 binary = "true"
 source = true
-restart_backoff_s = 1e300
+crash_loop_backoff_s = 1e300
+crash_loop_backoff_max_s = 1e300
+crash_loop_window_s = 1e300
 [processes.waiter]
 binary = "sh"
 args = ["-c", "for a in \"$0\" \"$@\"; do [ \"$a\" = --check ] && exit 0; done; exec sleep 1000"]
-restart_backoff_s = 1e300
+crash_loop_backoff_s = 1e300
+crash_loop_backoff_max_s = 1e300
+crash_loop_window_s = 1e300
 "#,
     );
     let logs = scratch.path.join("logs");

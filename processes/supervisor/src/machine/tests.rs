@@ -326,14 +326,12 @@ fn no_heartbeat_within_the_startup_timeout_kills_once_then_restarts() {
     assert!(step.kills().is_empty() && step.notices().is_empty());
     let step = run.exit(2.05, "a", KILLED);
     assert!(
-        step.says("a (pid 10) ended: no heartbeat at startup, signal 9 (SIGKILL); restarting in 0.50 s (1 of 3)"),
+        step.says("a (pid 10) ended: no heartbeat at startup, signal 9 (SIGKILL); restarting at once (1 of 3)"),
         "{:?}",
         step.texts()
     );
-    assert_eq!(step.wait(), Some(s(2.55)));
-    assert!(run.check(2.5).spawns().is_empty());
-    assert_eq!(run.check(2.55).spawns(), ["a"]);
-    run.spawned(2.55, "a", 11);
+    assert_eq!(step.spawns(), ["a"]);
+    run.spawned(2.05, "a", 11);
     assert_eq!(run.machine.restarts(run.id("a")), 1);
 }
 
@@ -358,7 +356,7 @@ fn heartbeat_silence_kills_once_then_restarts() {
     assert_eq!(run.status("a"), Status::Killing);
     let step = run.exit(1.85, "a", KILLED);
     assert!(
-        step.says("a (pid 10) ended: went silent, signal 9 (SIGKILL); restarting in 0.50 s"),
+        step.says("a (pid 10) ended: went silent, signal 9 (SIGKILL); restarting at once"),
         "{:?}",
         step.texts()
     );
@@ -374,11 +372,14 @@ fn the_wait_is_until_the_earliest_deadline() {
     // Killed: no deadline of its own until it exits; the run's end remains.
     run.check(2.1);
     assert_eq!(run.check(2.2).wait(), Some(s(10.0)));
-    // A backoff is a deadline.
-    assert_eq!(run.exit(2.3, "a", KILLED).wait(), Some(s(2.8)));
+    // The first exit is restarted at once; a second within the crash-loop window backs off,
+    // and a backoff is a deadline.
+    assert_eq!(run.exit(2.3, "a", KILLED).spawns(), ["a"]);
+    run.spawned(2.3, "a", 11);
+    assert_eq!(run.exit(2.4, "a", KILLED).wait(), Some(s(2.9)));
 }
 
-// ---- Exits, policies, backoff, limit --------------------------------------------------------
+// ---- Exits, policies, crash loops, limit --------------------------------------------------------
 
 fn policy_run(policy: &str) -> Run {
     Run::new(&format!(
@@ -406,52 +407,69 @@ fn an_exit_is_restarted_by_policy() {
         run.ready(0.0, "b", 20);
         let step = run.exit(1.0, "a", ending);
         let case = format!("{policy} {ending}: {:?}", step.texts());
-        assert_eq!(step.says("restarting in"), restarted, "{case}");
+        // A first exit is restarted at once, and the restart counts.
+        assert_eq!(step.says("restarting at once"), restarted, "{case}");
         assert!(step.stopping().is_none(), "{case}");
-        let expected = match (restarted, failed) {
-            (true, _) => Status::Backoff,
-            (false, true) => Status::Failed,
-            (false, false) => Status::Done,
-        };
-        assert_eq!(run.status("a"), expected, "{case}");
-        // The restart comes after the backoff, and counts.
-        let step = run.check(1.5);
         assert_eq!(step.spawns() == ["a"], restarted, "{case}");
         if restarted {
-            run.spawned(1.5, "a", 11);
+            run.spawned(1.0, "a", 11);
             assert_eq!(run.machine.restarts(run.id("a")), 1, "{case}");
+        } else {
+            let expected = if failed { Status::Failed } else { Status::Done };
+            assert_eq!(run.status("a"), expected, "{case}");
         }
     }
 }
 
 #[test]
-fn the_backoff_doubles_with_each_restart() {
+fn a_crash_loop_is_restarted_at_once_then_backed_off_doubling_up_to_the_cap() {
     let mut run = Run::new(
-        "[pipeline]\nprefix = \"t_\"\n[processes.a]\nbinary = \"true\"\nrestart_backoff_s = 0.25\nrestart_limit = 4\n",
+        "[pipeline]\nprefix = \"t_\"\n[processes.a]\nbinary = \"true\"\ncrash_loop_window_s = 5.0\ncrash_loop_backoff_s = 0.25\ncrash_loop_backoff_max_s = 1.0\nrestart_limit = 6\n",
     );
     run.start();
     let mut t = 0.0;
     let mut pid = 10;
-    for (attempt, backoff) in [(1, 0.25), (2, 0.5), (3, 1.0), (4, 2.0)] {
+    run.spawned(t, "a", pid);
+    // Each exit 1 s after its start: within the window of the exit before.
+    t += 1.0;
+    let step = run.exit(t, "a", CRASH);
+    assert!(
+        step.says("a (pid 10) ended: exit code 1; restarting at once (1 of 6)"),
+        "{:?}",
+        step.texts()
+    );
+    assert_eq!(step.spawns(), ["a"]);
+    for (attempt, backoff) in [(2, 0.25), (3, 0.5), (4, 1.0), (5, 1.0)] {
+        pid += 1;
         run.spawned(t, "a", pid);
         t += 1.0;
         let step = run.exit(t, "a", CRASH);
-        let text = format!("restarting in {backoff:.2} s ({attempt} of 4)");
+        let text = format!("restarting in {backoff:.2} s ({attempt} of 6)");
         assert!(step.says(&text), "{text}: {:?}", step.texts());
         assert_eq!(step.wait(), Some(s(t + backoff)));
         assert!(run.check(t + backoff * 0.9).spawns().is_empty());
         t += backoff;
         assert_eq!(run.check(t).spawns(), ["a"]);
-        pid += 1;
     }
+    // An exit after longer than the window without one ends the loop: at once again.
+    pid += 1;
     run.spawned(t, "a", pid);
-    assert_eq!(run.machine.restarts(run.id("a")), 4);
+    t += 5.0;
+    let step = run.exit(t, "a", CRASH);
+    assert!(
+        step.says("restarting at once (6 of 6)"),
+        "{:?}",
+        step.texts()
+    );
+    assert_eq!(step.spawns(), ["a"]);
+    run.spawned(t, "a", pid + 1);
+    assert_eq!(run.machine.restarts(run.id("a")), 6);
 }
 
 #[test]
 fn the_restart_limit_fails_a_required_process_and_stops_the_run() {
     let mut run = Run::new(
-        "[pipeline]\nprefix = \"t_\"\n[processes.a]\nbinary = \"true\"\nrestart_limit = 2\nrestart_backoff_s = 0.0\n[processes.b]\nbinary = \"true\"\n",
+        "[pipeline]\nprefix = \"t_\"\n[processes.a]\nbinary = \"true\"\nrestart_limit = 2\ncrash_loop_backoff_s = 0.0\n[processes.b]\nbinary = \"true\"\n",
     );
     run.start();
     run.ready(0.0, "b", 20);
@@ -794,7 +812,9 @@ fn processes_waiting_or_in_backoff_at_the_stop_are_not_started() {
     run.ready(0.0, "a", 10);
     run.spawned(0.0, "b", 12);
     run.spawned(0.0, "d", 11);
-    // b crashes: backoff; c waits for b and d.
+    // b crashes twice: restarted at once, then a backoff; c waits for b and d.
+    assert_eq!(run.exit(0.5, "b", CRASH).spawns(), ["b"]);
+    run.spawned(0.5, "b", 13);
     let step = run.exit(1.0, "b", CRASH);
     assert_eq!(step.wait(), Some(s(1.5)));
     run.step(1.2, Event::StopRequested);
@@ -903,13 +923,19 @@ fn a_grace_period_too_long_to_represent_never_kills() {
 fn a_backoff_too_long_to_represent_is_never() {
     let mut run = Run::new(&HUGE.replace(
         "binary = \"true\"",
-        "binary = \"true\"\nrestart_backoff_s = 1e300",
+        "binary = \"true\"\ncrash_loop_backoff_s = 1e300\ncrash_loop_backoff_max_s = 1e300",
     ));
     run.start();
-    run.spawned(0.0, "a", 10);
+    run.spawned(0.0, "a", 9);
+    assert_eq!(
+        run.exit(0.5, "a", CRASH).spawns(),
+        ["a"],
+        "the first at once"
+    );
+    run.spawned(0.5, "a", 10);
     let step = run.exit(1.0, "a", CRASH);
     assert!(
-        step.says("a (pid 10) ended: exit code 1; restart 1 of 3 never comes"),
+        step.says("a (pid 10) ended: exit code 1; restart 2 of 3 never comes"),
         "{:?}",
         step.texts()
     );
@@ -927,9 +953,15 @@ fn a_backoff_past_the_end_of_time_is_never() {
     // The backoff fits in a Duration, but not added to the time of the exit.
     let mut run = Run::new(&HUGE.replace(
         "binary = \"true\"",
-        "binary = \"true\"\nrestart_backoff_s = 1e19",
+        "binary = \"true\"\ncrash_loop_backoff_s = 1e19\ncrash_loop_backoff_max_s = 1e19\ncrash_loop_window_s = 1e300",
     ));
     run.start();
+    run.spawned(0.0, "a", 9);
+    assert_eq!(
+        run.exit(0.0, "a", CRASH).spawns(),
+        ["a"],
+        "the first at once"
+    );
     run.spawned(0.0, "a", 10);
     let exit = Event::Checked(Observation {
         heartbeats: Vec::new(),
@@ -950,7 +982,7 @@ fn a_backoff_that_doubles_past_representable_is_never() {
     // 1e9 s doubled 34 times fits (1.7e19 s); the 35th doubling does not.
     let mut run = Run::new(&HUGE.replace(
         "binary = \"true\"",
-        "binary = \"true\"\nrestart_backoff_s = 1e9\nrestart_limit = 100",
+        "binary = \"true\"\ncrash_loop_backoff_s = 1e9\ncrash_loop_backoff_max_s = 1e300\ncrash_loop_window_s = 1e300\nrestart_limit = 100",
     ));
     run.start();
     let exit = || {
@@ -959,6 +991,9 @@ fn a_backoff_that_doubles_past_representable_is_never() {
             exits: vec![(0, CRASH)],
         })
     };
+    // The first exit of the loop is restarted at once.
+    run.step(0.0, Event::Spawned { process: 0, pid: 9 });
+    assert_eq!(run.step(0.0, exit()).spawns(), ["a"]);
     // Every child exits at time 0 (nothing in the machine needs time to be monotonic), so
     // that only the doubling can overflow, not the deadline.
     for restarts in 0..35u32 {
@@ -988,7 +1023,7 @@ fn a_backoff_that_doubles_past_representable_is_never() {
     );
     let step = run.step(0.0, exit());
     assert!(
-        step.says("restart 36 of 100 never comes"),
+        step.says("restart 37 of 100 never comes"),
         "{:?}",
         step.texts()
     );
@@ -999,7 +1034,7 @@ fn a_backoff_that_doubles_past_representable_is_never() {
 fn a_zero_backoff_restarts_at_once_after_thousands_of_restarts() {
     // 0 * 2^n is NaN once 2^n overflows (n >= 1024); from_secs_f64(NaN) panics.
     let mut run = Run::new(
-        "[pipeline]\nprefix = \"t_\"\n[processes.a]\nbinary = \"true\"\nrestart = \"always\"\nrestart_backoff_s = 0.0\nrestart_limit = 3000\n",
+        "[pipeline]\nprefix = \"t_\"\n[processes.a]\nbinary = \"true\"\nrestart = \"always\"\ncrash_loop_backoff_s = 0.0\nrestart_limit = 3000\n",
     );
     run.start();
     let mut t = 0.0;
