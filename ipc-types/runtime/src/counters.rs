@@ -47,6 +47,12 @@ impl Counters {
         self.last_cycle_ns.store(ns, Ordering::Relaxed);
     }
 
+    /// `count` messages were received but then dropped by the process itself (a queue of its
+    /// own was full): reported as missed, like sequence gaps, so that no loss goes uncounted.
+    pub fn dropped_in(&self, count: u64) {
+        self.missed_in(count);
+    }
+
     /// Reads every counter.
     pub fn snapshot(&self) -> CounterSnapshot {
         CounterSnapshot {

@@ -37,7 +37,7 @@ pub mod summary;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use dexpipe_runtime::*;
 use dexpipe_world::InvalidSetting;
@@ -392,66 +392,173 @@ impl Tapped for Health {
     }
 }
 
-/// Counts of what the tap logged, per stream.
+/// Counts of what the tap took off shared memory, per stream.
 #[derive(Debug, Default, Clone)]
 pub struct TapCounts {
-    /// Messages logged per service name.
+    /// Messages handed to the writer per service name.
     pub per_stream: BTreeMap<String, u64>,
     /// Frames received but not logged (image rate limit).
     pub frames_skipped: u64,
+    /// Messages dropped because the writer's queue was full (also counted as missed in the
+    /// tap's heartbeat).
+    pub dropped_queue_full: u64,
 }
 
-/// The tap: one subscriber per stream, one per discovered heartbeat service.
+/// One message taken off shared memory, to be logged by the writer thread.
+type Job = Box<dyn FnOnce(&mut TapState) -> Result<(), re_sdk::RecordingStreamError> + Send>;
+
+/// Most messages waiting for the writer: about two seconds of the default pipeline (three
+/// 1 kHz streams and the slower ones). When the writer falls further behind, new messages
+/// are dropped, counted and logged, and the loop that receives them and beats never waits.
+pub const WRITE_QUEUE_CAPACITY: usize = 8192;
+/// Most often a full writer queue is logged.
+const DROP_LOG_PERIOD: Duration = Duration::from_secs(1);
+
+/// The writer thread: logs the messages of its queue to rerun (serialising, batching and
+/// writing happen there and in rerun's own threads), off the thread that receives and beats.
+struct Writer {
+    jobs: Option<crossbeam::channel::Sender<Job>>,
+    thread: Option<std::thread::JoinHandle<Result<u64, TapError>>>,
+    counters: std::sync::Arc<Counters>,
+    last_drop_log: Option<(Instant, u64)>,
+}
+
+impl Writer {
+    fn start(state: TapState, counters: std::sync::Arc<Counters>) -> Result<Self, TapError> {
+        let (jobs, queue) = crossbeam::channel::bounded::<Job>(WRITE_QUEUE_CAPACITY);
+        let thread = std::thread::Builder::new()
+            .name("rerun-writer".into())
+            .spawn(move || write_all(state, &queue))
+            .map_err(|err| TapError::Rerun(format!("cannot start the writer thread: {err}")))?;
+        Ok(Self {
+            jobs: Some(jobs),
+            thread: Some(thread),
+            counters,
+            last_drop_log: None,
+        })
+    }
+
+    /// Queues `job`; when the queue is full, drops it, counts it and logs (at most once per
+    /// [`DROP_LOG_PERIOD`]). Fails only when the writer has stopped (its error).
+    fn send(&mut self, job: Job, counts: &mut TapCounts) -> Result<bool, TapError> {
+        let Some(jobs) = &self.jobs else {
+            return Err(TapError::Rerun("the writer was stopped".into()));
+        };
+        match jobs.try_send(job) {
+            Ok(()) => Ok(true),
+            Err(crossbeam::channel::TrySendError::Full(_)) => {
+                counts.dropped_queue_full += 1;
+                self.counters.dropped_in(1);
+                let now = Instant::now();
+                let logged = self.last_drop_log.map_or(0, |(_, n)| n);
+                if self
+                    .last_drop_log
+                    .is_none_or(|(at, _)| now.duration_since(at) >= DROP_LOG_PERIOD)
+                {
+                    log::warn!(
+                        "the rerun writer is behind (its queue of {WRITE_QUEUE_CAPACITY} is \
+                         full): {} messages dropped since the last report, {} in all",
+                        counts.dropped_queue_full - logged,
+                        counts.dropped_queue_full
+                    );
+                    self.last_drop_log = Some((now, counts.dropped_queue_full));
+                }
+                Ok(false)
+            }
+            Err(crossbeam::channel::TrySendError::Disconnected(_)) => Err(self
+                .finish()
+                .err()
+                .unwrap_or_else(|| TapError::Rerun("the writer stopped".into()))),
+        }
+    }
+
+    /// Closes the queue and waits for the writer to log what is in it and flush it; the
+    /// number of messages it logged.
+    fn finish(&mut self) -> Result<u64, TapError> {
+        self.jobs = None;
+        let Some(thread) = self.thread.take() else {
+            return Err(TapError::Rerun("the writer was stopped".into()));
+        };
+        thread
+            .join()
+            .map_err(|_| TapError::Rerun("the writer thread panicked".into()))?
+    }
+}
+
+/// The writer thread's loop: every queued message until the queue is closed, then a flush.
+fn write_all(
+    mut state: TapState,
+    queue: &crossbeam::channel::Receiver<Job>,
+) -> Result<u64, TapError> {
+    let rerun = |err: re_sdk::RecordingStreamError| TapError::Rerun(err.to_string());
+    let mut written = 0;
+    for job in queue {
+        job(&mut state).map_err(rerun)?;
+        written += 1;
+    }
+    state
+        .rec
+        .flush_with_timeout(FLUSH_TIMEOUT)
+        .map_err(|err| TapError::Rerun(err.to_string()))?;
+    Ok(written)
+}
+
+/// The tap: one subscriber per stream, one per discovered heartbeat service; what they
+/// receive goes to the writer thread.
 pub struct Tap<'t> {
     transport: &'t Transport,
-    state: TapState,
     settings: TapSettings,
     frames: FrameSubscriber,
     streams: Vec<Box<dyn Drain + 't>>,
     health: BTreeMap<String, Subscriber<Health>>,
     last_image_stamp_ns: Option<u64>,
+    writer: Writer,
     counts: TapCounts,
 }
 
 trait Drain {
-    fn drain(&self, state: &mut TapState, counts: &mut TapCounts) -> Result<(), TapError>;
+    fn drain(&self, writer: &mut Writer, counts: &mut TapCounts) -> Result<(), TapError>;
 }
 
 struct Stream<T: Tapped>(Subscriber<T>);
 
-impl<T: Tapped> Drain for Stream<T> {
-    fn drain(&self, state: &mut TapState, counts: &mut TapCounts) -> Result<(), TapError> {
-        drain_one(&self.0, T::SERVICE.name, state, counts)
+impl<T: Tapped + Send> Drain for Stream<T> {
+    fn drain(&self, writer: &mut Writer, counts: &mut TapCounts) -> Result<(), TapError> {
+        drain_one(&self.0, T::SERVICE.name, writer, counts)
     }
 }
 
-fn drain_one<T: Tapped>(
+fn drain_one<T: Tapped + Send>(
     sub: &Subscriber<T>,
     service: &str,
-    state: &mut TapState,
+    writer: &mut Writer,
     counts: &mut TapCounts,
 ) -> Result<(), TapError> {
     let mut n = 0;
-    while let Some(message) = sub.receive() {
-        set_time(&state.rec, message.header());
-        message
-            .log_to(state)
-            .and_then(|()| raw::log_message(&state.rec, service, &*message))
-            .map_err(|err| TapError::Rerun(err.to_string()))?;
-        n += 1;
+    while let Some(received) = sub.receive() {
+        // The exact bytes from the shared-memory sample (a typed copy need not keep padding).
+        let bytes = raw::message_bytes(&*received).to_vec();
+        let message: T = *received;
+        drop(received);
+        let raw_service = service.to_string();
+        let job: Job = Box::new(move |state: &mut TapState| {
+            set_time(&state.rec, message.header());
+            message.log_to(state)?;
+            state.logged += 1;
+            raw::log_bytes(&state.rec, &raw_service, bytes)
+        });
+        if writer.send(job, counts)? {
+            n += 1;
+        }
     }
     if n > 0 {
-        state.logged += n;
-        *counts
-            .per_stream
-            .entry(T::SERVICE.name.to_string())
-            .or_default() += n;
+        *counts.per_stream.entry(service.to_string()).or_default() += n;
     }
     Ok(())
 }
 
 impl<'t> Tap<'t> {
-    /// Opens the recording and subscribes to every stream.
+    /// Opens the recording, starts the writer thread and subscribes to every stream.
     pub fn new(
         transport: &'t Transport,
         settings: TapSettings,
@@ -461,6 +568,7 @@ impl<'t> Tap<'t> {
         let application_id = re_sdk::ApplicationId::try_new(settings.application_id.clone())
             .map_err(|err| InvalidSetting::new("application_id", err.to_string()))?;
         let builder = re_sdk::RecordingStreamBuilder::new(application_id);
+        let rerun = |err: re_sdk::RecordingStreamError| TapError::Rerun(err.to_string());
         let rec = match sink {
             Sink::File(path) => builder
                 .batcher_config(re_sdk::log::ChunkBatcherConfig {
@@ -470,20 +578,21 @@ impl<'t> Tap<'t> {
                 .save(path),
             Sink::Viewer(url) => builder.connect_grpc_opts(url.as_str()),
         }
-        .map_err(|err| TapError::Rerun(err.to_string()))?;
-        raw::log_schema_version(&rec).map_err(|err| TapError::Rerun(err.to_string()))?;
+        .map_err(rerun)?;
+        raw::log_schema_version(&rec).map_err(rerun)?;
+        let state = TapState {
+            rec,
+            last_text: BTreeMap::new(),
+            logged: 0,
+        };
         let mut tap = Self {
             transport,
-            state: TapState {
-                rec,
-                last_text: BTreeMap::new(),
-                logged: 0,
-            },
             settings,
             frames: transport.frame_subscriber()?,
             streams: Vec::new(),
             health: BTreeMap::new(),
             last_image_stamp_ns: None,
+            writer: Writer::start(state, transport.counters().clone())?,
             counts: TapCounts::default(),
         };
         tap.subscribe_all()?;
@@ -501,7 +610,7 @@ impl<'t> Tap<'t> {
         Ok(())
     }
 
-    fn subscribe<T: Tapped>(&mut self) -> Result<(), TapError> {
+    fn subscribe<T: Tapped + Send>(&mut self) -> Result<(), TapError> {
         let sub = self.transport.subscriber::<T>()?;
         self.streams.push(Box::new(Stream(sub)));
         Ok(())
@@ -523,15 +632,15 @@ impl<'t> Tap<'t> {
         Ok(())
     }
 
-    /// Logs everything waiting on every subscriber.
+    /// Hands everything waiting on every subscriber to the writer (never waits on it).
     pub fn drain(&mut self) -> Result<(), TapError> {
         self.drain_frames()?;
         for stream in &self.streams {
-            stream.drain(&mut self.state, &mut self.counts)?;
+            stream.drain(&mut self.writer, &mut self.counts)?;
         }
         for (process, sub) in &self.health {
             let service = health_service_name(process);
-            drain_one(sub, &service, &mut self.state, &mut self.counts)?;
+            drain_one(sub, &service, &mut self.writer, &mut self.counts)?;
         }
         Ok(())
     }
@@ -552,7 +661,6 @@ impl<'t> Tap<'t> {
                 continue;
             }
             self.last_image_stamp_ns = Some(header.header.stamp_ns);
-            set_time(&self.state.rec, &header.header);
             let (w, h, stride) = (
                 header.width_px,
                 header.height_px,
@@ -560,18 +668,26 @@ impl<'t> Tap<'t> {
             );
             let mut pixels = Vec::with_capacity(w as usize * h as usize);
             for row in frame.pixels().chunks(stride).take(h as usize) {
-                pixels.extend_from_slice(&row[..w as usize]);
+                pixels.extend_from_slice(row.get(..w as usize).unwrap_or(row));
             }
-            self.state
-                .rec
-                .log("camera/image", &archetypes::Image::from_l8(pixels, [w, h]))
-                .and_then(|()| raw::log_frame(&self.state.rec, header, frame.pixels()))
-                .map_err(|err| TapError::Rerun(err.to_string()))?;
-            *self
-                .counts
-                .per_stream
-                .entry(CAMERA_FRAME.name.to_string())
-                .or_default() += 1;
+            let bytes = raw::frame_bytes(header, frame.pixels());
+            let frame_header = header.header;
+            drop(frame);
+            let job: Job = Box::new(move |state: &mut TapState| {
+                set_time(&state.rec, &frame_header);
+                state
+                    .rec
+                    .log("camera/image", &archetypes::Image::from_l8(pixels, [w, h]))?;
+                state.logged += 1;
+                raw::log_bytes(&state.rec, CAMERA_FRAME.name, bytes)
+            });
+            if self.writer.send(job, &mut self.counts)? {
+                *self
+                    .counts
+                    .per_stream
+                    .entry(CAMERA_FRAME.name.to_string())
+                    .or_default() += 1;
+            }
         }
         Ok(())
     }
@@ -581,18 +697,18 @@ impl<'t> Tap<'t> {
         &self.frames
     }
 
-    /// What was logged so far.
+    /// What was taken off shared memory so far.
     pub fn counts(&self) -> &TapCounts {
         &self.counts
     }
 
-    /// Flushes everything to the sink (call at shutdown); gives up after `timeout` (a live
-    /// viewer may be gone).
-    pub fn flush(&self, timeout: Duration) -> Result<(), TapError> {
-        self.state
-            .rec
-            .flush_with_timeout(timeout)
-            .map_err(|err| TapError::Rerun(err.to_string()))
+    /// Hands what is waiting to the writer, then waits for it to log everything queued and
+    /// flush it (giving up on the flush after [`FLUSH_TIMEOUT`]: a
+    /// live viewer may be gone); the number of messages written.
+    pub fn finish(mut self) -> Result<(TapCounts, u64), TapError> {
+        self.drain()?;
+        let written = self.writer.finish()?;
+        Ok((self.counts, written))
     }
 }
 
@@ -604,8 +720,10 @@ const DISCOVERY_PERIOD: Duration = Duration::from_secs(1);
 /// Longest the final flush may take (well inside the supervisor's grace period).
 const FLUSH_TIMEOUT: Duration = Duration::from_secs(2);
 
-/// The process loop: records every stream into `sink` until SIGINT or SIGTERM, then drains
-/// what is waiting and flushes the recording.
+/// The process loop: records every stream into `sink` until SIGINT or SIGTERM, then hands
+/// what is waiting to the writer and waits for it to close the recording. The loop only
+/// moves messages from shared memory into the writer's queue, so a slow writer never delays
+/// a heartbeat.
 pub fn run(settings: TapSettings, sink: &Sink, transport: &Transport) -> Result<(), TapError> {
     let heartbeat = transport.heartbeat()?;
     let mut tap = Tap::new(transport, settings, sink)?;
@@ -630,13 +748,13 @@ pub fn run(settings: TapSettings, sink: &Sink, transport: &Transport) -> Result<
         heartbeat.report_if_due(&woken, recording)?;
     }
     heartbeat.last_beat("flushing the recording");
-    tap.drain()?;
-    tap.flush(FLUSH_TIMEOUT)?;
-    let counts = tap.counts();
+    let (counts, written) = tap.finish()?;
     log::info!(
-        "recorded {:?}; {} frames skipped by the image rate",
+        "recorded {:?} ({written} messages written); {} frames skipped by the image rate, {} \
+         messages dropped as the writer's queue was full",
         counts.per_stream,
-        counts.frames_skipped
+        counts.frames_skipped,
+        counts.dropped_queue_full
     );
     Ok(())
 }

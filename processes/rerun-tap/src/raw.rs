@@ -39,7 +39,9 @@ pub fn log_schema_version(rec: &RecordingStream) -> Result<(), re_sdk::Recording
     )
 }
 
-fn log_bytes(
+/// Logs one message's bytes (from [`message_bytes`] or [`frame_bytes`]) on `raw/<service>`
+/// (the time cursor is at its stamp).
+pub fn log_bytes(
     rec: &RecordingStream,
     service: &str,
     bytes: Vec<u8>,
@@ -76,10 +78,15 @@ pub fn log_frame(
     header: &FrameHeader,
     pixels: &[u8],
 ) -> Result<(), re_sdk::RecordingStreamError> {
+    log_bytes(rec, CAMERA_FRAME.name, frame_bytes(header, pixels))
+}
+
+/// A frame's header followed by its pixel bytes: what `raw/camera/frame` keeps of it.
+pub fn frame_bytes(header: &FrameHeader, pixels: &[u8]) -> Vec<u8> {
     let mut bytes = Vec::with_capacity(std::mem::size_of::<FrameHeader>() + pixels.len());
     bytes.extend_from_slice(frame_header_bytes(header));
     bytes.extend_from_slice(pixels);
-    log_bytes(rec, CAMERA_FRAME.name, bytes)
+    bytes
 }
 
 fn frame_header_bytes(header: &FrameHeader) -> &[u8] {

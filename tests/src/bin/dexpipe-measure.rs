@@ -44,11 +44,9 @@ struct Cli {
 #[derive(Subcommand)]
 enum Measure {
     /// SIGKILL each process with an output stream in turn: time from the kill to the first
-    /// new message on its stream.
+    /// new message on its stream (each is killed once: the supervisor restarts a first exit
+    /// at once, and backs off only in a crash loop).
     KillToResume {
-        /// `restart_backoff_s` of every process (default: the shipped file's).
-        #[arg(long)]
-        backoff_s: Option<f64>,
         /// Longest wait for a killed process's stream, s.
         #[arg(long, default_value_t = 30.0)]
         timeout_s: f64,
@@ -336,17 +334,8 @@ fn pump_until(
     Ok(None)
 }
 
-fn kill_to_resume(backoff_s: Option<f64>, timeout_s: f64) -> anyhow::Result<bool> {
-    let run = Run::start("kill_to_resume", 3600.0, |t| {
-        if let (Some(b), Some(p)) = (
-            backoff_s,
-            t.get_mut("processes").and_then(toml::Value::as_table_mut),
-        ) {
-            for section in p.iter_mut().filter_map(|(_, v)| v.as_table_mut()) {
-                section.insert("restart_backoff_s".into(), toml::Value::Float(b));
-            }
-        }
-    })?;
+fn kill_to_resume(timeout_s: f64) -> anyhow::Result<bool> {
+    let run = Run::start("kill_to_resume", 3600.0, |_| {})?;
     let transport = Transport::open("dexpipe-measure", &run.prefix)?;
     let streams = Streams::open(&transport, &run.processes)?;
     let waiter = Waiter::new()?;
@@ -364,8 +353,7 @@ fn kill_to_resume(backoff_s: Option<f64>, timeout_s: f64) -> anyhow::Result<bool
             run.console()
         );
     }
-    let backoff = backoff_s.map_or_else(|| "as shipped (0.5 s)".to_string(), |b| format!("{b} s"));
-    println!("kill-to-resume: default pipeline, restart_backoff_s {backoff}");
+    println!("kill-to-resume: default pipeline, restart policy as shipped (a first exit at once)");
     println!("| process | stream | kill -> first new message (ms) | under 500 ms |");
     println!("|---|---|---|---|");
     let mut all_met = true;
@@ -531,12 +519,12 @@ fn latency(seconds: f64) -> anyhow::Result<bool> {
     Ok(all && left.is_empty())
 }
 
-/// VmRSS of `pid`, KiB.
-fn rss_kib(pid: u32) -> Option<u64> {
+/// `field` (`VmRSS`, `RssAnon`) of `/proc/<pid>/status`, KiB.
+fn status_kib(pid: u32, field: &str) -> Option<u64> {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
     status
         .lines()
-        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .find_map(|l| l.strip_prefix(field)?.strip_prefix(':'))
         .and_then(|v| v.split_whitespace().next())
         .and_then(|v| v.parse().ok())
 }
@@ -551,6 +539,9 @@ struct Sample {
     t_s: f64,
     pid: u32,
     rss_kib: u64,
+    /// The anonymous part of `rss_kib` (heap and other private memory); the rest is mapped
+    /// files (code) and shared memory, paged in as first touched.
+    anon_kib: u64,
     drops: u64,
     overruns: u64,
 }
@@ -574,11 +565,14 @@ fn soak(seconds: f64, warm_up_s: f64, every_s: f64) -> anyhow::Result<bool> {
             next += every;
             let t = start.elapsed().as_secs_f64();
             for (name, h) in &beats {
-                if let Some(rss) = rss_kib(h.pid) {
+                if let (Some(rss), Some(anon)) =
+                    (status_kib(h.pid, "VmRSS"), status_kib(h.pid, "RssAnon"))
+                {
                     samples.entry(name.clone()).or_default().push(Sample {
                         t_s: t,
                         pid: h.pid,
                         rss_kib: rss,
+                        anon_kib: anon,
                         drops: drops(h),
                         overruns: h.cycle_overruns,
                     });
@@ -589,13 +583,13 @@ fn soak(seconds: f64, warm_up_s: f64, every_s: f64) -> anyhow::Result<bool> {
     println!(
         "soak: default pipeline, {seconds} s, sampled every {every_s} s, warm-up {warm_up_s} s"
     );
-    println!("| process | RSS after warm-up (KiB) | RSS at the end (KiB) | growth | drops after warm-up | drops at the end | cycle overruns (end) | restarts |");
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("| process | RSS after warm-up (KiB) | RSS at the end (KiB) | growth | of it anonymous: after warm-up, end (KiB) | drops after warm-up | drops at the end | cycle overruns (end) | restarts |");
+    println!("|---|---|---|---|---|---|---|---|---|");
     let mut ok = true;
     for name in &run.processes {
         let Some(v) = samples.get(name) else {
             ok = false;
-            println!("| {name} | - | - | - | - | - | - | no heartbeat |");
+            println!("| {name} | - | - | - | - | - | - | - | no heartbeat |");
             continue;
         };
         let Some(warm) = v.iter().find(|s| s.t_s >= warm_up_s).or(v.first()) else {
@@ -608,8 +602,14 @@ fn soak(seconds: f64, warm_up_s: f64, every_s: f64) -> anyhow::Result<bool> {
         let good = growth < 5.0 && last.drops == warm.drops && restarts == 0;
         ok &= good;
         println!(
-            "| {name} | {} | {} | {growth:+.1} % | {} | {} | {} | {restarts} |",
-            warm.rss_kib, last.rss_kib, warm.drops, last.drops, last.overruns
+            "| {name} | {} | {} | {growth:+.1} % | {}, {} | {} | {} | {} | {restarts} |",
+            warm.rss_kib,
+            last.rss_kib,
+            warm.anon_kib,
+            last.anon_kib,
+            warm.drops,
+            last.drops,
+            last.overruns
         );
     }
     drop(_attached);
@@ -629,10 +629,7 @@ fn soak(seconds: f64, warm_up_s: f64, every_s: f64) -> anyhow::Result<bool> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Measure::KillToResume {
-            backoff_s,
-            timeout_s,
-        } => kill_to_resume(backoff_s, timeout_s),
+        Measure::KillToResume { timeout_s } => kill_to_resume(timeout_s),
         Measure::Latency { seconds } => latency(seconds),
         Measure::Soak {
             seconds,
