@@ -485,6 +485,19 @@ impl Writer {
     }
 }
 
+impl Drop for Writer {
+    /// On an error path (the tap not finished): the writer still logs what it was given and
+    /// flushes before the process goes on to exit.
+    fn drop(&mut self) {
+        self.jobs = None;
+        if let Some(thread) = self.thread.take() {
+            if let Ok(Err(err)) = thread.join() {
+                log::warn!("the rerun writer failed: {err}");
+            }
+        }
+    }
+}
+
 /// The writer thread's loop: every queued message until the queue is closed, then a flush.
 fn write_all(
     mut state: TapState,
@@ -757,4 +770,48 @@ pub fn run(settings: TapSettings, sink: &Sink, transport: &Transport) -> Result<
         counts.dropped_queue_full
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    //! The writer queue: a full queue is a counted drop, in the heartbeat's counters too.
+    #![allow(clippy::unwrap_used)]
+
+    use super::*;
+
+    #[test]
+    fn a_full_writer_queue_drops_counts_and_never_waits() {
+        let (rec, _storage) = re_sdk::RecordingStreamBuilder::new("tap-test")
+            .memory()
+            .unwrap();
+        let state = TapState {
+            rec,
+            last_text: BTreeMap::new(),
+            logged: 0,
+        };
+        let counters = std::sync::Arc::new(Counters::default());
+        let mut writer = Writer::start(state, counters.clone()).unwrap();
+        let mut counts = TapCounts::default();
+        // The first job holds the writer until released, once it has started.
+        let (started_tx, started) = crossbeam::channel::bounded::<()>(1);
+        let (release, release_rx) = crossbeam::channel::bounded::<()>(1);
+        let hold: Job = Box::new(move |_| {
+            started_tx.send(()).ok();
+            release_rx.recv().ok();
+            Ok(())
+        });
+        assert!(writer.send(hold, &mut counts).unwrap());
+        started.recv_timeout(Duration::from_secs(10)).unwrap();
+        // The queue takes its capacity, then drops (without waiting for the writer).
+        let noop = || -> Job { Box::new(|_| Ok(())) };
+        for _ in 0..WRITE_QUEUE_CAPACITY {
+            assert!(writer.send(noop(), &mut counts).unwrap());
+        }
+        assert!(!writer.send(noop(), &mut counts).unwrap());
+        assert!(!writer.send(noop(), &mut counts).unwrap());
+        assert_eq!(counts.dropped_queue_full, 2);
+        assert_eq!(counters.snapshot().missed_in, 2, "in the heartbeat");
+        release.send(()).unwrap();
+        assert_eq!(writer.finish().unwrap(), 1 + WRITE_QUEUE_CAPACITY as u64);
+    }
 }
