@@ -16,6 +16,9 @@ use re_sdk::blueprint::{
 };
 use re_sdk::RecordingStream;
 
+/// Views in [`default_blueprint`].
+pub const VIEWS: usize = 5;
+
 /// Entity of the fingers' phase portraits (one strip per finger: position mm, velocity mm/s).
 pub const PHASE_PORTRAIT: &str = "plant/phase_portrait";
 
@@ -30,10 +33,9 @@ pub fn default_blueprint() -> Blueprint {
     let forces: ContainerLike = TimeSeriesView::new("forces: allocated vs measured (N)")
         .with_contents(["+ /force/contacts_n/**", "+ /plant/force_n/**"])
         .into();
-    let portraits: ContainerLike =
-        Spatial2DView::new("phase portraits (mm, mm/s)")
-            .with_origin(format!("/{PHASE_PORTRAIT}"))
-            .into();
+    let portraits: ContainerLike = Spatial2DView::new("phase portraits (mm, mm/s)")
+        .with_origin(format!("/{PHASE_PORTRAIT}"))
+        .into();
     let task: ContainerLike = TimeSeriesView::new("task phase and verdicts")
         .with_contents(["+ /control/phase", "+ /verdict/**"])
         .into();

@@ -23,17 +23,24 @@
 //! | `control/command` | `control/actuator_force_n` (one per finger), `control/phase` | Scalars |
 //! | `plant/state` | `plant/position_m`, `plant/velocity_m_per_s`, `plant/force_n`, `plant/tangential_force_n`, `plant/sliding` (one per finger), `plant/object_pose` (x m, y m, theta rad), `plant/max_displacement_m` (m, rad) | Scalars |
 //! | `plant/state` | `verdict/plant` (0 free, 1 held, 2 slipping, 3 dropped) | Scalars, beside `verdict/tracker` |
+//! | `plant/state` | `plant/phase_portrait` (one strip per finger: position mm, velocity mm/s, the last 2 s, every 20th state) | LineStrips2D ([`phase_portrait`]) |
 //! | `health/<p>` | `health/<p>/msgs_in`, `msgs_out`, `invalid_in`, `missed_in`, `latency_us`, `cycle_us` | Scalars |
 //! | status changes | `log/<source>` | TextLog |
 //! | every stream | `raw/<service>` (`raw/camera/frame` at `image_rate_hz` only), static `raw` | Blob `bytes`: the message's exact bytes; Scalar `schema_version` ([`raw`]) |
 //!
+//! A recording starts with the layout of [`blueprint`]. `--record FILE --connect URL` writes
+//! the file and streams to a viewer at once ([`viewer`]).
+//!
 //! Adding a stream is one line in [`Tap::subscribe_all`] plus its [`Tapped`] impl.
 
+pub mod blueprint;
 pub mod cli;
+pub mod phase_portrait;
 pub mod raw;
 pub mod recording;
 pub mod replay;
 pub mod summary;
+pub mod viewer;
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -102,28 +109,67 @@ pub enum Sink {
     File(PathBuf),
     /// A live viewer at this gRPC URL (e.g. `rerun+http://127.0.0.1:9876/proxy`).
     Viewer(String),
+    /// Both at once (rerun's multiple sinks): the file is written whether or not the viewer
+    /// is there.
+    FileAndViewer(PathBuf, String),
 }
 
-/// The tap's own command-line arguments: exactly one sink.
+/// The tap's own command-line arguments: a file, a viewer or both.
 #[derive(Debug, Clone, clap::Args)]
-#[group(required = true, multiple = false)]
+#[group(required = true, multiple = true)]
 pub struct SinkArgs {
     /// Write an .rrd recording to FILE.
     #[arg(long, value_name = "FILE")]
     pub record: Option<PathBuf>,
-    /// Stream to a live viewer (default URL of `rerun`'s viewer when given without a value).
+    /// Stream to a live viewer (default URL of `rerun`'s viewer when given without a value);
+    /// at that default, when none listens, one is started (`rerun` on PATH) where possible.
     #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = "rerun+http://127.0.0.1:9876/proxy")]
     pub connect: Option<String>,
 }
 
 impl SinkArgs {
-    /// The sink the arguments name (clap guarantees exactly one).
+    /// The sinks the arguments name (clap guarantees at least one).
     pub fn sink(&self) -> Sink {
         match (&self.record, &self.connect) {
-            (Some(file), _) => Sink::File(file.clone()),
+            (Some(file), Some(url)) => Sink::FileAndViewer(file.clone(), url.clone()),
+            (Some(file), None) => Sink::File(file.clone()),
             (None, url) => Sink::Viewer(url.clone().unwrap_or_default()),
         }
     }
+}
+
+/// The proxy endpoint of a viewer URL, and for the local viewer's default port a viewer
+/// listening there: one is started when none listens (re_sdk's spawn, the `rerun` executable
+/// on PATH). A viewer that cannot be started
+/// (none installed, no display) is a warning, not an error: the stream goes on buffering for
+/// one that comes later, and a file sink beside it is written regardless.
+fn viewer_endpoint(url: &str) -> Result<re_sdk::external::re_uri::ProxyUri, TapError> {
+    use re_sdk::external::re_uri::RedapUri;
+    let uri = match url.parse::<RedapUri>() {
+        Ok(RedapUri::Proxy(uri)) => uri,
+        Ok(_) => {
+            return Err(TapError::Rerun(format!(
+                "--connect {url}: not a viewer's proxy URL (rerun+http://HOST:PORT/proxy)"
+            )))
+        }
+        Err(err) => return Err(TapError::Rerun(format!("--connect {url}: {err}"))),
+    };
+    // Only the local viewer's own port: a viewer elsewhere is someone else's to start.
+    let local = matches!(
+        uri.origin.host.to_string().as_str(),
+        "127.0.0.1" | "localhost"
+    );
+    if local && uri.origin.port == re_sdk::DEFAULT_SERVER_PORT {
+        let options = re_sdk::SpawnOptions {
+            port: uri.origin.port,
+            wait_for_bind: false,
+            ..re_sdk::SpawnOptions::default()
+        };
+        if let Err(err) = re_sdk::spawn(&options) {
+            log::warn!("no viewer at {url}, and none could be started: {err}");
+        }
+    }
+    Ok(uri)
 }
 
 /// Why the tap failed.
@@ -152,6 +198,7 @@ pub struct TapState {
     rec: RecordingStream,
     last_text: BTreeMap<String, String>,
     logged: u64,
+    portraits: phase_portrait::PhasePortraits,
 }
 
 impl TapState {
@@ -333,6 +380,12 @@ impl Tapped for ControlCommand {
 
 impl Tapped for PlantState {
     fn log_to(&self, tap: &mut TapState) -> Result<(), re_sdk::RecordingStreamError> {
+        if let Some(strips) = tap.portraits.push(self) {
+            tap.rec.log(
+                blueprint::PHASE_PORTRAIT,
+                &archetypes::LineStrips2D::new(strips),
+            )?;
+        }
         let fingers = &self.fingers[..(self.num_fingers as usize).min(MAX_FINGERS)];
         tap.scalars("plant/position_m", fingers.iter().map(|f| f.position_m))?;
         tap.scalars(
@@ -582,21 +635,40 @@ impl<'t> Tap<'t> {
             .map_err(|err| InvalidSetting::new("application_id", err.to_string()))?;
         let builder = re_sdk::RecordingStreamBuilder::new(application_id);
         let rerun = |err: re_sdk::RecordingStreamError| TapError::Rerun(err.to_string());
+        let file_batching = re_sdk::log::ChunkBatcherConfig {
+            flush_tick: Duration::from_secs_f64(settings.file_batch_s),
+            ..re_sdk::log::ChunkBatcherConfig::DEFAULT
+        };
         let rec = match sink {
-            Sink::File(path) => builder
-                .batcher_config(re_sdk::log::ChunkBatcherConfig {
-                    flush_tick: Duration::from_secs_f64(settings.file_batch_s),
-                    ..re_sdk::log::ChunkBatcherConfig::DEFAULT
-                })
-                .save(path),
-            Sink::Viewer(url) => builder.connect_grpc_opts(url.as_str()),
+            Sink::File(path) => builder.batcher_config(file_batching).save(path),
+            Sink::FileAndViewer(path, url) => {
+                let uri = viewer_endpoint(url)?;
+                let file = re_sdk::sink::FileSink::new(path)
+                    .map_err(|err| TapError::Rerun(format!("{}: {err}", path.display())))?;
+                builder
+                    .batcher_config(file_batching)
+                    .buffered()
+                    .inspect(|rec| {
+                        rec.set_sink(Box::new(viewer::FileAndViewerSink::new(
+                            file,
+                            uri,
+                            file_batching,
+                        )));
+                    })
+            }
+            Sink::Viewer(url) => {
+                let uri = viewer_endpoint(url)?;
+                builder.set_sinks((re_sdk::sink::GrpcSink::new(uri),))
+            }
         }
         .map_err(rerun)?;
+        blueprint::send(&rec).map_err(rerun)?;
         raw::log_schema_version(&rec).map_err(rerun)?;
         let state = TapState {
             rec,
             last_text: BTreeMap::new(),
             logged: 0,
+            portraits: phase_portrait::PhasePortraits::default(),
         };
         let mut tap = Self {
             transport,
@@ -788,6 +860,7 @@ mod tests {
             rec,
             last_text: BTreeMap::new(),
             logged: 0,
+            portraits: phase_portrait::PhasePortraits::default(),
         };
         let counters = std::sync::Arc::new(Counters::default());
         let mut writer = Writer::start(state, counters.clone()).unwrap();

@@ -55,6 +55,7 @@ impl PhasePortraits {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ipc_types::Message;
 
     fn state(position_m: f64, velocity_m_per_s: f64) -> PlantState {
         let mut state = PlantState::zeroed();
@@ -81,14 +82,19 @@ mod tests {
         assert_eq!(last[0].len(), TRAIL_POINTS);
         // mm and mm/s; the oldest points have left the trail.
         let newest = last[0][TRAIL_POINTS - 1];
-        assert_eq!(newest, [(DECIMATION * (TRAIL_POINTS as u64 + 4)) as f32, 2.0]);
+        assert_eq!(
+            newest,
+            [(DECIMATION * (TRAIL_POINTS as u64 + 4)) as f32, 2.0]
+        );
         assert_eq!(last[0][0][0], (DECIMATION * 5) as f32);
     }
 
     #[test]
     fn a_non_finite_point_is_left_out() {
         let mut portraits = PhasePortraits::default();
-        let strips = portraits.push(&state(f64::NAN, 0.0)).expect("the first state logs");
+        let strips = portraits
+            .push(&state(f64::NAN, 0.0))
+            .expect("the first state logs");
         assert!(strips.iter().all(Vec::is_empty));
     }
 }
