@@ -2,7 +2,7 @@
 //! the world description and the JSON toolbox link no IPC (neither the contract `ipc-types`,
 //! nor the runtime `dexpipe-runtime`, nor iceoryx2), only the runtime depends on iceoryx2
 //! directly (the contract links none of its runtime), and only `rerun-tap` links the rerun
-//! SDK.
+//! SDK, only `zenoh-bridge` links zenoh (with its TCP link alone).
 
 use std::path::Path;
 use std::process::Command;
@@ -134,5 +134,38 @@ fn only_the_runtime_depends_on_iceoryx2_and_the_contract_links_none_of_it() {
             !links(&contract, runtime),
             "ipc-types links {runtime}:\n{contract}"
         );
+    }
+}
+
+#[test]
+fn only_the_zenoh_bridge_links_zenoh_and_with_its_tcp_link_alone() {
+    // Every package's tree, dev-dependencies included (the tests drive the bridge through its
+    // binary), has no zenoh unless it is the bridge.
+    let packages = direct_dependencies();
+    for (package, _) in &packages {
+        if package == "zenoh-bridge" {
+            continue;
+        }
+        let deps = cargo_tree(&["-e", "normal,dev", "--prefix", "none", "-p", package]);
+        assert!(!links(&deps, "zenoh"), "{package} links zenoh");
+    }
+    let bridge = normal_dependencies("zenoh-bridge");
+    assert!(
+        links(&bridge, "zenoh") && links(&bridge, "zenoh-link-tcp"),
+        "{bridge}"
+    );
+    // No other link, no TLS, QUIC, WebSocket or shared-memory stack.
+    for heavy in [
+        "zenoh-link-quic",
+        "zenoh-link-tls",
+        "zenoh-link-ws",
+        "zenoh-link-udp",
+        "zenoh-link-unixsock_stream",
+        "zenoh-shm",
+        "rustls",
+        "quinn",
+        "tokio-tungstenite",
+    ] {
+        assert!(!links(&bridge, heavy), "zenoh-bridge links {heavy}");
     }
 }

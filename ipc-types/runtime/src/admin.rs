@@ -31,6 +31,9 @@ pub struct ServiceInfo {
     pub payload_type: String,
     /// Nodes attached to it.
     pub nodes: usize,
+    /// The names of the nodes attached to it (the process names), sorted; a node whose
+    /// details cannot be read is left out.
+    pub node_names: Vec<String>,
 }
 
 fn admin_err(what: &str, err: impl core::fmt::Debug) -> TransportError {
@@ -63,6 +66,15 @@ pub fn list_nodes(prefix: &str) -> Result<Vec<NodeInfo>, TransportError> {
     Ok(nodes)
 }
 
+fn node_name(state: &NodeState<Ipc>) -> Option<String> {
+    let details = match state {
+        NodeState::Alive(view) => view.details().clone(),
+        NodeState::Dead(view) => view.details().clone(),
+        NodeState::Inaccessible(_) | NodeState::Undefined(_) => None,
+    };
+    details.map(|d| d.name().as_str().to_string())
+}
+
 /// Lists the services under `prefix`, sorted by name.
 pub fn list_services(prefix: &str) -> Result<Vec<ServiceInfo>, TransportError> {
     let config = config_for_prefix(prefix)?;
@@ -85,6 +97,11 @@ pub fn list_services(prefix: &str) -> Result<Vec<ServiceInfo>, TransportError> {
                 .dynamic_details
                 .as_ref()
                 .map_or(0, |d| d.nodes.len()),
+            node_names: details.dynamic_details.as_ref().map_or_else(Vec::new, |d| {
+                let mut names: Vec<String> = d.nodes.iter().filter_map(node_name).collect();
+                names.sort();
+                names
+            }),
         });
         CallbackProgression::Continue
     })

@@ -76,7 +76,10 @@ mod tests {
         let started = Instant::now();
         let long = Duration::from_secs(30);
         while !woken.fired(attachment) {
-            assert!(started.elapsed() < long, "the wake did not reach the waiter");
+            assert!(
+                started.elapsed() < long,
+                "the wake did not reach the waiter"
+            );
             waiter
                 .wait(long, &mut woken)
                 .expect("wait")

@@ -16,7 +16,8 @@ pub enum InspectError {
     UnknownService(String),
 }
 
-/// One line per service under `prefix`.
+/// One line per service under `prefix`: its nodes, whether it is `local` or `bridged` (a
+/// zenoh-bridge exports or imports it), its payload type.
 pub fn topics(prefix: &str) -> Result<String, InspectError> {
     use std::fmt::Write as _;
     let services = admin::list_services(prefix)?;
@@ -32,11 +33,36 @@ pub fn topics(prefix: &str) -> Result<String, InspectError> {
         );
         return Ok(out);
     }
-    let _ = writeln!(out, "{:<28} {:>6}  payload", "service", "nodes");
+    let _ = writeln!(
+        out,
+        "{:<28} {:>6}  {:<7} payload",
+        "service", "nodes", "where"
+    );
     for s in pubsub {
-        let _ = writeln!(out, "{:<28} {:>6}  {}", s.name, s.nodes, s.payload_type);
+        let _ = writeln!(
+            out,
+            "{:<28} {:>6}  {:<7} {}",
+            s.name,
+            s.nodes,
+            origin(s),
+            s.payload_type
+        );
     }
     Ok(out)
+}
+
+/// The node name of the process that bridges streams to other hosts (`zenoh-bridge`).
+pub const BRIDGE_NODE: &str = "zenoh-bridge";
+
+/// Where a service's messages come from or go to, as `topics` shows it: `bridged` when a
+/// zenoh-bridge has it open (it exports or imports it, `dexpipe/<pipeline>/<stream>` on
+/// Zenoh), `local` otherwise.
+pub fn origin(service: &admin::ServiceInfo) -> &'static str {
+    if service.node_names.iter().any(|n| n == BRIDGE_NODE) {
+        "bridged"
+    } else {
+        "local"
+    }
 }
 
 /// Runs `inspect` on a node of its own under `prefix` and removes what that left: the node
