@@ -52,8 +52,7 @@ fn bridge_counts(scratch: &Scratch, half: &str) -> String {
         .join("zenoh-bridge.log");
     let text = std::fs::read_to_string(&log).unwrap_or_else(|e| panic!("{}: {e}", log.display()));
     text.lines()
-        .filter(|l| l.contains("counts at stop"))
-        .last()
+        .rfind(|l| l.contains("counts at stop"))
         .unwrap_or_else(|| panic!("no counts in {}:\n{text}", log.display()))
         .to_string()
 }

@@ -4,10 +4,11 @@
 //! shared-memory hop (a subscriber under prefix A receiving the same message) in the same run.
 //! Latency is "received" less the message's origin stamp (the bridges carry it as it is; one
 //! host, one `CLOCK_MONOTONIC`). Receivers wait on a `Waiter` (event-driven, as every process
-//! does). Payloads: `force/setpoint` (the smallest stream) and a 640x480 mono8 `camera/frame`,
+//! does). Payloads: `force/setpoint` (216 B) and a 640x480 mono8 `camera/frame`,
 //! one message every 4 ms.
 //!
-//! `cargo bench -p zenoh-bridge --bench one_way` (the bridge binary is built for it).
+//! `cargo bench -p zenoh-bridge --bench one_way` (the bridge binary is built for it), or
+//! `cargo test --workspace --bench one_way` to reuse the test build (unoptimised crates).
 
 use std::time::{Duration, Instant};
 
