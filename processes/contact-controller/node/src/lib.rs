@@ -522,6 +522,7 @@ pub fn run_until(
     let mut heartbeat = transport.heartbeat()?.start(&waiter, node.health())?;
     let mut woken = Woken::default();
     let mut stepped_this_period = false;
+    let mut reported_safe = false;
     while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
         if deadline.is_some_and(|d| Instant::now() >= d) {
             break;
@@ -552,6 +553,13 @@ pub fn run_until(
             commands.publish((origin > 0).then_some(origin), |m| *m = msg)?;
             cycle.finish();
             stepped_this_period = true;
+            // Going safe, or leaving it, is news for the supervisor now, not at the next
+            // beat: a plant restarted at once can end a fault within one heartbeat period.
+            let safe = msg.status == WireStatus::Safe.to_wire();
+            if safe != reported_safe {
+                heartbeat.report(node.health())?;
+                reported_safe = safe;
+            }
         }
         if ticked {
             // A new period starts: the next tick steps unless a state arrives first.
