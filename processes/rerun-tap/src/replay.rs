@@ -437,18 +437,12 @@ impl Consumption {
         on: Option<&str>,
         timeout_s: f64,
     ) -> Result<Self, ReplayError> {
-        let stream = match on {
-            Some(on) => selected.iter().position(|s| *s == on).ok_or_else(|| {
-                ReplayError::Options(format!(
-                    "--pace-on {on}: not one of the replayed streams ({})",
-                    selected.join(", ")
-                ))
-            })?,
-            None => selected
-                .iter()
-                .position(|s| *s == CAMERA_FRAME.name)
-                .unwrap_or(0),
-        };
+        // `ReplayOptions::selected` refused an `on` that is not replayed.
+        let stream = selected
+            .iter()
+            .position(|s| Some(*s) == on)
+            .or_else(|| selected.iter().position(|s| *s == CAMERA_FRAME.name))
+            .unwrap_or(0);
         let mut derived = Vec::new();
         let not_replayed = |name: &str| !selected.contains(&name);
         if not_replayed(Contour::SERVICE.name) {
