@@ -117,6 +117,15 @@ fn bridge_status(
     last.clone()
 }
 
+/// The `lost=` count of a bridge status (0 where the status has none yet).
+fn remotes_lost(status: &str) -> u64 {
+    status
+        .split_whitespace()
+        .find_map(|w| w.strip_prefix("lost="))
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0)
+}
+
 fn wait_status(
     what: &str,
     health: &dexpipe_runtime::Subscriber<ipc_types::Health>,
@@ -181,9 +190,11 @@ fn a_killed_bridge_is_restarted_and_the_other_half_resumes() {
             assert_eq!(origin(local), "local", "{local}:\n{topics}");
         }
         send_signal(pid, libc::SIGKILL);
-        // The control half sees its remote gone: its bridge is Degraded, nothing crosses.
+        // The control half sees its remote gone. The supervisor restarts the killed bridge at
+        // once, so the gap may close before the next heartbeat: the count of lost remotes
+        // says it happened either way.
         wait_status("remote gone", &health, Duration::from_secs(10), |s| {
-            s.starts_with("remotes=0")
+            remotes_lost(s) >= 1
         });
         while tracked.receive().is_some() {}
         // The vision half's supervisor restarts its bridge; the halves join again and

@@ -530,6 +530,9 @@ pub struct BridgeCounts {
     pub dropped: DropCounts,
     /// Remote Zenoh sessions connected (peers, or routers for a client).
     pub remotes: usize,
+    /// Remote sessions that were connected and are gone, counted even where a restarted
+    /// remote joined again before the next heartbeat (it comes back under a new id).
+    pub remotes_lost: u64,
 }
 
 impl BridgeCounts {
@@ -544,8 +547,9 @@ impl BridgeCounts {
         (
             state,
             format!(
-                "remotes={} out={} in={} drop={} (ver={} len={} type={} bad={} full={})",
+                "remotes={} lost={} out={} in={} drop={} (ver={} len={} type={} bad={} full={})",
                 self.remotes,
+                self.remotes_lost,
                 self.exported,
                 self.imported,
                 d.total(),
@@ -559,13 +563,13 @@ impl BridgeCounts {
     }
 }
 
-fn remotes(session: &zenoh::Session, mode: Mode) -> usize {
-    match mode {
-        Mode::Peer => session.info().peers_zid().wait().count(),
-        Mode::Client => {
-            session.info().routers_zid().wait().count() + session.info().peers_zid().wait().count()
-        }
+/// The ids of the remote sessions connected now (peers, or routers and peers for a client).
+fn remote_ids(session: &zenoh::Session, mode: Mode) -> Vec<zenoh::session::ZenohId> {
+    let mut ids: Vec<_> = session.info().peers_zid().wait().collect();
+    if mode == Mode::Client {
+        ids.extend(session.info().routers_zid().wait());
     }
+    ids
 }
 
 /// The process loop: exports and imports until SIGINT or SIGTERM; with `--inject`, publishes
@@ -631,8 +635,9 @@ pub fn run(
         .map(|e| e.attach(&waiter))
         .collect::<Result<Vec<_>, _>>()?;
 
+    let mut remotes = remote_ids(&session, settings.mode);
     let mut counts = BridgeCounts {
-        remotes: remotes(&session, settings.mode),
+        remotes: remotes.len(),
         ..BridgeCounts::default()
     };
     let mut heartbeat = transport.heartbeat()?.start(&waiter, counts.health())?;
@@ -692,7 +697,14 @@ pub fn run(
             }
         }
         if heartbeat.due(&woken) {
-            counts.remotes = remotes(&session, settings.mode);
+            let now = remote_ids(&session, settings.mode);
+            let lost = remotes.iter().filter(|id| !now.contains(id)).count() as u64;
+            if lost > 0 {
+                log::warn!("{lost} remote session(s) gone");
+            }
+            counts.remotes_lost = counts.remotes_lost.saturating_add(lost);
+            counts.remotes = now.len();
+            remotes = now;
             if (counts.remotes > 0) != had_remote {
                 had_remote = counts.remotes > 0;
                 if had_remote {
@@ -821,8 +833,9 @@ mod tests {
         };
         c.exported = u64::MAX;
         c.imported = u64::MAX;
+        c.remotes_lost = 3;
         let (state, text) = c.health();
         assert_eq!(state, ProcessState::Running);
-        assert!(text.starts_with("remotes=1"), "{text}");
+        assert!(text.starts_with("remotes=1 lost=3 "), "{text}");
     }
 }
