@@ -35,6 +35,8 @@
 
 pub mod blueprint;
 pub mod cli;
+pub mod columns;
+pub mod file;
 pub mod phase_portrait;
 pub mod raw;
 pub mod recording;
@@ -58,10 +60,16 @@ use re_sdk_types::archetypes;
 pub struct TapSettings {
     /// Most camera images logged per second (0 logs none); contours are always logged.
     pub image_rate_hz: f64,
-    /// How long rows are batched into one chunk when recording to a file, s. Fewer, larger
-    /// chunks make a smaller file (each chunk carries its schema); a live viewer always gets
-    /// rerun's low-latency batching instead.
+    /// How long rows are batched into one chunk when recording to a file, s: the time series
+    /// (scalars and raw bytes, buffered by the tap as columns) and the other rows (batched
+    /// by rerun). Fewer, larger chunks make a smaller file (each chunk carries its schema); a
+    /// live viewer always gets low-latency batching instead (the series every 0.1 s).
     pub file_batch_s: f64,
+    /// The recording keeps rerun's end-of-file manifest (the footer `rerun rrd verify` checks
+    /// and random access uses) for this many chunks at most; past them it is dropped, so that
+    /// the tap's memory stays flat in a long run (rerun keeps the manifest in memory until the
+    /// file closes). 0: never a footer.
+    pub footer_max_chunks: u64,
     /// Application id of the recording.
     pub application_id: String,
 }
@@ -70,7 +78,8 @@ impl Default for TapSettings {
     fn default() -> Self {
         Self {
             image_rate_hz: 5.0,
-            file_batch_s: 2.0,
+            file_batch_s: 5.0,
+            footer_max_chunks: 2048,
             application_id: "dexpipe".into(),
         }
     }
@@ -90,6 +99,12 @@ impl TapSettings {
             return Err(InvalidSetting::new(
                 "file_batch_s",
                 "expected seconds in (0, 60]",
+            ));
+        }
+        if self.footer_max_chunks > 1_000_000 {
+            return Err(InvalidSetting::new(
+                "footer_max_chunks",
+                "expected a count in 0..=1000000",
             ));
         }
         if self.application_id.is_empty() {
@@ -192,16 +207,46 @@ pub trait Tapped: Message {
     fn log_to(&self, tap: &mut TapState) -> Result<(), re_sdk::RecordingStreamError>;
 }
 
-/// What the tap remembers between messages (for text logs on change, image rate).
+/// What the tap remembers between messages (for text logs on change, image rate), and the
+/// time series it has not yet sent.
 #[derive(Debug)]
 pub struct TapState {
     rec: RecordingStream,
     last_text: BTreeMap<String, String>,
     logged: u64,
     portraits: phase_portrait::PhasePortraits,
+    columns: columns::Columns,
+    /// The message being logged's place on the timelines.
+    now: columns::RowTime,
+    /// How often the buffered series are sent.
+    flush_period: Duration,
 }
 
 impl TapState {
+    fn new(rec: RecordingStream, flush_period: Duration) -> Self {
+        Self {
+            rec,
+            last_text: BTreeMap::new(),
+            logged: 0,
+            portraits: phase_portrait::PhasePortraits::default(),
+            columns: columns::Columns::default(),
+            now: columns::RowTime::default(),
+            flush_period,
+        }
+    }
+
+    /// Puts the time cursor (of rows logged directly and of buffered ones) at `header`'s
+    /// stamp and sequence number.
+    fn set_time(&mut self, header: &MsgHeader) {
+        self.rec
+            .set_time("stamp", Duration::from_nanos(header.stamp_ns));
+        self.rec.set_time_sequence("seq", header.seq as i64);
+        self.now = columns::RowTime {
+            stamp_ns: i64::try_from(header.stamp_ns).unwrap_or(i64::MAX),
+            seq: header.seq as i64,
+        };
+    }
+
     fn text_on_change(
         &mut self,
         source: &str,
@@ -218,18 +263,24 @@ impl TapState {
         Ok(())
     }
 
+    /// A `Scalars` row on `path` at the current message's time (buffered, sent as columns).
     fn scalars(
-        &self,
+        &mut self,
         path: &str,
         values: impl IntoIterator<Item = f64>,
     ) -> Result<(), re_sdk::RecordingStreamError> {
-        self.rec.log(path, &archetypes::Scalars::new(values))
+        self.columns.push_scalars(&self.rec, path, self.now, values)
     }
-}
 
-fn set_time(rec: &RecordingStream, header: &MsgHeader) {
-    rec.set_time("stamp", Duration::from_nanos(header.stamp_ns));
-    rec.set_time_sequence("seq", header.seq as i64);
+    /// The current message's exact bytes on `raw_entity` (buffered, sent as columns).
+    fn raw_bytes(
+        &mut self,
+        raw_entity: &str,
+        bytes: Vec<u8>,
+    ) -> Result<(), re_sdk::RecordingStreamError> {
+        self.columns
+            .push_blob(&self.rec, raw_entity, raw::BYTES_FIELD, self.now, bytes)
+    }
 }
 
 impl Tapped for Contour {
@@ -466,6 +517,9 @@ type Job = Box<dyn FnOnce(&mut TapState) -> Result<(), re_sdk::RecordingStreamEr
 pub const WRITE_QUEUE_CAPACITY: usize = 8192;
 /// Most often a full writer queue is logged.
 const DROP_LOG_PERIOD: Duration = Duration::from_secs(1);
+/// How often a tap with a live viewer sends its buffered time series (a file alone sends
+/// them every `file_batch_s`): the viewer's latency on those streams.
+const VIEWER_FLUSH_PERIOD: Duration = Duration::from_millis(100);
 
 /// The writer thread: logs the messages of its queue to rerun (serialising, batching and
 /// writing happen there and in rerun's own threads), off the thread that receives and beats.
@@ -551,17 +605,32 @@ impl Drop for Writer {
     }
 }
 
-/// The writer thread's loop: every queued message until the queue is closed, then a flush.
+/// The writer thread's loop: every queued message until the queue is closed, the buffered
+/// series sent every flush period (and at the end), then a flush.
 fn write_all(
     mut state: TapState,
     queue: &crossbeam::channel::Receiver<Job>,
 ) -> Result<u64, TapError> {
     let rerun = |err: re_sdk::RecordingStreamError| TapError::Rerun(err.to_string());
     let mut written = 0;
-    for job in queue {
-        job(&mut state).map_err(rerun)?;
-        written += 1;
+    let mut next_send = Instant::now() + state.flush_period;
+    loop {
+        match queue.recv_deadline(next_send) {
+            Ok(job) => {
+                job(&mut state).map_err(rerun)?;
+                written += 1;
+            }
+            Err(crossbeam::channel::RecvTimeoutError::Timeout) => {}
+            Err(crossbeam::channel::RecvTimeoutError::Disconnected) => break,
+        }
+        let now = Instant::now();
+        if now >= next_send {
+            state.columns.send_all(&state.rec).map_err(rerun)?;
+            next_send = now + state.flush_period;
+        }
     }
+    state.columns.send_all(&state.rec).map_err(rerun)?;
+    raw::log_end(&state.rec, written).map_err(rerun)?;
     state
         .rec
         .flush_with_timeout(FLUSH_TIMEOUT)
@@ -606,12 +675,12 @@ fn drain_one<T: Tapped + Send>(
         let bytes = raw::message_bytes(&*received).to_vec();
         let message: T = *received;
         drop(received);
-        let raw_service = service.to_string();
+        let raw_entity = raw::entity(service);
         let job: Job = Box::new(move |state: &mut TapState| {
-            set_time(&state.rec, message.header());
+            state.set_time(message.header());
             message.log_to(state)?;
             state.logged += 1;
-            raw::log_bytes(&state.rec, &raw_service, bytes)
+            state.raw_bytes(&raw_entity, bytes)
         });
         if writer.send(job, counts)? {
             n += 1;
@@ -640,11 +709,20 @@ impl<'t> Tap<'t> {
             ..re_sdk::log::ChunkBatcherConfig::DEFAULT
         };
         let rec = match sink {
-            Sink::File(path) => builder.batcher_config(file_batching).save(path),
+            Sink::File(path) => {
+                let file =
+                    file::RecordingFile::create(path, file_batching, settings.footer_max_chunks)
+                        .map_err(TapError::Rerun)?;
+                builder
+                    .batcher_config(file_batching)
+                    .buffered()
+                    .inspect(|rec| rec.set_sink(Box::new(file)))
+            }
             Sink::FileAndViewer(path, url) => {
                 let uri = viewer_endpoint(url)?;
-                let file = re_sdk::sink::FileSink::new(path)
-                    .map_err(|err| TapError::Rerun(format!("{}: {err}", path.display())))?;
+                let file =
+                    file::RecordingFile::create(path, file_batching, settings.footer_max_chunks)
+                        .map_err(TapError::Rerun)?;
                 builder
                     .batcher_config(file_batching)
                     .buffered()
@@ -664,12 +742,11 @@ impl<'t> Tap<'t> {
         .map_err(rerun)?;
         blueprint::send(&rec).map_err(rerun)?;
         raw::log_schema_version(&rec).map_err(rerun)?;
-        let state = TapState {
-            rec,
-            last_text: BTreeMap::new(),
-            logged: 0,
-            portraits: phase_portrait::PhasePortraits::default(),
+        let flush_period = match sink {
+            Sink::File(_) => Duration::from_secs_f64(settings.file_batch_s),
+            Sink::FileAndViewer(..) | Sink::Viewer(_) => VIEWER_FLUSH_PERIOD,
         };
+        let state = TapState::new(rec, flush_period);
         let mut tap = Self {
             transport,
             settings,
@@ -759,7 +836,7 @@ impl<'t> Tap<'t> {
             let frame_header = header.header;
             drop(frame);
             let job: Job = Box::new(move |state: &mut TapState| {
-                set_time(&state.rec, &frame_header);
+                state.set_time(&frame_header);
                 state
                     .rec
                     .log("camera/image", &archetypes::Image::from_l8(pixels, [w, h]))?;
@@ -856,12 +933,7 @@ mod tests {
         let (rec, _storage) = re_sdk::RecordingStreamBuilder::new("tap-test")
             .memory()
             .unwrap();
-        let state = TapState {
-            rec,
-            last_text: BTreeMap::new(),
-            logged: 0,
-            portraits: phase_portrait::PhasePortraits::default(),
-        };
+        let state = TapState::new(rec, Duration::from_millis(100));
         let counters = std::sync::Arc::new(Counters::default());
         let mut writer = Writer::start(state, counters.clone()).unwrap();
         let mut counts = TapCounts::default();

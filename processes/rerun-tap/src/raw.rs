@@ -4,7 +4,9 @@
 //!
 //! Layout in the recording:
 //! - the static entity `raw` holds `schema_version` (a Scalar: the [`SCHEMA_VERSION`] of the
-//!   tap that wrote it) — a reader refuses a recording of another version;
+//!   tap that wrote it) — a reader refuses a recording of another version — and, once the tap
+//!   has closed the recording, `messages_logged` (a reader refuses a recording without it as
+//!   cut short);
 //! - each stream has the entity `raw/<service>` (`raw/plant/state`, `raw/health/<process>`,
 //!   ...), one row per recorded message on the `stamp` and `seq` timelines, with one Blob
 //!   component `bytes`: the `#[repr(C)]` message as it was in shared memory, its
@@ -22,6 +24,9 @@ pub const RAW_ROOT: &str = "raw";
 pub const SCHEMA_VERSION_FIELD: &str = "schema_version";
 /// The Blob component of `raw/<service>` that holds one message's bytes.
 pub const BYTES_FIELD: &str = "bytes";
+/// The component of [`RAW_ROOT`], logged statically as the recorder closes the recording,
+/// that holds the number of messages it logged: a recording without it was cut short.
+pub const END_FIELD: &str = "messages_logged";
 
 /// The entity of a stream's raw messages.
 pub fn entity(service: &str) -> String {
@@ -36,6 +41,19 @@ pub fn log_schema_version(rec: &RecordingStream) -> Result<(), re_sdk::Recording
             SCHEMA_VERSION_FIELD,
             [f64::from(SCHEMA_VERSION)],
         ),
+    )
+}
+
+/// Marks the recording closed by its recorder, after `messages_logged` messages (the last
+/// thing logged).
+pub fn log_end(
+    rec: &RecordingStream,
+    messages_logged: u64,
+) -> Result<(), re_sdk::RecordingStreamError> {
+    rec.log_static(
+        RAW_ROOT,
+        &AnyValues::default()
+            .with_component::<components::Scalar>(END_FIELD, [messages_logged as f64]),
     )
 }
 

@@ -68,6 +68,8 @@ pub struct Recording {
     /// Per service name (`plant/state`, `camera/frame`, `health/<process>`), the recorded
     /// messages' bytes, in publishing order (by `seq`).
     pub streams: BTreeMap<String, Vec<Vec<u8>>>,
+    /// Whether the recorder closed the recording (`raw`'s end marker).
+    pub closed: bool,
 }
 
 impl Recording {
@@ -121,11 +123,12 @@ impl Recording {
                 reason: format!("{read} of its {file_len} bytes form whole messages"),
             });
         }
-        // A recording closed properly ends with a footer (its manifest).
-        if !messages.rrd_manifests().is_ok_and(|m| !m.is_empty()) {
+        // A recording the tap closed carries its end marker (one written by rerun's own file
+        // sink, as by older taps, ends with a footer instead).
+        if !(recording.closed || messages.rrd_manifests().is_ok_and(|m| !m.is_empty())) {
             return Err(RecordingError::Truncated {
                 path: path.to_path_buf(),
-                reason: "no end-of-stream footer".into(),
+                reason: "its recorder did not close it (no end marker)".into(),
             });
         }
         match recording.schema_version {
@@ -156,6 +159,8 @@ impl Recording {
             if let Some(list) = chunk.components().get_array(field) {
                 self.schema_version = first_f64(list).or(self.schema_version);
             }
+            let end = ComponentIdentifier::from(raw::END_FIELD);
+            self.closed |= chunk.components().get_array(end).is_some();
             return;
         }
         let Some(service) = path

@@ -13,14 +13,16 @@ use crossbeam::channel::{bounded, Sender, TrySendError};
 use re_sdk::external::re_log_types::LogMsg;
 use re_sdk::external::re_uri::ProxyUri;
 use re_sdk::log::ChunkBatcherConfig;
-use re_sdk::sink::{FileSink, GrpcSink, LogSink, SinkFlushError};
+use re_sdk::sink::{GrpcSink, LogSink, SinkFlushError};
+
+use crate::file::RecordingFile;
 
 /// Messages (chunks, not rows) the viewer may lag behind the file.
 pub const VIEWER_QUEUE: usize = 1024;
 
 /// The file sink, and a copy of every message to a viewer on its own thread.
 pub struct FileAndViewerSink {
-    file: FileSink,
+    file: RecordingFile,
     viewer: Sender<LogMsg>,
     dropped: Arc<AtomicU64>,
     batching: ChunkBatcherConfig,
@@ -28,7 +30,7 @@ pub struct FileAndViewerSink {
 
 impl FileAndViewerSink {
     /// Writes to `file` (batched by `batching`) and streams to the viewer at `viewer`.
-    pub fn new(file: FileSink, viewer: ProxyUri, batching: ChunkBatcherConfig) -> Self {
+    pub fn new(file: RecordingFile, viewer: ProxyUri, batching: ChunkBatcherConfig) -> Self {
         let (tx, rx) = bounded::<LogMsg>(VIEWER_QUEUE);
         // Detached: an unconnected gRPC sink blocks in its drop; the process's end ends it.
         let spawned = std::thread::Builder::new()

@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use dexpipe_runtime::{admin, Transport};
 use ipc_types::*;
+use re_sdk::log::ChunkBatcherConfig;
 use re_sdk_types::{components, AnyValues};
 use rerun_tap::raw;
 
@@ -32,9 +33,18 @@ fn plant_state_at(seq: u64, stamp_ns: u64, force_n: f64) -> PlantState {
 
 /// Writes a recording of `states` as the tap does, its `raw` schema version `version`.
 fn write_recording(path: &Path, version: u32, states: &[PlantState]) {
+    write_recording_closed(path, version, states, true);
+}
+
+/// [`write_recording`], with the tap's end marker only where `closed` (a recorder killed
+/// before it closed the file leaves none).
+fn write_recording_closed(path: &Path, version: u32, states: &[PlantState], closed: bool) {
+    let file = rerun_tap::file::RecordingFile::create(path, ChunkBatcherConfig::DEFAULT, 0)
+        .expect("create recording");
     let rec = re_sdk::RecordingStreamBuilder::new("dexpipe-test")
-        .save(path)
+        .buffered()
         .expect("open recording");
+    rec.set_sink(Box::new(file));
     rec.log_static(
         raw::RAW_ROOT,
         &AnyValues::default()
@@ -44,6 +54,9 @@ fn write_recording(path: &Path, version: u32, states: &[PlantState]) {
     for state in states {
         rec.set_time("stamp", Duration::from_nanos(state.header.stamp_ns));
         raw::log_message(&rec, PlantState::SERVICE.name, state).expect("log state");
+    }
+    if closed {
+        raw::log_end(&rec, states.len() as u64).expect("log end");
     }
     rec.flush_blocking().expect("flush");
     drop(rec);
@@ -287,6 +300,12 @@ fn a_truncated_recording_is_refused() {
     let prefix = dexpipe_tests::unique_prefix("replay_truncated");
     let (code, stderr) = replay(&rrd, &prefix);
     assert_eq!(code, 0, "{stderr}");
+    // ... one its recorder did not close (whole messages, no end marker) is refused ...
+    let unclosed = scratch.path.join("unclosed.rrd");
+    write_recording_closed(&unclosed, SCHEMA_VERSION, &states, false);
+    let (code, stderr) = replay(&unclosed, &prefix);
+    assert_eq!(code, 2, "unclosed: {stderr}");
+    assert!(stderr.contains("did not close it"), "unclosed: {stderr}");
     // ... and cut anywhere it is refused.
     for cut in [bytes.len() / 2, bytes.len() - 1] {
         let short = scratch.path.join(format!("cut-{cut}.rrd"));

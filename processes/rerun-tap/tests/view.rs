@@ -39,9 +39,15 @@ fn run_with_view(scratch: &Scratch, name: &str, url: &str) -> (Supervisor, Strin
     (sup, prefix)
 }
 
+/// The recording loads (`rerun rrd verify`) and its recorder closed it (the tap's end
+/// marker). With a live viewer the tap sends its series every 0.1 s, so a run of more than a
+/// few seconds passes `footer_max_chunks` and its file has no footer to check.
 fn verify(rerun: &Path, rrd: &Path) {
+    if let Err(err) = rerun_tap::recording::Recording::read(rrd) {
+        panic!("{}: {err}", rrd.display());
+    }
     let out = Command::new(rerun)
-        .args(["rrd", "verify"])
+        .args(["rrd", "verify", "--check-footers", "false"])
         .arg(rrd)
         .output()
         .expect("rerun rrd verify");
