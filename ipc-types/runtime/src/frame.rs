@@ -248,4 +248,18 @@ impl FrameSubscriber {
     pub fn invalid_count(&self) -> u64 {
         self.checker.invalid_count()
     }
+
+    /// Frames missed (sequence gaps) by this subscriber.
+    pub fn missed_count(&self) -> u64 {
+        self.checker.missed_count()
+    }
+
+    /// For a consumer that wants only some of the frames (the recorder, at its image rate):
+    /// frames it did not receive are still counted by [`Self::missed_count`], but not as
+    /// missed input in its heartbeat. Frames are latest-wins, so such a consumer loses no
+    /// frame it would have kept when it skips the ones between.
+    pub fn sampling(mut self) -> Self {
+        self.checker.sampling();
+        self
+    }
 }

@@ -56,6 +56,9 @@ pub(crate) struct InputChecker {
     last_seq: RefCell<Vec<(UniquePublisherId, u64)>>,
     invalid: Cell<u64>,
     missed: Cell<u64>,
+    /// Gaps are expected (a consumer that samples a latest-wins stream): counted here, not as
+    /// missed input in the heartbeat.
+    sampling: bool,
     warn: BurstWarn,
 }
 
@@ -69,6 +72,7 @@ impl InputChecker {
             last_seq: RefCell::new(Vec::with_capacity(Self::TRACKED_PUBLISHERS)),
             invalid: Cell::new(0),
             missed: Cell::new(0),
+            sampling: false,
             warn: BurstWarn::new(),
         }
     }
@@ -89,7 +93,9 @@ impl InputChecker {
                     let gap = header.seq - *last - 1;
                     if gap > 0 {
                         self.missed.set(self.missed.get() + gap);
-                        self.counters.missed_in(gap);
+                        if !self.sampling {
+                            self.counters.missed_in(gap);
+                        }
                     }
                     *last = header.seq;
                     true
@@ -131,6 +137,11 @@ impl InputChecker {
     /// Messages dropped as invalid.
     pub(crate) fn invalid_count(&self) -> u64 {
         self.invalid.get()
+    }
+
+    /// Counts sequence gaps only here, not as missed input (see `sampling`).
+    pub(crate) fn sampling(&mut self) {
+        self.sampling = true;
     }
 
     /// Messages missed (sequence gaps).

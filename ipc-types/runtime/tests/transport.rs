@@ -207,6 +207,48 @@ fn frames_travel_as_slices_with_their_header_and_oversize_is_refused() {
 }
 
 #[test]
+fn a_sampling_frame_subscriber_counts_skipped_frames_but_not_as_missed_input() {
+    let prefix = prefix("frame_sampling");
+    {
+        let camera = Transport::open("camera", &prefix).unwrap();
+        let consumer = Transport::open("consumer", &prefix).unwrap();
+        let recorder = Transport::open("recorder", &prefix).unwrap();
+        let every = consumer.frame_subscriber().unwrap();
+        let sampled = recorder.frame_subscriber().unwrap().sampling();
+        let (w, h) = (16u32, 8u32);
+        let mut publisher = camera.frame_publisher((w * h) as usize).unwrap();
+        let header = FrameHeader {
+            width_px: w,
+            height_px: h,
+            stride_bytes: w,
+            format: PixelFormat::Mono8.to_wire(),
+            intrinsics: Intrinsics {
+                fx_px: 10.0,
+                fy_px: 10.0,
+                cx_px: 8.0,
+                cy_px: 4.0,
+            },
+            ..Default::default()
+        };
+        let mut publish = || publisher.publish(header, None, |_| {}).unwrap();
+        publish();
+        assert_eq!(every.receive().expect("frame 1").header().header.seq, 1);
+        assert_eq!(sampled.receive().expect("frame 1").header().header.seq, 1);
+        // Frames are latest-wins (a buffer of two): of 2..=5 only 4 and 5 are still there.
+        for _ in 2..=5 {
+            publish();
+        }
+        for sub in [&every, &sampled] {
+            assert_eq!(sub.latest().expect("frame 5").header().header.seq, 5);
+            assert_eq!(sub.missed_count(), 2, "frames 2 and 3 never received");
+        }
+        assert_eq!(consumer.counters().snapshot().missed_in, 2);
+        assert_eq!(recorder.counters().snapshot().missed_in, 0);
+    }
+    assert_clean_after_cleanup(&prefix);
+}
+
+#[test]
 fn heartbeats_carry_the_counters_and_the_state() {
     let prefix = prefix("heartbeat");
     {

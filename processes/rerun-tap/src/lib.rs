@@ -506,6 +506,9 @@ pub struct TapCounts {
     /// Messages dropped because the writer's queue was full (also counted as missed in the
     /// tap's heartbeat).
     pub dropped_queue_full: u64,
+    /// Per service name, messages its subscriber missed (sequence gaps: published, never
+    /// received; counted as missed in the tap's heartbeat), where any were (set at the end).
+    pub missed: BTreeMap<String, u64>,
 }
 
 /// One message taken off shared memory, to be logged by the writer thread.
@@ -653,6 +656,8 @@ pub struct Tap<'t> {
 
 trait Drain {
     fn drain(&self, writer: &mut Writer, counts: &mut TapCounts) -> Result<(), TapError>;
+    /// The stream's service name and the messages its subscriber missed (sequence gaps).
+    fn missed(&self) -> (&'static str, u64);
 }
 
 struct Stream<T: Tapped>(Subscriber<T>);
@@ -660,6 +665,10 @@ struct Stream<T: Tapped>(Subscriber<T>);
 impl<T: Tapped + Send> Drain for Stream<T> {
     fn drain(&self, writer: &mut Writer, counts: &mut TapCounts) -> Result<(), TapError> {
         drain_one(&self.0, T::SERVICE.name, writer, counts)
+    }
+
+    fn missed(&self) -> (&'static str, u64) {
+        (T::SERVICE.name, self.0.missed_count())
     }
 }
 
@@ -750,7 +759,7 @@ impl<'t> Tap<'t> {
         let mut tap = Self {
             transport,
             settings,
-            frames: transport.frame_subscriber()?,
+            frames: transport.frame_subscriber()?.sampling(),
             streams: Vec::new(),
             health: BTreeMap::new(),
             last_image_stamp_ns: None,
@@ -869,6 +878,24 @@ impl<'t> Tap<'t> {
     /// live viewer may be gone); the number of messages written.
     pub fn finish(mut self) -> Result<(TapCounts, u64), TapError> {
         self.drain()?;
+        let streams = self.streams.iter().map(|s| s.missed());
+        let health = self
+            .health
+            .iter()
+            .map(|(process, sub)| (process.as_str(), sub.missed_count()));
+        let frames = std::iter::once((CAMERA_FRAME.name, self.frames.missed_count()));
+        for (stream, missed) in streams.chain(frames) {
+            if missed > 0 {
+                self.counts.missed.insert(stream.to_string(), missed);
+            }
+        }
+        for (process, missed) in health {
+            if missed > 0 {
+                self.counts
+                    .missed
+                    .insert(format!("health/{process}"), missed);
+            }
+        }
         let written = self.writer.finish()?;
         Ok((self.counts, written))
     }
@@ -913,10 +940,12 @@ pub fn run(settings: TapSettings, sink: &Sink, transport: &Transport) -> Result<
     let (counts, written) = tap.finish()?;
     log::info!(
         "recorded {:?} ({written} messages written); {} frames skipped by the image rate, {} \
-         messages dropped as the writer's queue was full",
+         messages dropped as the writer's queue was full, not received {:?} (camera/frame is \
+         sampled at the image rate, so frames skipped there are not losses)",
         counts.per_stream,
         counts.frames_skipped,
-        counts.dropped_queue_full
+        counts.dropped_queue_full,
+        counts.missed
     );
     Ok(())
 }
