@@ -25,8 +25,9 @@
 //! border at x = 0); here the image is surrounded by background, as in the paper.
 //!
 //! The extractor owns its scratch buffers (a padded label image, the point and contour
-//! lists) and reuses them across frames: after the first frame of a given size nothing is
-//! allocated unless a frame has more border points than any before it.
+//! lists, the histogram's pair counters) and reuses them across frames: after the first
+//! frame of a given size nothing is allocated unless a frame has more border points than any
+//! before it.
 //!
 //! Moments describe the region enclosed by the outer border polygon; holes are not
 //! subtracted (the thesis considers the external contour only, sec. 3.1). A border polygon
@@ -244,6 +245,8 @@ pub struct ContourExtractor {
     points: Vec<Point>,
     contours: Vec<ContourInfo>,
     last_centroid_px: Option<[f64; 2]>,
+    /// The histogram's pair counters (Otsu only), all zero between frames.
+    pair_counts: Vec<u16>,
 }
 
 impl ContourExtractor {
@@ -259,6 +262,7 @@ impl ContourExtractor {
             points: Vec::new(),
             contours: Vec::new(),
             last_centroid_px: None,
+            pair_counts: Vec::new(),
         })
     }
 
@@ -275,6 +279,9 @@ impl ContourExtractor {
         ex.ensure_size(width, height);
         ex.points.reserve(points);
         ex.contours.reserve(points / 4 + 16);
+        if ex.config.threshold == ThresholdMode::Otsu {
+            ex.pair_counts.resize(threshold::PAIR_TABLE_LEN, 0);
+        }
         Ok(ex)
     }
 
@@ -300,7 +307,8 @@ impl ContourExtractor {
         let (threshold, any_foreground) = match self.config.threshold {
             ThresholdMode::Fixed(t) => (t, true),
             ThresholdMode::Otsu => {
-                let hist = threshold::histogram(frame, width, height, stride);
+                let hist =
+                    threshold::histogram(frame, width, height, stride, &mut self.pair_counts);
                 match otsu_threshold(&hist) {
                     Some(t) => (t, true),
                     // A single grey level: report it, with nothing in the foreground.

@@ -5,8 +5,8 @@
 #![allow(clippy::unwrap_used)]
 
 use contour_extraction::{
-    polygon_moments, BorderKind, ContourExtractor, ExtractorConfig, ObjectStatus, Point, Polarity,
-    Selection, ThresholdMode,
+    otsu_threshold, polygon_moments, BorderKind, ContourExtractor, ExtractorConfig, ObjectStatus,
+    Point, Polarity, Selection, ThresholdMode,
 };
 use image::GrayImage;
 use imageproc::contours::{find_contours_with_threshold, BorderType};
@@ -359,6 +359,47 @@ proptest! {
         }
         let d = first_difference(&ours(&px, w, h), &imageproc_contours(&px, w, h));
         prop_assert!(d.is_none(), "ours vs imageproc: {:?}", d);
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
+
+    /// The threshold (and so the binary image) is Otsu's on a pixel-by-pixel histogram, for
+    /// frames of any width and padding, one extractor reused across frames of changing sizes.
+    #[test]
+    fn otsu_threshold_equals_a_pixel_by_pixel_histogram(
+        frames in proptest::collection::vec(
+            (1usize..70, 1usize..20, 0usize..9, 1u8..255, any::<u64>()),
+            1..4,
+        ),
+    ) {
+        let mut ex = ContourExtractor::new(ExtractorConfig::default()).unwrap();
+        for (w, h, pad, spread, seed) in frames {
+            let stride = w + pad;
+            let mut state = seed | 1;
+            let frame: Vec<u8> = (0..h * stride)
+                .map(|_| {
+                    state ^= state << 13;
+                    state ^= state >> 7;
+                    state ^= state << 17;
+                    // Two modes of the given spread, as in a camera frame.
+                    let base = if state & 1 == 0 { 40u8 } else { 170 };
+                    base.wrapping_add(((state >> 8) % u64::from(spread)) as u8)
+                })
+                .collect();
+            let mut hist = [0u32; 256];
+            for row in frame.chunks(stride) {
+                for &p in &row[..w] {
+                    hist[usize::from(p)] += 1;
+                }
+            }
+            let r = ex.extract(&frame, w, h, stride).unwrap();
+            match otsu_threshold(&hist) {
+                Some(t) => prop_assert_eq!(r.threshold(), t),
+                None => prop_assert_eq!(r.threshold(), frame[0]),
+            }
+        }
     }
 }
 
