@@ -56,9 +56,11 @@ fn time<F: FnMut()>(mut f: F, budget: Duration, max_iters: usize) -> Vec<f64> {
     samples
 }
 
-fn stats(s: &[f64]) -> (f64, f64) {
+/// Median, p99 and minimum of sorted samples. The minimum is the least disturbed by other
+/// load on the machine.
+fn stats(s: &[f64]) -> (f64, f64, f64) {
     let q = |p: f64| s[((s.len() as f64 - 1.0) * p).round() as usize];
-    (q(0.5), q(0.99))
+    (q(0.5), q(0.99), q(0.0))
 }
 
 /// OpenCV's result on one frame: its Otsu threshold, contour count and time samples in ms.
@@ -122,8 +124,8 @@ fn main() {
         println!("(OpenCV not measured: `python3 -c \"import cv2\"` fails; `python3 -m pip install opencv-python-headless` adds it)\n");
     }
     let dir = std::env::temp_dir();
-    println!("| frame | implementation | threshold | contours | median ms | p99 ms | speed-up vs OpenCV (median) | speed-up vs imageproc (median) |");
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("| frame | implementation | threshold | contours | median ms | p99 ms | min ms | speed-up vs OpenCV (median) | speed-up vs imageproc (median) |");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for (w, h) in [(640usize, 480usize), (1920, 1080)] {
         let px = frame(w, h, 42);
         let img = GrayImage::from_raw(w as u32, h as u32, px.clone()).expect("frame size");
@@ -206,15 +208,16 @@ fn main() {
             cv.samples_ms.sort_by(f64::total_cmp);
             stats(&cv.samples_ms)
         });
-        let (om, op) = stats(&ours);
-        let (fm, fp) = stats(&ours_fixed);
-        let (tm, tp) = stats(&theirs);
-        let vs_cv = |m: f64| cv_stats.map_or("-".to_string(), |(cm, _)| format!("{:.1}x", cm / m));
-        println!("| {w}x{h} | ours: Otsu + Suzuki-Abe + moments + selection | {ours_t} | {ours_count} | {om:.3} | {op:.3} | {} | {:.1}x |", vs_cv(om), tm / om);
-        println!("| {w}x{h} | ours, fixed threshold (no histogram) | {ours_t} | {ours_count} | {fm:.3} | {fp:.3} | {} | {:.1}x |", vs_cv(fm), tm / fm);
-        println!("| {w}x{h} | imageproc 0.27: otsu_level + find_contours_with_threshold | {t} | {theirs_count} | {tm:.3} | {tp:.3} | {} | 1.0x |", vs_cv(tm));
-        if let (Some(cv), Some((cm, cp))) = (&cv, cv_stats) {
-            println!("| {w}x{h} | OpenCV {}: threshold (Otsu) + findContours + moments | {} | {} | {cm:.3} | {cp:.3} | 1.0x | {:.1}x |", cv_version(), cv.threshold, cv.contours, tm / cm);
+        let (om, op, o0) = stats(&ours);
+        let (fm, fp, f0) = stats(&ours_fixed);
+        let (tm, tp, t0) = stats(&theirs);
+        let vs_cv =
+            |m: f64| cv_stats.map_or("-".to_string(), |(cm, _, _)| format!("{:.1}x", cm / m));
+        println!("| {w}x{h} | ours: Otsu + Suzuki-Abe + moments + selection | {ours_t} | {ours_count} | {om:.3} | {op:.3} | {o0:.3} | {} | {:.1}x |", vs_cv(om), tm / om);
+        println!("| {w}x{h} | ours, fixed threshold (no histogram) | {ours_t} | {ours_count} | {fm:.3} | {fp:.3} | {f0:.3} | {} | {:.1}x |", vs_cv(fm), tm / fm);
+        println!("| {w}x{h} | imageproc 0.27: otsu_level + find_contours_with_threshold | {t} | {theirs_count} | {tm:.3} | {tp:.3} | {t0:.3} | {} | 1.0x |", vs_cv(tm));
+        if let (Some(cv), Some((cm, cp, c0))) = (&cv, cv_stats) {
+            println!("| {w}x{h} | OpenCV {}: threshold (Otsu) + findContours + moments | {} | {} | {cm:.3} | {cp:.3} | {c0:.3} | 1.0x | {:.1}x |", cv_version(), cv.threshold, cv.contours, tm / cm);
         }
     }
 }
