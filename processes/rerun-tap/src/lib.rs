@@ -26,10 +26,12 @@
 //! | `plant/state` | `plant/phase_portrait` (one strip per finger: position mm, velocity mm/s, the last 2 s, every 20th state) | LineStrips2D ([`phase_portrait`]) |
 //! | `health/<p>` | `health/<p>/msgs_in`, `msgs_out`, `invalid_in`, `missed_in`, `latency_us`, `cycle_us` | Scalars |
 //! | status changes | `log/<source>` | TextLog |
-//! | every stream | `raw/<service>` (`raw/camera/frame` at `image_rate_hz` only), static `raw` | Blob `bytes`: the message's exact bytes; Scalar `schema_version` ([`raw`]) |
+//! | every stream | `raw/<service>` (`raw/camera/frame` at `image_rate_hz` only), static `raw` | Blob `bytes`: the message's exact bytes; Scalars `schema_version` and, once closed, `messages_logged` ([`raw`]) |
 //!
-//! A recording starts with the layout of [`blueprint`]. `--record FILE --connect URL` writes
-//! the file and streams to a viewer at once ([`viewer`]).
+//! The Scalars and the raw bytes of the message streams are buffered as columns and sent one
+//! chunk per entity and period ([`columns`]); the file is written by [`mod@file`], which keeps
+//! rerun's footer only for a short run. A recording starts with the layout of [`blueprint`].
+//! `--record FILE --connect URL` writes the file and streams to a viewer at once ([`viewer`]).
 //!
 //! Adding a stream is one line in [`Tap::subscribe_all`] plus its [`Tapped`] impl.
 
