@@ -38,6 +38,7 @@
 pub mod blueprint;
 pub mod cli;
 pub mod columns;
+pub mod discovery;
 pub mod file;
 pub mod phase_portrait;
 pub mod raw;
@@ -789,18 +790,25 @@ impl<'t> Tap<'t> {
         Ok(())
     }
 
-    /// Subscribes to heartbeat services that appeared since the last call.
+    /// Subscribes to the heartbeat services there are now (listing them takes tens of ms:
+    /// the loop uses [`discovery::HealthDiscovery`] instead).
     pub fn discover_health(&mut self) -> Result<(), TapError> {
         for service in admin::list_services(self.transport.prefix())? {
             if service.pattern != "publish-subscribe" {
                 continue;
             }
             if let Some(process) = service.name.strip_prefix(HEALTH_PREFIX) {
-                if !self.health.contains_key(process) {
-                    let sub = self.transport.health_subscriber(process)?;
-                    self.health.insert(process.to_string(), sub);
-                }
+                self.subscribe_health(process)?;
             }
+        }
+        Ok(())
+    }
+
+    /// Subscribes to `process`'s heartbeats, unless already subscribed.
+    pub fn subscribe_health(&mut self, process: &str) -> Result<(), TapError> {
+        if !self.health.contains_key(process) {
+            let sub = self.transport.health_subscriber(process)?;
+            self.health.insert(process.to_string(), sub);
         }
         Ok(())
     }
@@ -919,6 +927,8 @@ pub fn run(settings: TapSettings, sink: &Sink, transport: &Transport) -> Result<
     let heartbeat = transport.heartbeat()?;
     let mut tap = Tap::new(transport, settings, sink)?;
     tap.discover_health()?;
+    let discovery = discovery::HealthDiscovery::start(transport.prefix(), DISCOVERY_PERIOD)
+        .map_err(|err| TapError::Rerun(format!("cannot start the discovery thread: {err}")))?;
     let waiter = Waiter::new()?;
     let drain = waiter.every(DRAIN_PERIOD)?;
     let discover = waiter.every(DISCOVERY_PERIOD)?;
@@ -934,7 +944,9 @@ pub fn run(settings: TapSettings, sink: &Sink, transport: &Transport) -> Result<
             cycle.finish();
         }
         if woken.fired(&discover) {
-            tap.discover_health()?;
+            for process in discovery.new_processes() {
+                tap.subscribe_health(&process)?;
+            }
         }
         heartbeat.report_if_due(&woken, recording)?;
     }
