@@ -3,11 +3,13 @@
 //! (`min |f|²  s.t.  G f = -w_ext,  A^c f <= 0`), optimum compared.
 //!
 //! Then the control loop's case, the rotation of thesis sec. 2.4 (the grasp of eq. 2.54, the
-//! unit weight turning in the object frame, 100 samples a turn): the cold solve, the warm
-//! start with the problem rebuilt each period, the warm path (`PreparedGrasp`, the previous
-//! active set first) and Clarabel, in the same run.
+//! unit weight turning in the object frame, 100 samples a turn, m = 4, 12, 20): the cold
+//! solve, the cold solve on the prepared grasp, the warm start with the problem rebuilt each
+//! period, the warm path (`PreparedGrasp`, the previous active set first) and Clarabel, in the
+//! same run.
 //!
-//! Run: `cargo bench -p force-allocator --bench allocate`.
+//! Run: `cargo bench -p force-allocator --bench allocate` (`-- rotation` for the rotation
+//! alone).
 
 #![allow(clippy::unwrap_used)]
 
@@ -122,8 +124,8 @@ fn clarabel_problem_of(
     (p, a, b, m_rows - 6)
 }
 
-/// Clarabel (default settings) on one problem: the time of setup + solve, us, and `|f|`.
-fn clarabel_solve(problem: &(CscMatrix<f64>, CscMatrix<f64>, Vec<f64>, usize)) -> (f64, f64) {
+/// Clarabel (default settings) on one problem: the time of setup + solve, us, and `f`.
+fn clarabel_solve(problem: &(CscMatrix<f64>, CscMatrix<f64>, Vec<f64>, usize)) -> (f64, Vec<f64>) {
     let (p, a, b, cone_rows) = problem;
     let q = vec![0.0; p.n];
     let mut builder = DefaultSettingsBuilder::default();
@@ -138,8 +140,7 @@ fn clarabel_solve(problem: &(CscMatrix<f64>, CscMatrix<f64>, Vec<f64>, usize)) -
         solver.solution.status,
         SolverStatus::Solved | SolverStatus::AlmostSolved
     ));
-    let norm = solver.solution.x.iter().map(|v| v * v).sum::<f64>().sqrt();
-    (elapsed, norm)
+    (elapsed, solver.solution.x.clone())
 }
 
 /// The grasp map of eq. 2.54 (0.86, 1.73, 2.59 are sqrt(3)/2, sqrt(3), 1.5 sqrt(3)).
@@ -158,26 +159,51 @@ fn thesis_grasp_map() -> GraspMap {
     .unwrap()
 }
 
+/// One row of the rotation table: per-period times (us), the largest difference of a force
+/// component from the cold solve's relative to `|f_cold|`, the solver steps (when known) and
+/// the warm answers not accepted (solved again cold).
+struct RotationRow {
+    label: &'static str,
+    times_us: Vec<f64>,
+    worst: Option<f64>,
+    steps: Option<usize>,
+    fallbacks: Option<u64>,
+}
+
+/// `max_i |f_i - g_i| / |g|`.
+fn force_difference(f: &[f64], cold: &[f64]) -> f64 {
+    let scale = cold.iter().map(|v| v * v).sum::<f64>().sqrt();
+    f.iter()
+        .zip(cold)
+        .fold(0.0f64, |acc, (a, b)| acc.max((a - b).abs()))
+        / scale
+}
+
 /// The rotation of sec. 2.4, `TURNS` turns of 100 samples: per method the median and p99 of
-/// one period's solve and the largest relative difference of `|f|` from the cold solve.
+/// one period's solve, the mean solver steps, the warm answers not accepted and the largest
+/// difference of a force component from the cold solve's (relative to `|f|`). The rows of
+/// one `m` are measured back to back in the same run.
 fn rotation() {
     const TURNS: usize = 20;
     const ROTATION_MU: f64 = 0.3;
     println!();
     println!("Rotation of thesis sec. 2.4 (grasp of eq. 2.54, mu = {ROTATION_MU}), {TURNS} turns x 100 samples; times per period");
     println!();
-    println!("| m | method | median (us) | p99 (us) | median vs Clarabel | max rel. diff of norm vs cold |");
-    println!("|---|---|---|---|---|---|");
+    println!("| m | method | median (us) | p99 (us) | median vs cold | mean steps | warm answers re-solved cold | max force diff vs cold (rel. to |f|) |");
+    println!("|---|---|---|---|---|---|---|---|");
     let g = thesis_grasp_map();
     let wrench = |k: usize| {
         let theta = 2.0 * std::f64::consts::PI * (k % 100) as f64 / 100.0;
         [theta.sin(), -theta.cos(), 0.0, 0.0, 0.0, 0.0]
     };
+    let flat = |s: &force_allocator::Solution| -> Vec<f64> {
+        s.forces_n.iter().flatten().copied().collect()
+    };
     let samples = 100 * TURNS;
-    for faces in [12, 20] {
-        let mut cold_norms = Vec::with_capacity(samples);
-        let mut rows: Vec<(String, Vec<f64>, f64)> = Vec::new();
-        let mut times = Vec::with_capacity(samples);
+    for faces in [4, 12, 20] {
+        let mut cold_forces = Vec::with_capacity(samples);
+        let mut rows: Vec<RotationRow> = Vec::new();
+        let (mut times, mut steps) = (Vec::with_capacity(samples), 0);
         for k in 0..samples {
             let start = Instant::now();
             let s = Allocator::new(Method::ActiveSet)
@@ -185,62 +211,133 @@ fn rotation() {
                 .unwrap();
             times.push(start.elapsed().as_secs_f64() * 1e6);
             assert_eq!(s.status, Status::Optimal);
-            cold_norms.push(s.norm_n);
+            steps += s.iterations;
+            cold_forces.push(flat(&s));
         }
-        rows.push(("cold solve (grasp map to forces)".into(), times, 0.0));
+        rows.push(RotationRow {
+            label: "cold solve (grasp map to forces)",
+            times_us: times,
+            worst: Some(0.0),
+            steps: Some(steps),
+            fallbacks: None,
+        });
+
+        // The cold active set on the prepared grasp: the warm path without its first guess.
+        let mut allocator = Allocator::new(Method::ActiveSet);
+        let mut prepared = PreparedGrasp::new(&g, ROTATION_MU, faces).unwrap();
+        let (mut times, mut worst, mut steps) = (Vec::with_capacity(samples), 0.0f64, 0);
+        for (k, cold) in cold_forces.iter().enumerate() {
+            let start = Instant::now();
+            allocator.reset();
+            let s = allocator.solve_prepared(&mut prepared, wrench(k)).unwrap();
+            times.push(start.elapsed().as_secs_f64() * 1e6);
+            steps += s.iterations;
+            worst = worst.max(force_difference(&flat(&s), cold));
+        }
+        rows.push(RotationRow {
+            label: "cold solve on the prepared grasp (reset each period)",
+            times_us: times,
+            worst: Some(worst),
+            steps: Some(steps),
+            fallbacks: Some(allocator.warm_fallbacks()),
+        });
 
         let mut allocator = Allocator::new(Method::ActiveSet);
-        let (mut times, mut worst) = (Vec::with_capacity(samples), 0.0f64);
-        for (k, cold) in cold_norms.iter().enumerate() {
+        let (mut times, mut worst, mut steps) = (Vec::with_capacity(samples), 0.0f64, 0);
+        for (k, cold) in cold_forces.iter().enumerate() {
             let start = Instant::now();
             let s = allocator
                 .solve_grasp_map(&g, ROTATION_MU, faces, wrench(k))
                 .unwrap();
             times.push(start.elapsed().as_secs_f64() * 1e6);
-            worst = worst.max((s.norm_n - cold).abs() / cold);
+            steps += s.iterations;
+            worst = worst.max(force_difference(&flat(&s), cold));
         }
-        rows.push((
-            "warm start, problem rebuilt each period".into(),
-            times,
-            worst,
-        ));
+        rows.push(RotationRow {
+            label: "warm start, problem rebuilt each period",
+            times_us: times,
+            worst: Some(worst),
+            steps: Some(steps),
+            fallbacks: Some(allocator.warm_fallbacks()),
+        });
 
         let mut allocator = Allocator::new(Method::ActiveSet);
         let mut prepared = PreparedGrasp::new(&g, ROTATION_MU, faces).unwrap();
-        let (mut times, mut worst) = (Vec::with_capacity(samples), 0.0f64);
-        for (k, cold) in cold_norms.iter().enumerate() {
+        let (mut times, mut worst, mut steps) = (Vec::with_capacity(samples), 0.0f64, 0);
+        for (k, cold) in cold_forces.iter().enumerate() {
             let start = Instant::now();
             let s = allocator.solve_prepared(&mut prepared, wrench(k)).unwrap();
             times.push(start.elapsed().as_secs_f64() * 1e6);
-            worst = worst.max((s.norm_n - cold).abs() / cold);
+            steps += s.iterations;
+            worst = worst.max(force_difference(&flat(&s), cold));
         }
-        rows.push((
-            "warm path (PreparedGrasp + previous active set)".into(),
-            times,
-            worst,
-        ));
+        rows.push(RotationRow {
+            label: "warm path (PreparedGrasp + previous active set)",
+            times_us: times,
+            worst: Some(worst),
+            steps: Some(steps),
+            fallbacks: Some(allocator.warm_fallbacks()),
+        });
+
+        // What of the warm path is not the solve: f^p and b for the period's wrench.
+        let mut prepared = PreparedGrasp::new(&g, ROTATION_MU, faces).unwrap();
+        let mut times = Vec::with_capacity(samples);
+        let mut checksum = 0.0;
+        for k in 0..samples {
+            let start = Instant::now();
+            let problem = prepared.problem(wrench(k)).unwrap();
+            checksum += problem.b()[0];
+            times.push(start.elapsed().as_secs_f64() * 1e6);
+        }
+        assert!(checksum.is_finite());
+        rows.push(RotationRow {
+            label: "of the warm path: f^p and b alone (PreparedGrasp::problem, no solve)",
+            times_us: times,
+            worst: None,
+            steps: None,
+            fallbacks: None,
+        });
 
         // Clarabel on every sample of one turn (it has no warm start across problems).
         let (mut times, mut worst) = (Vec::new(), 0.0f64);
-        for (k, cold) in cold_norms.iter().enumerate().take(100) {
-            let (elapsed, norm) =
+        for (k, cold) in cold_forces.iter().enumerate().take(100) {
+            let (elapsed, x) =
                 clarabel_solve(&clarabel_problem_of(&g, ROTATION_MU, faces, &wrench(k)));
             times.push(elapsed);
-            worst = worst.max((norm - cold).abs() / cold);
+            worst = worst.max(force_difference(&x, cold));
         }
-        let (clarabel_median, _) = stats(&mut times);
-        rows.push(("Clarabel 0.11 (default settings)".into(), times, worst));
-        for (label, mut times, worst) in rows {
-            let (median, p99) = stats(&mut times);
+        rows.push(RotationRow {
+            label: "Clarabel 0.11 (default settings, one turn)",
+            times_us: times,
+            worst: Some(worst),
+            steps: None,
+            fallbacks: None,
+        });
+        let mut cold_median = None;
+        for mut row in rows {
+            let n = row.times_us.len();
+            let (median, p99) = stats(&mut row.times_us);
+            let cold = *cold_median.get_or_insert(median);
+            let steps = row
+                .steps
+                .map_or("-".to_string(), |s| format!("{:.2}", s as f64 / n as f64));
+            let fallbacks = row.fallbacks.map_or("-".to_string(), |f| f.to_string());
+            let worst = row.worst.map_or("-".to_string(), |w| format!("{w:.1e}"));
             println!(
-                "| {faces} | {label} | {median:.2} | {p99:.2} | {:.1}x faster | {worst:.1e} |",
-                clarabel_median / median
+                "| {faces} | {} | {median:.2} | {p99:.2} | {:.2}x | {steps} | {fallbacks} | {worst} |",
+                row.label,
+                cold / median,
             );
         }
     }
 }
 
 fn main() {
+    // `cargo bench -p force-allocator --bench allocate -- rotation`: the rotation table alone.
+    if std::env::args().any(|a| a == "rotation") {
+        rotation();
+        return;
+    }
     println!("3 contacts, mu = {MU}, {GRASPS} random planar grasps x {REPEATS} repeats; times per problem, cold start");
     println!();
     println!("| m | method | median (us) | p99 (us) | max rel. diff of norm vs default |");

@@ -13,7 +13,10 @@
 //!
 //! Warm start: the previous active set is re-imposed as equalities; constraints with a
 //! negative equality multiplier (or linearly dependent ones) are dropped until the point is
-//! the minimiser over the remaining set, which is a valid starting pair of the method.
+//! the minimiser over the remaining set, which is a valid starting pair of the method. Any
+//! set of indices is accepted (out-of-range and repeated ones are ignored), so a stale or
+//! unrelated set costs steps, not correctness; [`kkt_holds`] is the independent check the
+//! allocator applies to a warm-started answer before it accepts it.
 
 use crate::problem::ReducedProblem;
 use crate::Status;
@@ -22,6 +25,8 @@ use crate::Status;
 const DEPENDENCE_TOLERANCE: f64 = 1e-10;
 /// Dual step components below this are treated as zero.
 const RATIO_TOLERANCE: f64 = 1e-12;
+/// [`kkt_holds`]: residuals up to this times `|b| + |h|` are accepted (rounding is ~1e-15).
+const CHECK_TOLERANCE: f64 = 1e-9;
 
 pub(crate) struct Outcome {
     pub h: Vec<f64>,
@@ -30,6 +35,9 @@ pub(crate) struct Outcome {
     pub active: Vec<usize>,
     pub status: Status,
     pub iterations: usize,
+    /// Whether any index of the warm start was a constraint of this problem (else the solve
+    /// was cold).
+    pub warm_started: bool,
 }
 
 /// Thin QR of the active normals `n_j = -a_j`, flat and allocated once per solve: `q` holds the
@@ -193,6 +201,7 @@ pub(crate) fn solve(problem: &ReducedProblem, warm_active: &[usize], tolerance: 
             candidates.push(j);
         }
     }
+    let warm_started = !candidates.is_empty();
     while !candidates.is_empty() {
         let dependent = factor.rebuild(problem, &candidates, &mut scratch);
         for &d in dependent.iter().rev() {
@@ -337,7 +346,54 @@ pub(crate) fn solve(problem: &ReducedProblem, warm_active: &[usize], tolerance: 
         active,
         status,
         iterations,
+        warm_started,
     }
+}
+
+/// Whether an outcome is optimal and satisfies the KKT conditions of eqs. 2.40-2.42 (with the
+/// method's scaling `u = λ/2`): primal feasibility of every constraint, `λ >= 0`, stationarity
+/// `h + ½ A'λ = 0` and complementarity on the constraints with `λ > 0` (each within
+/// [`CHECK_TOLERANCE`] `(|b| + |h|)`). Independent of how the outcome was reached; `O(nm p)`
+/// without allocation.
+pub(crate) fn kkt_holds(problem: &ReducedProblem, outcome: &Outcome) -> bool {
+    let p = problem.null_dim();
+    let a = problem.a();
+    let b = problem.b();
+    let h = &outcome.h;
+    let lambda = &outcome.lambda;
+    if outcome.status != Status::Optimal || h.len() != p || lambda.len() != b.len() {
+        return false;
+    }
+    let allowed = CHECK_TOLERANCE * (dot(b, b).sqrt() + dot(h, h).sqrt());
+    // Stationarity accumulated in a fixed-size buffer for the common small `p`.
+    let mut small = [0.0; 16];
+    let mut large = Vec::new();
+    let stationarity: &mut [f64] = if p <= small.len() {
+        &mut small[..p]
+    } else {
+        large.resize(p, 0.0);
+        &mut large
+    };
+    stationarity.copy_from_slice(h);
+    for (j, &lj) in lambda.iter().enumerate() {
+        if !(lj >= 0.0 && lj.is_finite()) {
+            return false;
+        }
+        let g = violation(a, b, p, j, h);
+        if g.is_nan() || g > allowed {
+            return false;
+        }
+        if lj > 0.0 {
+            if g.abs() * lj > allowed * lj.max(1.0) {
+                return false;
+            }
+            let half = 0.5 * lj;
+            for (s, ak) in stationarity.iter_mut().zip(&a[j * p..(j + 1) * p]) {
+                *s += half * ak;
+            }
+        }
+    }
+    dot(stationarity, stationarity).sqrt() <= allowed
 }
 
 fn drop_constraint(

@@ -16,7 +16,8 @@
 //! 4. Solve with a [`Method`]:
 //!    - [`Method::ActiveSet`] (the default): a dual active-set method (Goldfarb-Idnani) that
 //!      terminates with the KKT conditions (eqs. 2.40-2.42) satisfied or with an exact
-//!      infeasibility certificate; warm-started from the previous active set.
+//!      infeasibility certificate; warm-started from the previous active set, a warm answer
+//!      accepted only after an independent KKT check (else solved again cold).
 //!    - [`Method::DualGradient`]: Algorithm 1 exactly as the thesis gives it (projected
 //!      gradient on the dual of eqs. 2.44-2.46, exact line search eq. 2.51, warm start from the
 //!      previous multipliers), with infeasibility decided by a phase-1 linear program.
@@ -124,7 +125,8 @@ pub struct Solution {
     pub forces_n: Vec<[f64; 3]>,
     /// `|f|`, N; zero unless optimal.
     pub norm_n: f64,
-    /// Iterations of the method (Algorithm 1: gradient steps; active set: add/drop steps).
+    /// Iterations of the method (Algorithm 1: gradient steps; active set: add/drop steps, a
+    /// warm attempt that was not accepted included).
     pub iterations: usize,
     /// Numerical rank of `G`.
     pub grasp_map_rank: usize,
@@ -142,13 +144,22 @@ struct Warm {
 }
 
 /// A force allocator that keeps the warm-start state between solves (the multipliers for
-/// Algorithm 1, the active set for the active-set method). The state is used only when the
+/// Algorithm 1, the active set for the active-set method): the caller keeps one per control
+/// loop and calls [`Allocator::reset`] when the grasp changes. The state is used only when the
 /// next problem has the same number of constraints `nm`.
+///
+/// A warm start does not change the answer (beyond rounding, within the check's tolerance
+/// of `1e-9 (|b| + |h|)`): with the active-set method a
+/// warm-started outcome is accepted only when it is optimal and passes an independent KKT
+/// check ([`Allocator::warm_fallbacks`] counts the others); otherwise the problem is solved
+/// again cold and the cold answer is returned. A stale state (from an unrelated problem of
+/// the same size) costs steps, not correctness.
 #[derive(Debug, Clone, Default)]
 pub struct Allocator {
     method: Method,
     options: Options,
     warm: Option<Warm>,
+    warm_fallbacks: u64,
 }
 
 impl std::fmt::Debug for Warm {
@@ -167,6 +178,7 @@ impl Allocator {
             method,
             options: Options::default(),
             warm: None,
+            warm_fallbacks: 0,
         }
     }
 
@@ -187,6 +199,7 @@ impl Allocator {
             method,
             options,
             warm: None,
+            warm_fallbacks: 0,
         })
     }
 
@@ -198,6 +211,21 @@ impl Allocator {
     /// Forgets the warm-start state (the next solve starts cold).
     pub fn reset(&mut self) {
         self.warm = None;
+    }
+
+    /// The active set of the last optimal solve (constraint indices, contact major: contact
+    /// `i`'s face `k` is `i m + k`), the first guess of the next solve; `None` after
+    /// [`Allocator::reset`] or before any optimal solve.
+    pub fn warm_active_set(&self) -> Option<&[usize]> {
+        self.warm.as_ref().map(|w| w.active.as_slice())
+    }
+
+    /// How many warm-started active-set solves were not accepted (not optimal, or failing the
+    /// KKT check) and were solved again cold, since the allocator was made (not cleared by
+    /// [`Allocator::reset`]). Infeasible problems count here: their warm verdict is confirmed
+    /// cold.
+    pub fn warm_fallbacks(&self) -> u64 {
+        self.warm_fallbacks
     }
 
     /// Solves for contacts in the object frame, friction coefficient `mu`, `faces` pyramid faces
@@ -259,7 +287,14 @@ impl Allocator {
         let (h, lambda, active, status, iterations) = match self.method {
             Method::ActiveSet => {
                 let warm_active = warm.map_or(&[][..], |w| w.active.as_slice());
-                let out = active_set::solve(problem, warm_active, self.options.tolerance);
+                let mut out = active_set::solve(problem, warm_active, self.options.tolerance);
+                if out.warm_started && !active_set::kkt_holds(problem, &out) {
+                    // Never a warm answer that is not verified: the cold solve decides.
+                    self.warm_fallbacks += 1;
+                    let warm_iterations = out.iterations;
+                    out = active_set::solve(problem, &[], self.options.tolerance);
+                    out.iterations += warm_iterations;
+                }
                 (out.h, out.lambda, out.active, out.status, out.iterations)
             }
             Method::DualGradient => {

@@ -1036,3 +1036,303 @@ fn warm_path_gives_the_cold_optimum_across_the_rotation() {
         );
     }
 }
+
+/// An active-set allocator whose warm state claims `constraints` constraints and the active
+/// set `active`: the stale or wrong first guesses a caller could leave it with.
+fn allocator_with_warm_state(constraints: usize, active: Vec<usize>) -> Allocator {
+    let mut allocator = Allocator::new(Method::ActiveSet);
+    allocator.warm = Some(Warm {
+        constraints,
+        lambda: vec![0.0; constraints],
+        active,
+    });
+    allocator
+}
+
+/// `s` is `cold`'s answer: the same status and, when optimal, every force component and the
+/// norm within 1e-9 `|f|`.
+fn assert_same_optimum(s: &Solution, cold: &Solution, what: &str) {
+    assert_eq!(s.status, cold.status, "{what}");
+    assert_eq!(s.forces_n.len(), cold.forces_n.len(), "{what}");
+    let scale = cold.norm_n.max(1e-300);
+    assert!((s.norm_n - cold.norm_n).abs() <= 1e-9 * scale, "{what}");
+    for (a, b) in s
+        .forces_n
+        .iter()
+        .flatten()
+        .zip(cold.forces_n.iter().flatten())
+    {
+        assert!((a - b).abs() <= 1e-9 * scale, "{what}: {a} vs {b}");
+    }
+}
+
+/// The active set an allocator keeps after solving `wrench` on `g` with `faces` faces.
+fn active_set_of(g: &GraspMap, faces: usize, wrench: [f64; 6]) -> Vec<usize> {
+    let mut allocator = Allocator::new(Method::ActiveSet);
+    let s = allocator.solve_grasp_map(g, 0.3, faces, wrench).unwrap();
+    assert_eq!(s.status, Status::Optimal);
+    allocator.warm_active_set().unwrap().to_vec()
+}
+
+/// Bad first guesses (every constraint, repeats, indices out of range, another grasp's or
+/// another face count's active set) give the cold optimum, accepted without a fallback; a
+/// state of the wrong size is not used at all (bit for bit the cold solve).
+#[test]
+fn stale_warm_starts_give_the_cold_optimum() {
+    let g = GraspMap::from_rows(&thesis_grasp_map_rows()).unwrap();
+    let faces = 12;
+    let nm = 3 * faces;
+    let other_grasp = GraspMap::from_contacts(&[
+        Contact::planar([-1.0, 0.0], [1.0, 0.0]).unwrap(),
+        Contact::planar([1.0, 0.0], [-1.0, 0.0]).unwrap(),
+        Contact::planar([0.0, 1.0], [0.0, -1.0]).unwrap(),
+    ])
+    .unwrap();
+    let other = active_set_of(&other_grasp, faces, [0.3, -1.0, 0.0, 0.0, 0.0, 0.2]);
+    let from_m20 = active_set_of(&g, 20, rotation_wrench(30));
+    assert!(!other.is_empty() && from_m20.iter().any(|&j| j >= nm));
+    let general = [1.0, -2.0, 5.0, -4.0, 1.0, 2.0];
+    let wrenches = [
+        rotation_wrench(0),
+        rotation_wrench(13),
+        rotation_wrench(37),
+        rotation_wrench(50),
+        rotation_wrench(81),
+        general,
+    ];
+    for w in wrenches {
+        let cold = Allocator::new(Method::ActiveSet)
+            .solve_grasp_map(&g, 0.3, faces, w)
+            .unwrap();
+        assert_eq!(cold.status, Status::Optimal);
+        let opposite = active_set_of(&g, faces, [-w[0], -w[1], w[2], w[3], w[4], w[5]]);
+        let stale: [(&str, Vec<usize>); 7] = [
+            ("every constraint", (0..nm).collect()),
+            ("every constraint, reversed", (0..nm).rev().collect()),
+            ("repeated indices", vec![3, 3, 3, 17, 17, 3]),
+            ("in and out of range", vec![usize::MAX, 5, nm + 4, 20, nm]),
+            ("another grasp's active set", other.clone()),
+            ("m = 20's active set", from_m20.clone()),
+            ("the opposite wrench's active set", opposite),
+        ];
+        for (what, active) in stale {
+            let mut allocator = allocator_with_warm_state(nm, active);
+            let s = allocator.solve_grasp_map(&g, 0.3, faces, w).unwrap();
+            let problem = ReducedProblem::new(&g, 0.3, faces, w).unwrap();
+            check_answer(&g, &problem, &w, &s);
+            assert_same_optimum(&s, &cold, what);
+            assert_eq!(allocator.warm_fallbacks(), 0, "{what}");
+            // The next period starts from this answer's active set (not always the cold one's:
+            // the optimum can be degenerate, another set of faces giving the same forces).
+            let kept = allocator.warm_active_set().unwrap();
+            assert!(kept.iter().all(|&j| j < nm), "{what}");
+        }
+        // Only out-of-range indices: nothing to start from, the cold solve bit for bit.
+        let mut allocator = allocator_with_warm_state(nm, vec![nm, nm + 1, usize::MAX]);
+        assert_eq!(allocator.solve_grasp_map(&g, 0.3, faces, w).unwrap(), cold);
+        // A state of the wrong size (another face count's) is not used.
+        let mut allocator = allocator_with_warm_state(5 * nm, from_m20.clone());
+        assert_eq!(allocator.solve_grasp_map(&g, 0.3, faces, w).unwrap(), cold);
+        assert_eq!(allocator.warm_fallbacks(), 0);
+    }
+}
+
+/// An infeasible problem after a warm start: the warm verdict is not taken on its own, the
+/// cold solve confirms it (counted as a fallback), and the allocator goes on correctly.
+#[test]
+fn warm_start_on_an_infeasible_problem_falls_back_to_the_cold_verdict() {
+    // All three normals along +x: the contacts can only push the object towards +x.
+    let contacts: Vec<Contact> = [[0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 1.0]]
+        .iter()
+        .map(|&p| Contact::new(p, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]).unwrap())
+        .collect();
+    let g = GraspMap::from_contacts(&contacts).unwrap();
+    let pull = [1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let push = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0];
+    let faces = 8;
+    let cold_pull = Allocator::new(Method::ActiveSet)
+        .solve_grasp_map(&g, 0.5, faces, pull)
+        .unwrap();
+    assert_eq!(cold_pull.status, Status::Infeasible);
+    let cold_push = Allocator::new(Method::ActiveSet)
+        .solve_grasp_map(&g, 0.5, faces, push)
+        .unwrap();
+    assert_eq!(cold_push.status, Status::Optimal);
+    let mut allocator = allocator_with_warm_state(3 * faces, (0..3 * faces).collect());
+    let s = allocator.solve_grasp_map(&g, 0.5, faces, pull).unwrap();
+    assert_eq!(s.status, Status::Infeasible);
+    assert!(s.forces_n.is_empty() && s.multipliers.is_empty());
+    assert_eq!(allocator.warm_fallbacks(), 1);
+    // The infeasible period leaves the warm state as it was; the next feasible one is right.
+    let s = allocator.solve_grasp_map(&g, 0.5, faces, push).unwrap();
+    assert_same_optimum(&s, &cold_push, "after the infeasible period");
+    // From the push answer's active set (if it has one: with none the solve is cold).
+    let expected = 1 + u64::from(!allocator.warm_active_set().unwrap().is_empty());
+    let s = allocator.solve_grasp_map(&g, 0.5, faces, pull).unwrap();
+    assert_eq!(s.status, Status::Infeasible);
+    assert_eq!(allocator.warm_fallbacks(), expected);
+    // A cold allocator's infeasible verdict is not a fallback.
+    let mut cold = Allocator::new(Method::ActiveSet);
+    cold.solve_grasp_map(&g, 0.5, faces, pull).unwrap();
+    assert_eq!(cold.warm_fallbacks(), 0);
+}
+
+/// The check a warm answer must pass: it accepts the exact answer and rejects a point off the
+/// optimum, wrong multipliers and a non-optimal outcome.
+#[test]
+fn kkt_check_rejects_what_is_not_the_optimum() {
+    let g = GraspMap::from_rows(&thesis_grasp_map_rows()).unwrap();
+    for (faces, w) in [
+        (12, rotation_wrench(17)),
+        (4, [1.0, -2.0, 5.0, -4.0, 1.0, 2.0]),
+    ] {
+        let problem = ReducedProblem::new(&g, 0.3, faces, w).unwrap();
+        let exact = active_set::solve(&problem, &[], 1e-12);
+        assert_eq!(exact.status, Status::Optimal);
+        assert!(!exact.active.is_empty());
+        assert!(active_set::kkt_holds(&problem, &exact));
+        let tamper = |change: &dyn Fn(&mut active_set::Outcome)| {
+            let mut out = active_set::solve(&problem, &[], 1e-12);
+            change(&mut out);
+            active_set::kkt_holds(&problem, &out)
+        };
+        let first = exact.active[0];
+        let inactive = (0..problem.constraint_count())
+            .find(|j| !exact.active.contains(j))
+            .unwrap();
+        assert!(!tamper(&|o| o.h[0] += 1e-6));
+        assert!(!tamper(&|o| o.h.iter_mut().for_each(|v| *v *= 1.001)));
+        assert!(!tamper(&|o| o.h.iter_mut().for_each(|v| *v = 0.0)));
+        assert!(!tamper(&|o| o.lambda[first] *= 1.01));
+        assert!(!tamper(&|o| o.lambda[first] = -o.lambda[first]));
+        assert!(!tamper(&|o| o.lambda[inactive] = 0.5));
+        assert!(!tamper(&|o| o.lambda[first] = f64::NAN));
+        assert!(!tamper(&|o| o.h[0] = f64::NAN));
+        assert!(!tamper(&|o| o.status = Status::IterationLimit));
+        assert!(!tamper(&|o| {
+            o.lambda.pop();
+        }));
+        assert!(!tamper(&|o| o.h.push(0.0)));
+    }
+}
+
+/// Slowly changing random problems (planar grasps on an ellipse, a weight of random size
+/// turning in the plane, three turns of 100 samples, m = 12): every warm-started answer is the
+/// cold one (status, forces to 1e-9), the check never rejects it, and a warm solve takes about
+/// one step (the thesis's rotation: 0.1 on average).
+#[test]
+fn slowly_turning_random_problems_match_the_cold_solve_in_few_steps() {
+    let mut state: u64 = 0x0000_face_0ff1_ce42;
+    let mut next = move || {
+        state ^= state >> 12;
+        state ^= state << 25;
+        state ^= state >> 27;
+        (state.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let faces = 12;
+    let (mut warm_solves, mut warm_steps, mut optimal, mut infeasible) = (0, 0, 0, 0);
+    for _ in 0..12 {
+        let contacts: Vec<Contact> = (0..3)
+            .map(|k| {
+                let t = 2.0 * std::f64::consts::PI * (k as f64 + 0.1 + 0.8 * next()) / 3.0;
+                let (s, c) = t.sin_cos();
+                Contact::planar([1.5 * c, s], [-c, -1.5 * s]).unwrap()
+            })
+            .collect();
+        let mu = 0.3 + 0.5 * next();
+        let weight = 0.5 + 2.0 * next();
+        let torque = 0.2 * (next() - 0.5);
+        let mut prepared = PreparedGrasp::from_contacts(&contacts, mu, faces).unwrap();
+        let mut allocator = Allocator::new(Method::ActiveSet);
+        let mut expected_fallbacks = 0;
+        for k in 0..300 {
+            let theta = 2.0 * std::f64::consts::PI * k as f64 / 100.0;
+            let w = [
+                weight * theta.sin(),
+                -weight * theta.cos(),
+                0.0,
+                0.0,
+                0.0,
+                torque,
+            ];
+            let had_warm_state = allocator.warm_active_set().is_some_and(|a| !a.is_empty());
+            let s = allocator.solve_prepared(&mut prepared, w).unwrap();
+            let cold = Allocator::new(Method::ActiveSet)
+                .solve(&contacts, mu, faces, w)
+                .unwrap();
+            assert_same_optimum(&s, &cold, &format!("sample {k}"));
+            if had_warm_state && cold.status != Status::Optimal {
+                expected_fallbacks += 1;
+            }
+            match cold.status {
+                Status::Optimal => optimal += 1,
+                _ => infeasible += 1,
+            }
+            if k > 0 && s.status == Status::Optimal {
+                warm_solves += 1;
+                warm_steps += s.iterations;
+            }
+        }
+        // Only the infeasible periods after a warm state (confirmed cold) fall back: the check
+        // rejects no optimal warm answer.
+        assert_eq!(allocator.warm_fallbacks(), expected_fallbacks);
+    }
+    let mean = warm_steps as f64 / warm_solves.max(1) as f64;
+    println!("turning random grasps: {optimal} optimal, {infeasible} infeasible periods, {mean:.2} steps per warm solve");
+    assert!(optimal >= 2000, "{optimal} optimal periods");
+    assert!(mean <= 1.5, "{mean} steps per warm solve");
+}
+
+fn warm_against_cold(
+    first: &[Contact],
+    w_first: [f64; 6],
+    second: &[Contact],
+    w_second: [f64; 6],
+    mu: f64,
+    faces: usize,
+) -> Result<(), TestCaseError> {
+    let g = GraspMap::from_contacts(second).unwrap();
+    let problem = ReducedProblem::new(&g, mu, faces, w_second).unwrap();
+    prop_assume!(problem.rank() == 6);
+    let margin = problem.feasibility_margin().unwrap();
+    let b_inf = problem.b().iter().fold(0.0_f64, |a, v| a.max(v.abs()));
+    // Away from the feasibility boundary, where the verdict itself is ill-posed.
+    prop_assume!(margin.abs() > 1e-6 * b_inf);
+    let mut allocator = Allocator::new(Method::ActiveSet);
+    allocator.solve(first, mu, faces, w_first).unwrap();
+    let s = allocator.solve_reduced(&problem).unwrap();
+    let cold_outcome = active_set::solve(&problem, &[], 1e-12);
+    let cold = Allocator::new(Method::ActiveSet)
+        .solve_reduced(&problem)
+        .unwrap();
+    prop_assert_eq!(s.status, cold.status);
+    if cold.status == Status::Optimal {
+        // The check does not reject the exact answer.
+        prop_assert!(active_set::kkt_holds(&problem, &cold_outcome));
+        check_answer(&g, &problem, &w_second, &s);
+        assert_same_optimum(&s, &cold, "after an unrelated problem");
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        cases: 60,
+        rng_seed: proptest::test_runner::RngSeed::Fixed(0x0057_a1e5),
+        ..ProptestConfig::default()
+    })]
+
+    /// The warm state of an unrelated problem (another grasp, wrench, and, for a different
+    /// contact count, size) gives the cold answer.
+    #[test]
+    fn warm_start_from_an_unrelated_problem_gives_the_cold_answer(
+        first in prop::collection::vec(inward_contact_strategy(), 3..=4),
+        second in prop::collection::vec(inward_contact_strategy(), 3..=4),
+        mu in 0.3..1.0f64,
+        faces in prop::sample::select(vec![4usize, 8, 12, 20]),
+        w_first in prop::array::uniform6(-2.0..2.0f64),
+        w_second in prop::array::uniform6(-2.0..2.0f64),
+    ) {
+        warm_against_cold(&first, w_first, &second, w_second, mu, faces)?;
+    }
+}

@@ -36,8 +36,8 @@
 //! With contacts: every control period (`rate_hz`, the loop's own interval) and at once when
 //! the contacts (or the friction coefficient) or the set of contacts bearing load change,
 //! warm-started from the previous solve (one [`Allocator`] kept across periods, reset when
-//! the set of contacts solved for changes) on the grasp prepared once ([`PreparedGrasp`]:
-//! the decomposition of the grasp map and the cone rows in its null space kept while the
+//! the set of contacts solved for, the contacts, `mu` or `faces` change) on the grasp
+//! prepared once ([`PreparedGrasp`]: the decomposition of the grasp map and the cone rows in its null space kept while the
 //! contacts, `mu` and `faces` stay, so that a period computes only what the wrench changes).
 //! Without
 //! contacts (no plan yet, or a plan without usable contacts): a `NoContacts` setpoint once per
@@ -408,7 +408,11 @@ impl AllocatorNode {
         let faces = self.settings.faces;
         let prepared = match self.prepared.take() {
             Some(p) if p.is_for(&contacts, grasp.mu, faces) => Ok(p),
-            _ => PreparedGrasp::from_contacts(&contacts, grasp.mu, faces),
+            _ => {
+                // A new grasp (contacts moved, another mu): the old active set is not its.
+                self.allocator.reset();
+                PreparedGrasp::from_contacts(&contacts, grasp.mu, faces)
+            }
         };
         let result = prepared.and_then(|mut p| {
             let solution = self.allocator.solve_prepared(&mut p, wrench);

@@ -340,6 +340,10 @@ fn warm_path_forces_are_the_cold_solves() {
             .expect("cold solve");
         assert_eq!(status(&setpoint), AllocationStatus::Optimal, "k = {k}");
         assert_eq!(cold.status, Status::Optimal);
+        if k == 0 || k == 120 {
+            // A new grasp starts cold (the warm start was reset): the cold solve's steps.
+            assert_eq!(setpoint.iterations as usize, cold.iterations, "k = {k}");
+        }
         assert!(
             (setpoint.norm_n - cold.norm_n).abs() <= 1e-9 * cold.norm_n,
             "k = {k}"
