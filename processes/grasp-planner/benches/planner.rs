@@ -3,14 +3,18 @@
 //! the same exact test, run on the same triples: the origin strictly inside the convex hull of
 //! the six primitive wrenches, by enumerating the hull's facets (20 candidate planes per triple).
 //! The grids and the search are also timed by their straightforward implementations (every
-//! triple by the exact test; every jump clique scanned sample by sample with a binary heap),
-//! kept as the reference, in the same run, and their answers compared.
-//! Single-threaded; fixed inputs; prints a markdown table.
+//! triple by the public contact test; every jump clique scanned sample by sample with a binary
+//! heap), the peers of `tests/common/reference.rs`, in the same run, and their answers
+//! compared. Single-threaded; fixed inputs; prints a markdown table.
+
+#[path = "../tests/common/reference.rs"]
+mod reference;
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
 use grasp_planner::{Boundary, ForceClosureGrids, Friction, MoveCosts, RegraspPlanner};
+use reference::{plan_path, ReferenceGrids, ReferenceSearch};
 
 fn time<T>(reps: usize, mut f: impl FnMut() -> T) -> Vec<Duration> {
     let mut out = Vec::with_capacity(reps);
@@ -115,6 +119,8 @@ fn main() {
         jump: 20.0,
     };
     let m200s = p200.plan(s200, g200, slide_heavy).expect("plan");
+    // The reference numbers the configurations once, as the planner does when it is built.
+    let r200 = ReferenceSearch::new(&p200);
 
     println!("grasp-planner benchmark (ellipse x = cos t, y = 3 sin t, mu = 0.3, one thread)\n");
     println!("| operation | runs | median ms | p99 ms | mean ms |");
@@ -124,10 +130,8 @@ fn main() {
         &time(300, || ForceClosureGrids::compute(&e40, &friction)),
     );
     row(
-        "reference (exact test on every triple): all grids I_k, N = 40",
-        &time(100, || {
-            ForceClosureGrids::compute_reference(&e40, &friction)
-        }),
+        "reference (contact test on every triple): all grids I_k, N = 40",
+        &time(100, || ReferenceGrids::compute(&e40, &friction)),
     );
     row(
         "peer: hull facets, same triples, N = 40",
@@ -138,8 +142,8 @@ fn main() {
         &time(21, || ForceClosureGrids::compute(&e200, &friction)),
     );
     row(
-        "reference (exact test on every triple): all grids I_k, N = 200",
-        &time(5, || ForceClosureGrids::compute_reference(&e200, &friction)),
+        "reference (contact test on every triple): all grids I_k, N = 200",
+        &time(5, || ReferenceGrids::compute(&e200, &friction)),
     );
     row(
         "peer: hull facets, same triples, N = 200",
@@ -162,7 +166,7 @@ fn main() {
     );
     row(
         "reference (clique scans, binary heap): regrasp search, N = 200",
-        &time(7, || p200.plan_reference(s200, g200, MoveCosts::default())),
+        &time(7, || r200.path(s200, g200, MoveCosts::default())),
     );
     row(
         &format!(
@@ -173,7 +177,7 @@ fn main() {
     );
     row(
         "reference (clique scans, binary heap): regrasp search, N = 200, jump cost 20",
-        &time(5, || p200.plan_reference(s200, g200, slide_heavy)),
+        &time(5, || r200.path(s200, g200, slide_heavy)),
     );
     row(
         "grasp synthesis (best epsilon), N = 40",
@@ -192,14 +196,14 @@ fn main() {
         }
     }
     println!("\nN = 40: {} ordered force-closure triples; peer disagrees on {disagree} unordered triples.", grids.count());
-    let same_grids = ForceClosureGrids::compute(&e200, &friction).expect("grids")
-        == ForceClosureGrids::compute_reference(&e200, &friction).expect("grids");
-    let same_plans = m200
-        == p200
-            .plan_reference(s200, g200, MoveCosts::default())
-            .expect("plan")
-        && m200s == p200.plan_reference(s200, g200, slide_heavy).expect("plan");
+    let reference_grids = ReferenceGrids::compute(&e200, &friction);
+    let same_grids = reference_grids
+        .first_difference(&ForceClosureGrids::compute(&e200, &friction).expect("grids"))
+        .is_none();
+    let same_plans = plan_path(&m200) == r200.path(s200, g200, MoveCosts::default())
+        && plan_path(&m200s) == r200.path(s200, g200, slide_heavy);
     println!(
-        "N = 200: grids identical to the reference: {same_grids}; plans identical to the reference: {same_plans}."
+        "N = 200: {} ordered force-closure triples; grids identical to the reference: {same_grids}; plans identical to the reference: {same_plans}.",
+        reference_grids.count()
     );
 }

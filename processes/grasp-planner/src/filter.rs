@@ -31,6 +31,11 @@ const PLANES: [(u32, u32); 15] = plane_masks::<6, 15>();
 /// first four determinants.
 const PAIR_PLANES: [(u32, u32); 6] = plane_masks::<4, 6>();
 
+/// The planes of [`PLANES`] through two of the pair's wrenches (slots `0..4`), each with its
+/// normal's index in [`Pair::normals`] (the same dot products as [`Wrenches::decide`]): their
+/// two determinants with the third sample's wrenches are even (its slots come last).
+const PAIR_ONLY_PLANES: [(usize, usize); 6] = [(0, 0), (1, 2), (2, 3), (5, 4), (6, 5), (9, 1)];
+
 /// The 20 triples `x < y < z` of slots, in the order of [`Wrenches::dets`].
 const DET_TRIPLES: [[usize; 3]; 20] = [
     [0, 1, 2],
@@ -144,6 +149,8 @@ impl Margin {
 pub(crate) struct Wrenches {
     w: Vec<[[f64; 3]; 2]>,
     own: Vec<[f64; 3]>,
+    /// The same wrenches by column, `columns[e][axis][sample]`, for sweeps over the samples.
+    columns: [[Vec<f64>; 3]; 2],
     margin: f64,
 }
 
@@ -175,9 +182,12 @@ impl Wrenches {
             })
             .collect();
         let own = w.iter().map(|[u, v]| cross3(*u, *v)).collect();
+        let column = |e: usize, axis: usize| w.iter().map(|s| s[e][axis]).collect();
+        let columns = [0, 1].map(|e| [0, 1, 2].map(|axis| column(e, axis)));
         Self {
             w,
             own,
+            columns,
             margin: margin.0,
         }
     }
@@ -209,6 +219,55 @@ impl Wrenches {
             wa: [wa[0], wa[1], wb[0], wb[1]],
             pos,
             neg,
+        }
+    }
+
+    /// Marks `rejected[c - from]` for every sample `c >= from` whose two wrenches lie clearly
+    /// on the side of a plane through two of the pair's wrenches where the pair's two others
+    /// lie: that plane has all four others clearly on one side, so [`Self::decide`] (and the
+    /// exact test) answer false for `(a, b, c)`. One sweep per such plane over the samples by
+    /// column (two dot products and two comparisons per sample, no branch), instead of the
+    /// planes one triple at a time.
+    pub(crate) fn reject_by_pair_planes(&self, pair: &Pair, from: usize, rejected: &mut [bool]) {
+        let [x0, y0, z0] = &self.columns[0];
+        let [x1, y1, z1] = &self.columns[1];
+        let n = x0.len();
+        let from = from.min(n);
+        let len = (n - from).min(rejected.len());
+        let (x0, y0, z0) = (
+            &x0[from..from + len],
+            &y0[from..from + len],
+            &z0[from..from + len],
+        );
+        let (x1, y1, z1) = (
+            &x1[from..from + len],
+            &y1[from..from + len],
+            &z1[from..from + len],
+        );
+        let rejected = &mut rejected[..len];
+        for &(plane, normal) in &PAIR_ONLY_PLANES {
+            let (even, odd) = PLANES[plane];
+            let (pe, po) = (even & 0xF, odd & 0xF);
+            let others = pe | po;
+            let above = (pair.pos & pe) | (pair.neg & po);
+            let below = (pair.neg & pe) | (pair.pos & po);
+            // The side the third's wrenches must be on, as the sign of their determinants.
+            let sign = if above == others {
+                1.0
+            } else if below == others {
+                -1.0
+            } else {
+                continue;
+            };
+            let z = pair.normals[normal];
+            // Negating the normal is exact: the same determinants, of the opposite sign.
+            let z = [sign * z[0], sign * z[1], sign * z[2]];
+            let m = self.margin;
+            for i in 0..len {
+                let d0 = z[0] * x0[i] + z[1] * y0[i] + z[2] * z0[i];
+                let d1 = z[0] * x1[i] + z[1] * y1[i] + z[2] * z1[i];
+                rejected[i] |= (d0 > m) & (d1 > m);
+            }
         }
     }
 
@@ -351,6 +410,14 @@ mod tests {
         for (even, odd) in PLANES {
             assert_eq!(even & odd, 0);
             assert_eq!((even | odd).count_ones(), 4);
+        }
+        // The pair-only planes and the determinants `decide` computes from their normals.
+        let dets_of_normal = [[4, 5], [16, 17], [6, 7], [8, 9], [11, 12], [13, 14]];
+        for (plane, normal) in PAIR_ONLY_PLANES {
+            let (even, odd) = PLANES[plane];
+            let [d0, d1] = dets_of_normal[normal];
+            assert_eq!(even & !0xF, (1 << d0) | (1 << d1), "plane {plane}");
+            assert_eq!(odd & !0xF, 0, "plane {plane}");
         }
         for (even, odd) in PAIR_PLANES {
             assert_eq!(even & odd, 0);

@@ -32,20 +32,22 @@ pub struct ForceClosureGrids {
 impl ForceClosureGrids {
     /// Decides every triple of `boundary` under `friction`: the certified filter of
     /// [`crate::filter`] on the triples of distinct samples, the exact test on those it leaves
-    /// and on repeated samples. The same bits as [`Self::compute_reference`], several times
-    /// faster.
+    /// and on repeated samples: the same bits as the exact test on every triple (the peer of
+    /// `tests/fast_paths.rs` and the benchmark), several times faster.
     pub fn compute(boundary: &Boundary, friction: &Friction) -> Result<Self, PlannerError> {
         let mut grids = Self::empty(boundary)?;
         let (pts, dirs) = (boundary.points_m(), directions(boundary, friction));
         let n = grids.n;
         let margin = Margin::for_samples(pts, boundary.centre_m(), boundary.radius_m());
         let Some(margin) = margin else {
-            grids.fill_reference(pts, &dirs);
+            grids.fill_exact(pts, &dirs);
             return Ok(grids);
         };
         let wrenches = Wrenches::new(pts, &dirs, boundary.centre_m(), boundary.radius_m(), margin);
         // The plane that rejected the last triple, tried first on the next.
         let mut hint = 0;
+        // The third samples a plane through the pair's wrenches rejects, by offset from `b + 1`.
+        let mut rejected = vec![false; n];
         for a in 0..n {
             // One sample three times: never force closure, by the exact test.
             if triple_is_force_closure(pts, &dirs, [a, a, a]) {
@@ -62,7 +64,10 @@ impl ForceClosureGrids {
                     grids.set_all_orders(a, a, b);
                     grids.set_all_orders(a, b, b);
                 }
-                for c in (b + 1)..n {
+                let row = &mut rejected[..n - b - 1];
+                row.fill(false);
+                wrenches.reject_by_pair_planes(&pair, b + 1, row);
+                for (c, _) in ((b + 1)..n).zip(row.iter()).filter(|(_, r)| !**r) {
                     let closure = match wrenches.decide(&pair, c, &mut hint) {
                         Some(v) => v,
                         None => triple_is_force_closure(pts, &dirs, [a, b, c]),
@@ -73,18 +78,6 @@ impl ForceClosureGrids {
                 }
             }
         }
-        Ok(grids)
-    }
-
-    /// The straightforward construction, kept as the reference of the tests and the benchmark:
-    /// every unordered triple by the exact test of [`crate::force_closure_3`].
-    pub fn compute_reference(
-        boundary: &Boundary,
-        friction: &Friction,
-    ) -> Result<Self, PlannerError> {
-        let mut grids = Self::empty(boundary)?;
-        let (pts, dirs) = (boundary.points_m(), directions(boundary, friction));
-        grids.fill_reference(pts, &dirs);
         Ok(grids)
     }
 
@@ -103,7 +96,8 @@ impl ForceClosureGrids {
         })
     }
 
-    fn fill_reference(&mut self, pts: &[[f64; 2]], dirs: &[[[f64; 2]; 2]]) {
+    /// Every unordered triple by the exact test (no certified margin for this boundary).
+    fn fill_exact(&mut self, pts: &[[f64; 2]], dirs: &[[[f64; 2]; 2]]) {
         let n = self.n;
         for a in 0..n {
             for b in a..n {

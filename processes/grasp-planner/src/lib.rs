@@ -22,11 +22,11 @@
 //! Notes on the thesis. Its region method (sec. 1.3.2) is replaced by the exact per-triple test
 //! (same `O(N^3)` for all grids), behind a certified filter that decides almost every triple
 //! from per-sample wrenches and leaves the rest to it, so the grids are bit for bit the exact
-//! test's ([`ForceClosureGrids::compute_reference`] is the test alone). The thesis's graph only joins adjacent cells, yet its Table 1.1
-//! contains jumps to distant samples (4 -> 14, 20 -> 22); the move rules used here are those of
-//! sec. 1.4.2 made precise: a slide goes to an adjacent sample with both configurations force
-//! closure, a jump goes anywhere while the two fingers that stay are a two-finger force-closure
-//! grasp. Two fingers never share a sample (the grids, like the thesis's, still decide such
+//! test's (`tests/fast_paths.rs` compares them with the test alone on every triple). The
+//! thesis's graph only joins adjacent cells, yet its Table 1.1 contains jumps to distant
+//! samples (4 -> 14, 20 -> 22); the move rules used here are those of sec. 1.4.2 made precise:
+//! a slide goes to an adjacent sample with both configurations force closure, a jump goes
+//! anywhere while the two fingers that stay are a two-finger force-closure grasp. Two fingers never share a sample (the grids, like the thesis's, still decide such
 //! triples on their distinct contacts).
 //!
 //! The algorithms are deterministic and free of clocks, IO and global state; units are SI. Only

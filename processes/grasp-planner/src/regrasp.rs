@@ -16,7 +16,7 @@
 //! costs `O(V log V + N^3)` for `V` settled nodes. Node distances are stored only for
 //! force-closure configurations (rank of the node's bit in the grids).
 
-use std::cmp::{Ordering, Reverse};
+use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
 use crate::boundary::Boundary;
@@ -37,9 +37,6 @@ fn pair_table(boundary: &Boundary, friction: &Friction) -> Vec<bool> {
     }
     pair_closure
 }
-
-/// A search from a start to a goal under costs: the path of configurations, if any.
-type Search = fn(&RegraspPlanner, [usize; 3], [usize; 3], MoveCosts) -> Option<Vec<[usize; 3]>>;
 
 /// The costs of the two kinds of move (unit costs by default).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -315,28 +312,6 @@ impl RegraspPlanner {
         goal: [usize; 3],
         costs: MoveCosts,
     ) -> Result<RegraspPlan, PlannerError> {
-        self.plan_with(start, goal, costs, Self::search)
-    }
-
-    /// As [`plan`](Self::plan), by the straightforward search (every jump clique scanned
-    /// sample by sample, a binary heap), kept as the reference of the tests and the benchmark:
-    /// the same plan, several times slower.
-    pub fn plan_reference(
-        &self,
-        start: [usize; 3],
-        goal: [usize; 3],
-        costs: MoveCosts,
-    ) -> Result<RegraspPlan, PlannerError> {
-        self.plan_with(start, goal, costs, Self::search_reference)
-    }
-
-    fn plan_with(
-        &self,
-        start: [usize; 3],
-        goal: [usize; 3],
-        costs: MoveCosts,
-        search: Search,
-    ) -> Result<RegraspPlan, PlannerError> {
         let n = self.boundary.len();
         for (name, grasp) in [("start", start), ("goal", goal)] {
             if let Some(&i) = grasp.iter().find(|&&i| i >= n) {
@@ -371,7 +346,7 @@ impl RegraspPlanner {
         if !self.is_force_closure(goal) {
             return Ok(answer(PlanStatus::GoalNotForceClosure));
         }
-        match search(self, start, goal, costs) {
+        match self.search(start, goal, costs) {
             None => Ok(answer(PlanStatus::Unreachable)),
             Some(path) => {
                 let mut moves = Vec::with_capacity(path.len().saturating_sub(1));
@@ -426,9 +401,11 @@ impl RegraspPlanner {
         self.rank_prefix.get(w).map_or(0, |&p| (p + below) as usize)
     }
 
-    /// Dijkstra's search as [`search_reference`](Self::search_reference) does it, with the
-    /// same settling order (cost, then node) and the same predecessors, so the same path, with
-    /// less work per node:
+    /// Dijkstra's search as the textbook one does it (a binary heap on `(cost, node)`, every
+    /// jump clique scanned sample by sample the first time one of its members is settled,
+    /// stopping when the goal is settled: the peer of `tests/fast_paths.rs` and the
+    /// benchmark), with the same settling order (cost, then node) and the same predecessors,
+    /// so the same path, with less work per node:
     /// - Dijkstra's tentative distances never exceed the cost being settled plus the dearer
     ///   move, so the dearer kind of move (both, when they cost the same) can only improve a
     ///   configuration not reached yet. Those are kept as bits, in three copies of the grids
@@ -580,90 +557,6 @@ impl RegraspPlanner {
             let p = *pred.get(self.rank(node))?;
             // Unreached, or (never expected) a chain longer than the nodes.
             if p == u32::MAX || path.len() > pred.len() {
-                return None;
-            }
-            node = p as usize;
-            path.push(self.config(node));
-        }
-        path.reverse();
-        Some(path)
-    }
-
-    fn search_reference(
-        &self,
-        start: [usize; 3],
-        goal: [usize; 3],
-        costs: MoveCosts,
-    ) -> Option<Vec<[usize; 3]>> {
-        let n = self.boundary.len();
-        let total = self.rank_prefix.last().map_or(0, |&t| t as usize);
-        let mut dist = vec![f64::INFINITY; total];
-        let mut pred = vec![u32::MAX; total];
-        let mut settled = vec![false; total];
-        // Jump cliques already relaxed: (finger, first other sample, second other sample).
-        let mut clique_done = vec![false; 3 * n * n];
-        let mut heap = BinaryHeap::new();
-        let start_node = self.node(start);
-        let goal_node = self.node(goal);
-        dist[self.rank(start_node)] = 0.0;
-        heap.push(Entry {
-            cost: 0.0,
-            node: start_node,
-        });
-        while let Some(Entry { cost, node }) = heap.pop() {
-            let r = self.rank(node);
-            if settled[r] {
-                continue;
-            }
-            settled[r] = true;
-            if node == goal_node {
-                break;
-            }
-            let cfg = self.config(node);
-            let mut relax = |to: [usize; 3], step: f64, heap: &mut BinaryHeap<Entry>| {
-                if !self.is_force_closure(to) {
-                    return;
-                }
-                let v = self.node(to);
-                let rv = self.rank(v);
-                let d = cost + step;
-                if d < dist[rv] {
-                    dist[rv] = d;
-                    pred[rv] = node as u32;
-                    heap.push(Entry { cost: d, node: v });
-                }
-            };
-            for f in 0..3 {
-                for to in [(cfg[f] + 1) % n, (cfg[f] + n - 1) % n] {
-                    let mut next = cfg;
-                    next[f] = to;
-                    relax(next, costs.slide, &mut heap);
-                }
-                let [a, b] = others(cfg, f);
-                if self.pair_is_force_closure(a, b) {
-                    let key = (f * n + a) * n + b;
-                    if !clique_done[key] {
-                        clique_done[key] = true;
-                        for to in 0..n {
-                            if to != cfg[f] {
-                                let mut next = cfg;
-                                next[f] = to;
-                                relax(next, costs.jump, &mut heap);
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        let goal_rank = self.rank(goal_node);
-        if !settled[goal_rank] {
-            return None;
-        }
-        let mut path = vec![goal];
-        let mut node = goal_node;
-        while node != start_node {
-            let p = pred[self.rank(node)];
-            if p == u32::MAX {
                 return None;
             }
             node = p as usize;
@@ -875,30 +768,6 @@ fn others(cfg: [usize; 3], f: usize) -> [usize; 2] {
         0 => [cfg[1], cfg[2]],
         1 => [cfg[0], cfg[2]],
         _ => [cfg[0], cfg[1]],
-    }
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Entry {
-    cost: f64,
-    node: usize,
-}
-
-impl Eq for Entry {}
-
-impl Ord for Entry {
-    // A min-heap on cost, then on node (deterministic ties).
-    fn cmp(&self, other: &Self) -> Ordering {
-        other
-            .cost
-            .total_cmp(&self.cost)
-            .then_with(|| other.node.cmp(&self.node))
-    }
-}
-
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
     }
 }
 

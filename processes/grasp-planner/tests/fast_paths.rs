@@ -1,13 +1,18 @@
-//! The fast grids and search against their straightforward references, kept in the library
-//! for this: the same bits for every triple and the same plan (moves, kinds, cost) for every
-//! request, on convex, concave and polygonal shapes (with their exactly degenerate triples:
-//! samples on one edge, `mu = 0`), boundaries far from the origin, coincident samples, and
-//! every ordering of the move costs.
+//! The fast grids and search against the straightforward ones of `common::reference` (the
+//! contact test on every triple; Dijkstra with a binary heap scanning every jump clique): the
+//! same bits for every ordered triple and the same path for every request (and each move of
+//! the kind, and the plan of the cost, the rules give), on convex, concave and polygonal
+//! shapes of several sizes (with their exactly degenerate triples: samples on one edge,
+//! `mu = 0`), boundaries far from the origin, coincident samples, and every ordering of the
+//! move costs.
 
 mod common;
 
 use common::peanut;
-use grasp_planner::{Boundary, ForceClosureGrids, Friction, MoveCosts, RegraspPlanner};
+use common::reference::{plan_path, ReferenceGrids, ReferenceSearch};
+use grasp_planner::{
+    Boundary, ForceClosureGrids, Friction, MoveCosts, MoveKind, PlanStatus, RegraspPlanner,
+};
 
 fn shapes() -> Vec<(String, Boundary)> {
     let star: Vec<[f64; 2]> = (0..14)
@@ -72,13 +77,15 @@ fn fast_grids_are_the_reference_grids() {
         for mu in [0.0, 0.1, 0.3, 0.6, 1.0] {
             let f = Friction::new(mu).expect("mu");
             let fast = ForceClosureGrids::compute(&b, &f).expect("grids");
-            let reference = ForceClosureGrids::compute_reference(&b, &f).expect("grids");
-            assert!(
-                fast == reference,
+            let reference = ReferenceGrids::compute(&b, &f);
+            assert_eq!(
+                reference.first_difference(&fast),
+                None,
                 "{name} mu {mu}: {} vs {} triples",
                 fast.count(),
                 reference.count()
             );
+            assert_eq!(fast.count(), reference.count());
         }
     }
 }
@@ -88,7 +95,10 @@ fn fast_grids_are_the_reference_grids_at_n_200() {
     let b = Boundary::ellipse(1.0, 3.0, 200).expect("ellipse");
     let f = Friction::new(0.3).expect("mu");
     let fast = ForceClosureGrids::compute(&b, &f).expect("grids");
-    assert!(fast == ForceClosureGrids::compute_reference(&b, &f).expect("grids"));
+    assert_eq!(
+        ReferenceGrids::compute(&b, &f).first_difference(&fast),
+        None
+    );
     assert!(fast.count() > 0);
 }
 
@@ -130,6 +140,7 @@ fn fast_search_finds_the_reference_plan() {
     // The smaller boundaries: the reference search is slow in a debug build.
     for (name, b) in shapes().into_iter().filter(|(_, b)| b.len() <= 70) {
         let planner = RegraspPlanner::new(b, 0.5).expect("planner");
+        let reference = ReferenceSearch::new(&planner);
         let n = planner.boundary().len();
         // Force-closure configurations to start and end at, and a few that are not.
         let mut configs = Vec::new();
@@ -144,8 +155,33 @@ fn fast_search_finds_the_reference_plan() {
             let goal = configs[(i + 3) % configs.len()];
             for c in costs {
                 let fast = planner.plan(start, goal, c).expect("plan");
-                let reference = planner.plan_reference(start, goal, c).expect("plan");
-                assert_eq!(fast, reference, "{name} {start:?} -> {goal:?} {c:?}");
+                let what = format!("{name} {start:?} -> {goal:?} {c:?}");
+                if !planner.is_force_closure(start) {
+                    assert_eq!(fast.status, PlanStatus::StartNotForceClosure, "{what}");
+                    continue;
+                }
+                if !planner.is_force_closure(goal) {
+                    assert_eq!(fast.status, PlanStatus::GoalNotForceClosure, "{what}");
+                    continue;
+                }
+                let path = reference.path(start, goal, c);
+                assert_eq!(plan_path(&fast), path, "{what}");
+                if path.is_none() {
+                    assert_eq!(fast.status, PlanStatus::Unreachable, "{what}");
+                }
+                // Each move is of the kind the rules name, and the cost is theirs.
+                let mut cost = 0.0;
+                let mut from = start;
+                for m in &fast.moves {
+                    let kind = planner.legal_move(from, m.contacts, c);
+                    assert_eq!(kind, Some(m.kind), "{what}");
+                    cost += match m.kind {
+                        MoveKind::Slide => c.slide,
+                        MoveKind::Jump => c.jump,
+                    };
+                    from = m.contacts;
+                }
+                assert_eq!(fast.cost, cost, "{what}");
                 reached += usize::from(!fast.moves.is_empty());
             }
         }

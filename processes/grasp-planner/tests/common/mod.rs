@@ -1,6 +1,9 @@
 //! Independent checks shared by the integration tests: the grasp-level rules re-derived from the
-//! public contact tests, without the planner's grids or search.
+//! public contact tests, without the planner's grids or search, and ([`reference`]) the
+//! straightforward grids and search the fast ones are compared with.
 #![allow(dead_code)]
+
+pub mod reference;
 
 use grasp_planner::{force_closure, Boundary, Friction, MoveKind, RegraspPlan};
 
