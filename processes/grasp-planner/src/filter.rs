@@ -19,6 +19,15 @@
 //! From the determinants that are clear: a plane whose four others are all clearly on one
 //! side makes the exact test answer false; when every plane has others clearly on both sides
 //! it answers true; anything else is left to the exact test.
+//!
+//! Most triples are not force closure, and for most of those one of the six planes through
+//! two wrenches of the pair `(a, b)` shows it (the plane through the two wrenches of one
+//! contact: the forces' moments about that contact; through one of each: about the
+//! intersection of their lines, thesis Prop. 1.3.1 b). Such a plane depends on the pair
+//! alone, so for a fixed pair it is tested against every third sample in one branch-free
+//! sweep over the wrenches stored by column ([`Wrenches::reject_by_pair_planes`]: 81% of the
+//! triples at N = 200); the triples it leaves, mostly force closure, get all sixteen
+//! determinants ([`Wrenches::decide`]).
 
 use crate::closure::SIDE_TOL;
 
@@ -245,13 +254,17 @@ impl Wrenches {
             &z1[from..from + len],
         );
         let rejected = &mut rejected[..len];
+        // The normals of the planes that can reject, turned so that rejecting means both
+        // determinants above the margin (negating a normal is exact: the same determinants
+        // with the opposite sign).
+        let mut normals = [[0.0f64; 3]; 6];
+        let mut active = 0;
         for &(plane, normal) in &PAIR_ONLY_PLANES {
             let (even, odd) = PLANES[plane];
             let (pe, po) = (even & 0xF, odd & 0xF);
             let others = pe | po;
             let above = (pair.pos & pe) | (pair.neg & po);
             let below = (pair.neg & pe) | (pair.pos & po);
-            // The side the third's wrenches must be on, as the sign of their determinants.
             let sign = if above == others {
                 1.0
             } else if below == others {
@@ -260,9 +273,11 @@ impl Wrenches {
                 continue;
             };
             let z = pair.normals[normal];
-            // Negating the normal is exact: the same determinants, of the opposite sign.
-            let z = [sign * z[0], sign * z[1], sign * z[2]];
-            let m = self.margin;
+            normals[active] = [sign * z[0], sign * z[1], sign * z[2]];
+            active += 1;
+        }
+        let m = self.margin;
+        for z in &normals[..active] {
             for i in 0..len {
                 let d0 = z[0] * x0[i] + z[1] * y0[i] + z[2] * z0[i];
                 let d1 = z[0] * x1[i] + z[1] * y1[i] + z[2] * z1[i];
@@ -278,47 +293,14 @@ impl Wrenches {
     }
 
     /// The verdict of the exact test on `(a, b, c)` (distinct samples, `pair` built for `a`
-    /// and `b`) when the determinants certify it, `None` otherwise. `hint` is a plane to try
-    /// first, with only its own determinants (most triples are not force closure, and the
-    /// plane that shows it for one sample `c` mostly does for the next); a plane that
-    /// rejects the triple becomes the next hint.
+    /// and `b`) when the determinants certify it, `None` otherwise. Called on the third
+    /// samples [`Self::reject_by_pair_planes`] leaves, most of which are force closure: all
+    /// sixteen determinants at once.
     #[inline]
-    pub(crate) fn decide(&self, pair: &Pair, c: usize, hint: &mut usize) -> Option<bool> {
+    pub(crate) fn decide(&self, pair: &Pair, c: usize) -> Option<bool> {
         let [c0, c1] = self.w[c];
         let xc = self.own[c];
         let [xa, xb, z00, z01, z10, z11] = pair.normals;
-        let det = |i: usize| match i {
-            4 => dot3(xa, c0),
-            5 => dot3(xa, c1),
-            6 => dot3(z00, c0),
-            7 => dot3(z00, c1),
-            8 => dot3(z01, c0),
-            9 => dot3(z01, c1),
-            10 => dot3(pair.wa[0], xc),
-            11 => dot3(z10, c0),
-            12 => dot3(z10, c1),
-            13 => dot3(z11, c0),
-            14 => dot3(z11, c1),
-            15 => dot3(pair.wa[1], xc),
-            16 => dot3(xb, c0),
-            17 => dot3(xb, c1),
-            18 => dot3(pair.wa[2], xc),
-            _ => dot3(pair.wa[3], xc),
-        };
-        if let Some(&(even, odd)) = PLANES.get(*hint) {
-            let (mut pos, mut neg) = (pair.pos, pair.neg);
-            let mut todo = (even | odd) & !0xF;
-            while todo != 0 {
-                let i = todo.trailing_zeros() as usize;
-                todo &= todo - 1;
-                let d = det(i);
-                pos |= u32::from(d > self.margin) << i;
-                neg |= u32::from(d < -self.margin) << i;
-            }
-            if rejects(even, odd, pos, neg) {
-                return Some(false);
-            }
-        }
         // In the order of DET_TRIPLES from index 4.
         let dets = [
             dot3(xa, c0),
@@ -344,9 +326,8 @@ impl Wrenches {
             neg |= u32::from(*d < -self.margin) << (i + 4);
         }
         let mut all_split = true;
-        for (index, &(even, odd)) in PLANES.iter().enumerate() {
+        for &(even, odd) in &PLANES {
             if rejects(even, odd, pos, neg) {
-                *hint = index;
                 return Some(false);
             }
             all_split &= splits(even, odd, pos, neg);

@@ -6,8 +6,9 @@
 //! unordered triple is decided once, with the answer of the exact test of
 //! [`crate::force_closure_3`], and written to all six orderings: the same `O(N^3)` order, no
 //! approximation by the discretisation of the region ends, and one bit per ordered triple. The
-//! answer comes from the certified filter of [`crate::filter`] (sixteen dot products of
-//! precomputed wrenches per triple) where it is certain, from the exact test otherwise.
+//! answer comes from the certified filter of [`crate::filter`] (for each pair, a sweep of the
+//! third samples against the pair's own planes, then sixteen dot products of precomputed
+//! wrenches per triple it leaves) where it is certain, from the exact test otherwise.
 
 use crate::boundary::Boundary;
 use crate::closure::{positively_spans_r3, Friction};
@@ -44,8 +45,6 @@ impl ForceClosureGrids {
             return Ok(grids);
         };
         let wrenches = Wrenches::new(pts, &dirs, boundary.centre_m(), boundary.radius_m(), margin);
-        // The plane that rejected the last triple, tried first on the next.
-        let mut hint = 0;
         // The third samples a plane through the pair's wrenches rejects, by offset from `b + 1`.
         let mut rejected = vec![false; n];
         for a in 0..n {
@@ -68,7 +67,7 @@ impl ForceClosureGrids {
                 row.fill(false);
                 wrenches.reject_by_pair_planes(&pair, b + 1, row);
                 for (c, _) in ((b + 1)..n).zip(row.iter()).filter(|(_, r)| !**r) {
-                    let closure = match wrenches.decide(&pair, c, &mut hint) {
+                    let closure = match wrenches.decide(&pair, c) {
                         Some(v) => v,
                         None => triple_is_force_closure(pts, &dirs, [a, b, c]),
                     };
