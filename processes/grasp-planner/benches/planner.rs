@@ -33,8 +33,9 @@ fn row(name: &str, samples: &[Duration]) {
     let p99 = samples[((samples.len() as f64 * 0.99).ceil() as usize).clamp(1, samples.len()) - 1];
     let mean = samples.iter().map(|d| ms(*d)).sum::<f64>() / samples.len() as f64;
     println!(
-        "| {name} | {} | {:.3} | {:.3} | {:.3} |",
+        "| {name} | {} | {:.3} | {:.3} | {:.3} | {:.3} |",
         samples.len(),
+        ms(samples[0]),
         ms(median),
         ms(p99),
         mean
@@ -123,8 +124,9 @@ fn main() {
     let r200 = ReferenceSearch::new(&p200);
 
     println!("grasp-planner benchmark (ellipse x = cos t, y = 3 sin t, mu = 0.3, one thread)\n");
-    println!("| operation | runs | median ms | p99 ms | mean ms |");
-    println!("|---|---:|---:|---:|---:|");
+    // The fastest run is the one least disturbed by other work on a shared machine.
+    println!("| operation | runs | min ms | median ms | p99 ms | mean ms |");
+    println!("|---|---:|---:|---:|---:|---:|");
     row(
         "all grids I_k, N = 40",
         &time(300, || ForceClosureGrids::compute(&e40, &friction)),

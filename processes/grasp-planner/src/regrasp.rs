@@ -432,7 +432,10 @@ impl RegraspPlanner {
             Vec::new()
         };
         let mut pred = vec![u32::MAX; total];
-        let mut settled = vec![0u64; total.div_ceil(64)];
+        // Reached and not settled yet, by node (the grids' layout): a pop of a node not open
+        // is of one settled already, and a reached neighbour a slide may still improve is one
+        // still open.
+        let mut open = vec![0u64; (n * n * n).div_ceil(64)];
         let mut clique_done = vec![false; 3 * n * n];
         let mut unreached = Unreached::new(&self.grids, n);
         let mut queue = BucketQueue::new(n * n * n);
@@ -443,6 +446,7 @@ impl RegraspPlanner {
             *d = 0.0;
         }
         unreached.reach(start);
+        set_bit(&mut open, start_node);
         queue.push(0.0, start_node as u32);
         // The goal's distance so far: once no move from what is still to settle can improve
         // it, its predecessor is final (and those before it settled), so the search stops
@@ -458,13 +462,10 @@ impl RegraspPlanner {
                 break;
             }
             let node = node32 as usize;
-            let r = self.rank(node);
-            if bit(&settled, r) {
+            if !bit(&open, node) {
                 continue;
             }
-            if let Some(w) = settled.get_mut(r / 64) {
-                *w |= 1u64 << (r % 64);
-            }
+            clear_bit(&mut open, node);
             if node == goal_node {
                 break;
             }
@@ -475,7 +476,8 @@ impl RegraspPlanner {
                              step: f64,
                              unreached_target: bool,
                              queue: &mut BucketQueue,
-                             unreached: &mut Unreached| {
+                             unreached: &mut Unreached,
+                             open: &mut [u64]| {
                 let v = self.node(to);
                 let rv = self.rank(v);
                 let d = cost + step;
@@ -490,6 +492,7 @@ impl RegraspPlanner {
                         goal_dist = d;
                     }
                     unreached.reach(to);
+                    set_bit(open, v);
                     queue.push(d, v as u32);
                 }
             };
@@ -500,13 +503,24 @@ impl RegraspPlanner {
                     let mut next = cfg;
                     next[f] = to;
                     if unreached.contains(next) {
-                        relax(next, costs.slide, true, &mut queue, &mut unreached);
-                    } else if !slides_reach_only_new
-                        && self.is_force_closure(next)
-                        && !bit(&settled, self.rank(self.node(next)))
-                    {
+                        relax(
+                            next,
+                            costs.slide,
+                            true,
+                            &mut queue,
+                            &mut unreached,
+                            &mut open,
+                        );
+                    } else if !slides_reach_only_new && bit(&open, self.node(next)) {
                         // Reached, not settled: a slide may still improve it.
-                        relax(next, costs.slide, false, &mut queue, &mut unreached);
+                        relax(
+                            next,
+                            costs.slide,
+                            false,
+                            &mut queue,
+                            &mut unreached,
+                            &mut open,
+                        );
                     }
                 }
                 let [a, b] = others(cfg, f);
@@ -530,7 +544,14 @@ impl RegraspPlanner {
                             bits &= bits - 1;
                             let mut next = cfg;
                             next[f] = to;
-                            relax(next, costs.jump, true, &mut queue, &mut unreached);
+                            relax(
+                                next,
+                                costs.jump,
+                                true,
+                                &mut queue,
+                                &mut unreached,
+                                &mut open,
+                            );
                         }
                     }
                 } else {
@@ -538,7 +559,14 @@ impl RegraspPlanner {
                         let mut next = cfg;
                         next[f] = to;
                         if to != cfg[f] && self.is_force_closure(next) {
-                            relax(next, costs.jump, false, &mut queue, &mut unreached);
+                            relax(
+                                next,
+                                costs.jump,
+                                false,
+                                &mut queue,
+                                &mut unreached,
+                                &mut open,
+                            );
                         }
                     }
                 }
@@ -597,6 +625,18 @@ impl Split {
 /// Bit `i` of a bitset.
 fn bit(bits: &[u64], i: usize) -> bool {
     bits.get(i / 64).is_some_and(|w| (w >> (i % 64)) & 1 == 1)
+}
+
+fn set_bit(bits: &mut [u64], i: usize) {
+    if let Some(w) = bits.get_mut(i / 64) {
+        *w |= 1u64 << (i % 64);
+    }
+}
+
+fn clear_bit(bits: &mut [u64], i: usize) {
+    if let Some(w) = bits.get_mut(i / 64) {
+        *w &= !(1u64 << (i % 64));
+    }
 }
 
 /// Bits `lo..hi` of a word (`lo < hi <= 64`).
