@@ -16,7 +16,7 @@
 //! costs `O(V log V + N^3)` for `V` settled nodes. Node distances are stored only for
 //! force-closure configurations (rank of the node's bit in the grids).
 
-use std::cmp::{Ordering, Reverse};
+use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
 use crate::boundary::Boundary;
@@ -37,9 +37,6 @@ fn pair_table(boundary: &Boundary, friction: &Friction) -> Vec<bool> {
     }
     pair_closure
 }
-
-/// A search from a start to a goal under costs: the path of configurations, if any.
-type Search = fn(&RegraspPlanner, [usize; 3], [usize; 3], MoveCosts) -> Option<Vec<[usize; 3]>>;
 
 /// The costs of the two kinds of move (unit costs by default).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -315,28 +312,6 @@ impl RegraspPlanner {
         goal: [usize; 3],
         costs: MoveCosts,
     ) -> Result<RegraspPlan, PlannerError> {
-        self.plan_with(start, goal, costs, Self::search)
-    }
-
-    /// As [`plan`](Self::plan), by the straightforward search (every jump clique scanned
-    /// sample by sample, a binary heap), kept as the reference of the tests and the benchmark:
-    /// the same plan, several times slower.
-    pub fn plan_reference(
-        &self,
-        start: [usize; 3],
-        goal: [usize; 3],
-        costs: MoveCosts,
-    ) -> Result<RegraspPlan, PlannerError> {
-        self.plan_with(start, goal, costs, Self::search_reference)
-    }
-
-    fn plan_with(
-        &self,
-        start: [usize; 3],
-        goal: [usize; 3],
-        costs: MoveCosts,
-        search: Search,
-    ) -> Result<RegraspPlan, PlannerError> {
         let n = self.boundary.len();
         for (name, grasp) in [("start", start), ("goal", goal)] {
             if let Some(&i) = grasp.iter().find(|&&i| i >= n) {
@@ -371,7 +346,7 @@ impl RegraspPlanner {
         if !self.is_force_closure(goal) {
             return Ok(answer(PlanStatus::GoalNotForceClosure));
         }
-        match search(self, start, goal, costs) {
+        match self.search(start, goal, costs) {
             None => Ok(answer(PlanStatus::Unreachable)),
             Some(path) => {
                 let mut moves = Vec::with_capacity(path.len().saturating_sub(1));
@@ -426,9 +401,11 @@ impl RegraspPlanner {
         self.rank_prefix.get(w).map_or(0, |&p| (p + below) as usize)
     }
 
-    /// Dijkstra's search as [`search_reference`](Self::search_reference) does it, with the
-    /// same settling order (cost, then node) and the same predecessors, so the same path, with
-    /// less work per node:
+    /// Dijkstra's search as the textbook one does it (a binary heap on `(cost, node)`, every
+    /// jump clique scanned sample by sample the first time one of its members is settled,
+    /// stopping when the goal is settled: the peer of `tests/fast_paths.rs` and the
+    /// benchmark), with the same settling order (cost, then node) and the same predecessors,
+    /// so the same path, with less work per node:
     /// - Dijkstra's tentative distances never exceed the cost being settled plus the dearer
     ///   move, so the dearer kind of move (both, when they cost the same) can only improve a
     ///   configuration not reached yet. Those are kept as bits, in three copies of the grids
@@ -455,7 +432,10 @@ impl RegraspPlanner {
             Vec::new()
         };
         let mut pred = vec![u32::MAX; total];
-        let mut settled = vec![0u64; total.div_ceil(64)];
+        // Reached and not settled yet, by node (the grids' layout): a pop of a node not open
+        // is of one settled already, and a reached neighbour a slide may still improve is one
+        // still open.
+        let mut open = vec![0u64; (n * n * n).div_ceil(64)];
         let mut clique_done = vec![false; 3 * n * n];
         let mut unreached = Unreached::new(&self.grids, n);
         let mut queue = BucketQueue::new(n * n * n);
@@ -466,6 +446,7 @@ impl RegraspPlanner {
             *d = 0.0;
         }
         unreached.reach(start);
+        set_bit(&mut open, start_node);
         queue.push(0.0, start_node as u32);
         // The goal's distance so far: once no move from what is still to settle can improve
         // it, its predecessor is final (and those before it settled), so the search stops
@@ -481,13 +462,10 @@ impl RegraspPlanner {
                 break;
             }
             let node = node32 as usize;
-            let r = self.rank(node);
-            if bit(&settled, r) {
+            if !bit(&open, node) {
                 continue;
             }
-            if let Some(w) = settled.get_mut(r / 64) {
-                *w |= 1u64 << (r % 64);
-            }
+            clear_bit(&mut open, node);
             if node == goal_node {
                 break;
             }
@@ -498,7 +476,8 @@ impl RegraspPlanner {
                              step: f64,
                              unreached_target: bool,
                              queue: &mut BucketQueue,
-                             unreached: &mut Unreached| {
+                             unreached: &mut Unreached,
+                             open: &mut [u64]| {
                 let v = self.node(to);
                 let rv = self.rank(v);
                 let d = cost + step;
@@ -513,6 +492,7 @@ impl RegraspPlanner {
                         goal_dist = d;
                     }
                     unreached.reach(to);
+                    set_bit(open, v);
                     queue.push(d, v as u32);
                 }
             };
@@ -523,13 +503,24 @@ impl RegraspPlanner {
                     let mut next = cfg;
                     next[f] = to;
                     if unreached.contains(next) {
-                        relax(next, costs.slide, true, &mut queue, &mut unreached);
-                    } else if !slides_reach_only_new
-                        && self.is_force_closure(next)
-                        && !bit(&settled, self.rank(self.node(next)))
-                    {
+                        relax(
+                            next,
+                            costs.slide,
+                            true,
+                            &mut queue,
+                            &mut unreached,
+                            &mut open,
+                        );
+                    } else if !slides_reach_only_new && bit(&open, self.node(next)) {
                         // Reached, not settled: a slide may still improve it.
-                        relax(next, costs.slide, false, &mut queue, &mut unreached);
+                        relax(
+                            next,
+                            costs.slide,
+                            false,
+                            &mut queue,
+                            &mut unreached,
+                            &mut open,
+                        );
                     }
                 }
                 let [a, b] = others(cfg, f);
@@ -553,7 +544,14 @@ impl RegraspPlanner {
                             bits &= bits - 1;
                             let mut next = cfg;
                             next[f] = to;
-                            relax(next, costs.jump, true, &mut queue, &mut unreached);
+                            relax(
+                                next,
+                                costs.jump,
+                                true,
+                                &mut queue,
+                                &mut unreached,
+                                &mut open,
+                            );
                         }
                     }
                 } else {
@@ -561,7 +559,14 @@ impl RegraspPlanner {
                         let mut next = cfg;
                         next[f] = to;
                         if to != cfg[f] && self.is_force_closure(next) {
-                            relax(next, costs.jump, false, &mut queue, &mut unreached);
+                            relax(
+                                next,
+                                costs.jump,
+                                false,
+                                &mut queue,
+                                &mut unreached,
+                                &mut open,
+                            );
                         }
                     }
                 }
@@ -580,90 +585,6 @@ impl RegraspPlanner {
             let p = *pred.get(self.rank(node))?;
             // Unreached, or (never expected) a chain longer than the nodes.
             if p == u32::MAX || path.len() > pred.len() {
-                return None;
-            }
-            node = p as usize;
-            path.push(self.config(node));
-        }
-        path.reverse();
-        Some(path)
-    }
-
-    fn search_reference(
-        &self,
-        start: [usize; 3],
-        goal: [usize; 3],
-        costs: MoveCosts,
-    ) -> Option<Vec<[usize; 3]>> {
-        let n = self.boundary.len();
-        let total = self.rank_prefix.last().map_or(0, |&t| t as usize);
-        let mut dist = vec![f64::INFINITY; total];
-        let mut pred = vec![u32::MAX; total];
-        let mut settled = vec![false; total];
-        // Jump cliques already relaxed: (finger, first other sample, second other sample).
-        let mut clique_done = vec![false; 3 * n * n];
-        let mut heap = BinaryHeap::new();
-        let start_node = self.node(start);
-        let goal_node = self.node(goal);
-        dist[self.rank(start_node)] = 0.0;
-        heap.push(Entry {
-            cost: 0.0,
-            node: start_node,
-        });
-        while let Some(Entry { cost, node }) = heap.pop() {
-            let r = self.rank(node);
-            if settled[r] {
-                continue;
-            }
-            settled[r] = true;
-            if node == goal_node {
-                break;
-            }
-            let cfg = self.config(node);
-            let mut relax = |to: [usize; 3], step: f64, heap: &mut BinaryHeap<Entry>| {
-                if !self.is_force_closure(to) {
-                    return;
-                }
-                let v = self.node(to);
-                let rv = self.rank(v);
-                let d = cost + step;
-                if d < dist[rv] {
-                    dist[rv] = d;
-                    pred[rv] = node as u32;
-                    heap.push(Entry { cost: d, node: v });
-                }
-            };
-            for f in 0..3 {
-                for to in [(cfg[f] + 1) % n, (cfg[f] + n - 1) % n] {
-                    let mut next = cfg;
-                    next[f] = to;
-                    relax(next, costs.slide, &mut heap);
-                }
-                let [a, b] = others(cfg, f);
-                if self.pair_is_force_closure(a, b) {
-                    let key = (f * n + a) * n + b;
-                    if !clique_done[key] {
-                        clique_done[key] = true;
-                        for to in 0..n {
-                            if to != cfg[f] {
-                                let mut next = cfg;
-                                next[f] = to;
-                                relax(next, costs.jump, &mut heap);
-                            }
-                        }
-                    }
-                }
-            }
-        }
-        let goal_rank = self.rank(goal_node);
-        if !settled[goal_rank] {
-            return None;
-        }
-        let mut path = vec![goal];
-        let mut node = goal_node;
-        while node != start_node {
-            let p = pred[self.rank(node)];
-            if p == u32::MAX {
                 return None;
             }
             node = p as usize;
@@ -704,6 +625,18 @@ impl Split {
 /// Bit `i` of a bitset.
 fn bit(bits: &[u64], i: usize) -> bool {
     bits.get(i / 64).is_some_and(|w| (w >> (i % 64)) & 1 == 1)
+}
+
+fn set_bit(bits: &mut [u64], i: usize) {
+    if let Some(w) = bits.get_mut(i / 64) {
+        *w |= 1u64 << (i % 64);
+    }
+}
+
+fn clear_bit(bits: &mut [u64], i: usize) {
+    if let Some(w) = bits.get_mut(i / 64) {
+        *w &= !(1u64 << (i % 64));
+    }
 }
 
 /// Bits `lo..hi` of a word (`lo < hi <= 64`).
@@ -875,30 +808,6 @@ fn others(cfg: [usize; 3], f: usize) -> [usize; 2] {
         0 => [cfg[1], cfg[2]],
         1 => [cfg[0], cfg[2]],
         _ => [cfg[0], cfg[1]],
-    }
-}
-
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Entry {
-    cost: f64,
-    node: usize,
-}
-
-impl Eq for Entry {}
-
-impl Ord for Entry {
-    // A min-heap on cost, then on node (deterministic ties).
-    fn cmp(&self, other: &Self) -> Ordering {
-        other
-            .cost
-            .total_cmp(&self.cost)
-            .then_with(|| other.node.cmp(&self.node))
-    }
-}
-
-impl PartialOrd for Entry {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
     }
 }
 
