@@ -275,13 +275,18 @@ fn a_planning_longer_than_the_heartbeat_timeout_is_not_killed_and_publishes_its_
     let prefix = unique_prefix("slowplan");
     const HEARTBEAT_TIMEOUT_S: f64 = 0.5;
     const N: u32 = 200;
+    // The optimised planner plans N = 200 in a fraction of the timeout, so every planning is
+    // made 1.5 s longer (the planner's debug-build test delay, on its worker). A planner that
+    // planned on the thread that beats would be killed as silent.
+    const DELAY_MS: u64 = 1500;
     let config = format!(
         "[pipeline]\nname = \"slowplan\"\nheartbeat_timeout_s = {HEARTBEAT_TIMEOUT_S}\n\
          [processes.test-source]\nbinary = \"test-source\"\nsource = true\n\
          [processes.test-source.settings]\nrate_hz = 10.0\nall_streams = false\ncontours = true\n\
          [processes.grasp-planner]\nbinary = \"grasp-planner\"\ndepends_on = [\"test-source\"]\n\
-         restart_limit = 0\n\
-         [processes.grasp-planner.settings]\nboundary_points = {N}\n"
+         restart_limit = 0\nenv = {{ {} = \"{DELAY_MS}\" }}\n\
+         [processes.grasp-planner.settings]\nboundary_points = {N}\n",
+        grasp_planner_node::TEST_PLANNING_DELAY_ENV
     );
     let mut sup = start(&scratch, &prefix, &config);
     let pid = wait_ready(&mut sup, "grasp-planner", None);

@@ -658,6 +658,21 @@ struct Planning {
     took: Duration,
 }
 
+/// Debug builds only, for the tests of a planning slower than the heartbeat timeout (the
+/// optimised planner is now faster than any timeout the supervisor accepts): an extra delay of
+/// `DEXPIPE_TEST_PLANNING_DELAY_MS` in every planning, on the worker as the planning itself.
+/// Release builds ignore it.
+pub const TEST_PLANNING_DELAY_ENV: &str = "DEXPIPE_TEST_PLANNING_DELAY_MS";
+
+fn slowed_planning() -> Option<Duration> {
+    if !cfg!(debug_assertions) {
+        return None;
+    }
+    let ms: u64 = std::env::var(TEST_PLANNING_DELAY_ENV).ok()?.parse().ok()?;
+    log::warn!("{TEST_PLANNING_DELAY_ENV}: every planning takes {ms} ms longer (a test)");
+    Some(Duration::from_millis(ms.min(60_000)))
+}
+
 impl PlanWorker {
     /// Starts the worker thread; `waker` is woken after each planning.
     pub fn start(waker: Waker) -> std::io::Result<Self> {
@@ -667,8 +682,12 @@ impl PlanWorker {
             .name("planning".into())
             .spawn(move || {
                 // Ends when the loop drops its sender (or is gone).
+                let slowed = slowed_planning();
                 while let Ok(PlanJob { mut node, contour }) = job_rx.recv() {
                     let started = Instant::now();
+                    if let Some(delay) = slowed {
+                        std::thread::sleep(delay);
+                    }
                     let plan = node.on_contour(&contour).map(Box::new);
                     let took = started.elapsed();
                     if done_tx.send(Planning { node, plan, took }).is_err() {
