@@ -721,34 +721,26 @@ impl<'t> Tap<'t> {
             ..re_sdk::log::ChunkBatcherConfig::DEFAULT
         };
         let rec = match sink {
-            Sink::File(path) => {
-                let file =
-                    file::RecordingFile::create(path, file_batching, settings.footer_max_chunks)
-                        .map_err(TapError::Rerun)?;
-                builder
-                    .batcher_config(file_batching)
-                    .buffered()
-                    .inspect(|rec| rec.set_sink(Box::new(file)))
-            }
-            Sink::FileAndViewer(path, url) => {
-                let uri = viewer_endpoint(url)?;
-                let file =
-                    file::RecordingFile::create(path, file_batching, settings.footer_max_chunks)
-                        .map_err(TapError::Rerun)?;
-                builder
-                    .batcher_config(file_batching)
-                    .buffered()
-                    .inspect(|rec| {
-                        rec.set_sink(Box::new(viewer::FileAndViewerSink::new(
-                            file,
-                            uri,
-                            file_batching,
-                        )));
-                    })
-            }
             Sink::Viewer(url) => {
                 let uri = viewer_endpoint(url)?;
                 builder.set_sinks((re_sdk::sink::GrpcSink::new(uri),))
+            }
+            Sink::File(path) | Sink::FileAndViewer(path, _) => {
+                let file =
+                    file::RecordingFile::create(path, file_batching, settings.footer_max_chunks)
+                        .map_err(TapError::Rerun)?;
+                let sink: Box<dyn re_sdk::sink::LogSink> = match sink {
+                    Sink::FileAndViewer(_, url) => Box::new(viewer::FileAndViewerSink::new(
+                        file,
+                        viewer_endpoint(url)?,
+                        file_batching,
+                    )),
+                    _ => Box::new(file),
+                };
+                builder
+                    .batcher_config(file_batching)
+                    .buffered()
+                    .inspect(|rec| rec.set_sink(sink))
             }
         }
         .map_err(rerun)?;

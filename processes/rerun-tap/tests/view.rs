@@ -4,6 +4,7 @@
 //! whole and the tap stops on time.
 
 use std::net::TcpStream;
+use std::os::unix::process::CommandExt;
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
@@ -59,6 +60,25 @@ fn verify(rerun: &Path, rrd: &Path) {
     );
 }
 
+/// SIGINT to the viewer's process group (it saves and exits); SIGTERM after 20 s (a server
+/// once sat on a SIGINT for minutes in a clean-clone run).
+fn stop_viewer(viewer: &mut std::process::Child) {
+    let group = -(viewer.id() as i32);
+    // SAFETY: kill(2) with a process group id; no memory is involved.
+    unsafe { libc::kill(group, libc::SIGINT) };
+    let deadline = std::time::Instant::now() + Duration::from_secs(20);
+    while viewer.try_wait().ok().flatten().is_none() {
+        if std::time::Instant::now() > deadline {
+            eprintln!("the viewer ignored SIGINT for 20 s: SIGTERM");
+            // SAFETY: as above.
+            unsafe { libc::kill(group, libc::SIGTERM) };
+            let _ = viewer.wait();
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
 #[test]
 fn the_viewer_receives_the_run_while_the_recording_is_written() {
     let _serial = serial();
@@ -66,11 +86,14 @@ fn the_viewer_receives_the_run_while_the_recording_is_written() {
     let scratch = Scratch::new("view_live");
     let port = free_port();
     let received = scratch.path.join("viewer.rrd");
+    // Its own process group: `rerun` is a Python launcher in front of the native server, and
+    // the stop below goes to both.
     let mut viewer = Command::new(&rerun)
         .args(["--port", &port.to_string(), "--save"])
         .arg(&received)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
+        .process_group(0)
         .spawn()
         .expect("start the rerun server");
     dexpipe_tests::wait_until(Duration::from_secs(30), "the viewer listening", || {
@@ -92,8 +115,7 @@ fn the_viewer_receives_the_run_while_the_recording_is_written() {
         },
     );
     let code = sup.wait_exit(Duration::from_secs(120));
-    dexpipe_tests::send_signal(viewer.id(), libc::SIGINT);
-    let _ = viewer.wait();
+    stop_viewer(&mut viewer);
     assert_eq!(code, 0, "{}", sup.output());
     let rrd = scratch.path.join("run.rrd");
     verify(&rerun, &rrd);
