@@ -23,7 +23,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use camera_ingest::{RenderOptions, Renderer, Scene, ScriptedPath};
 use camera_ingest_node::{scene, CameraSettings, PoseSetting, SyntheticCamera};
@@ -33,17 +34,22 @@ use dexpipe_runtime::Transport;
 use dexpipe_world::World;
 use ipc_types::{Contour, ContourStatus};
 
-/// Counts allocations of at least `LARGE` bytes while `COUNTING` is set.
+/// Counts allocations of at least `LARGE` bytes made on a thread while its `COUNTING` is set.
+///
+/// The flag is per thread: the other test of this binary runs beside this one and renders
+/// frames of its own, which are not on the path measured here.
 struct CountingAlloc;
 
-static COUNTING: AtomicBool = AtomicBool::new(false);
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
 static LARGE: AtomicUsize = AtomicUsize::new(usize::MAX);
 static LARGE_ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
 // SAFETY: forwards to the system allocator; the counters are atomics.
 unsafe impl GlobalAlloc for CountingAlloc {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) && layout.size() >= LARGE.load(Ordering::Relaxed) {
+        if counting() && layout.size() >= LARGE.load(Ordering::Relaxed) {
             LARGE_ALLOCS.fetch_add(1, Ordering::Relaxed);
         }
         // SAFETY: same contract as the caller's.
@@ -54,12 +60,17 @@ unsafe impl GlobalAlloc for CountingAlloc {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) && new_size >= LARGE.load(Ordering::Relaxed) {
+        if counting() && new_size >= LARGE.load(Ordering::Relaxed) {
             LARGE_ALLOCS.fetch_add(1, Ordering::Relaxed);
         }
         // SAFETY: same contract as the caller's.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
+}
+
+/// This thread's flag; false while the thread-local is torn down.
+fn counting() -> bool {
+    COUNTING.try_with(Cell::get).unwrap_or(false)
 }
 
 #[global_allocator]
@@ -140,12 +151,12 @@ fn the_extractor_reads_the_bytes_the_renderer_wrote_in_shared_memory() {
             // allocate nothing of frame size.
             LARGE.store(frame_bytes, Ordering::Relaxed);
             LARGE_ALLOCS.store(0, Ordering::Relaxed);
-            COUNTING.store(k > 1, Ordering::Relaxed);
+            COUNTING.set(k > 1);
             let seq = camera.publish(&mut frames_out, None).unwrap().unwrap();
             let (frame_seq, _) = process_latest(&mut node, &frames_in, &mut contours_out, &cycles)
                 .unwrap()
                 .expect("the frame arrived");
-            COUNTING.store(false, Ordering::Relaxed);
+            COUNTING.set(false);
             if k > 1 {
                 assert_eq!(
                     LARGE_ALLOCS.load(Ordering::Relaxed),
