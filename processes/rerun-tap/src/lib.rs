@@ -124,12 +124,22 @@ pub const PROCESS_NAME: &str = "rerun-tap";
 #[derive(Debug, Clone)]
 pub enum Sink {
     /// An `.rrd` file.
-    File(PathBuf),
+    File(RecordTo),
     /// A live viewer at this gRPC URL (e.g. `rerun+http://127.0.0.1:9876/proxy`).
     Viewer(String),
     /// Both at once (rerun's multiple sinks): the file is written whether or not the viewer
     /// is there.
-    FileAndViewer(PathBuf, String),
+    FileAndViewer(RecordTo, String),
+}
+
+/// The recording file, and whether it is started or continued.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RecordTo {
+    /// The `.rrd` file.
+    pub path: PathBuf,
+    /// Continue the recording already there (a restarted recorder) rather than start it over
+    /// ([`file::RecordingFile::continue_after`]).
+    pub append: bool,
 }
 
 /// The tap's own command-line arguments: a file, a viewer or both.
@@ -139,6 +149,11 @@ pub struct SinkArgs {
     /// Write an .rrd recording to FILE.
     #[arg(long, value_name = "FILE")]
     pub record: Option<PathBuf>,
+    /// Continue the recording in --record's FILE after its last whole message instead of
+    /// starting it over: what the supervisor passes to a restarted recorder, so that a run's
+    /// recording keeps what was recorded before the restart (a missing FILE is started).
+    #[arg(long, requires = "record")]
+    pub append: bool,
     /// Stream to a live viewer (default URL of `rerun`'s viewer when given without a value);
     /// at that default, when none listens, one is started (`rerun` on PATH) where possible.
     #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = "rerun+http://127.0.0.1:9876/proxy")]
@@ -148,9 +163,13 @@ pub struct SinkArgs {
 impl SinkArgs {
     /// The sinks the arguments name (clap guarantees at least one).
     pub fn sink(&self) -> Sink {
+        let file = |path: &PathBuf| RecordTo {
+            path: path.clone(),
+            append: self.append,
+        };
         match (&self.record, &self.connect) {
-            (Some(file), Some(url)) => Sink::FileAndViewer(file.clone(), url.clone()),
-            (Some(file), None) => Sink::File(file.clone()),
+            (Some(path), Some(url)) => Sink::FileAndViewer(file(path), url.clone()),
+            (Some(path), None) => Sink::File(file(path)),
             (None, url) => Sink::Viewer(url.clone().unwrap_or_default()),
         }
     }
@@ -714,7 +733,7 @@ impl<'t> Tap<'t> {
         settings.validate()?;
         let application_id = re_sdk::ApplicationId::try_new(settings.application_id.clone())
             .map_err(|err| InvalidSetting::new("application_id", err.to_string()))?;
-        let builder = re_sdk::RecordingStreamBuilder::new(application_id);
+        let mut builder = re_sdk::RecordingStreamBuilder::new(application_id);
         let rerun = |err: re_sdk::RecordingStreamError| TapError::Rerun(err.to_string());
         let file_batching = re_sdk::log::ChunkBatcherConfig {
             flush_tick: Duration::from_secs_f64(settings.file_batch_s),
@@ -725,10 +744,19 @@ impl<'t> Tap<'t> {
                 let uri = viewer_endpoint(url)?;
                 builder.set_sinks((re_sdk::sink::GrpcSink::new(uri),))
             }
-            Sink::File(path) | Sink::FileAndViewer(path, _) => {
-                let file =
-                    file::RecordingFile::create(path, file_batching, settings.footer_max_chunks)
+            Sink::File(to) | Sink::FileAndViewer(to, _) => {
+                let file = if to.append {
+                    let (file, id) = file::RecordingFile::continue_after(&to.path, file_batching)
                         .map_err(TapError::Rerun)?;
+                    // The same recording, so that viewers and readers see one run.
+                    if let Some(id) = id {
+                        builder = builder.recording_id(id);
+                    }
+                    file
+                } else {
+                    file::RecordingFile::create(&to.path, file_batching, settings.footer_max_chunks)
+                        .map_err(TapError::Rerun)?
+                };
                 let sink: Box<dyn re_sdk::sink::LogSink> = match sink {
                     Sink::FileAndViewer(_, url) => Box::new(viewer::FileAndViewerSink::new(
                         file,

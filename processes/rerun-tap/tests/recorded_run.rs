@@ -3,10 +3,14 @@
 //!   fresh contour extractor under another prefix, as fast as it takes them, give one contour
 //!   per frame, and point by point the contours the run's extractor extracted from the same
 //!   frames (found in the recording by origin stamp);
-//! - `dexpipe-recording summary` agrees with the supervisor's own summary of the run.
+//! - `dexpipe-recording summary` agrees with the supervisor's own summary of the run;
+//! - a recorder SIGKILLed mid-run is restarted and continues the run's recording: the file
+//!   reads back whole, from the run's start, and still summarises as the supervisor did.
 
 use std::path::Path;
 use std::time::Duration;
+
+use dexpipe_tests::{leftovers, ready_pid, send_signal, wait_until, Scratch, Supervisor};
 
 use dexpipe_runtime::{admin, Transport};
 use ipc_types::*;
@@ -18,8 +22,8 @@ fn a_recorded_run_replays_its_contours_and_summarises_as_the_supervisor_did() {
     let _serial = dexpipe_tests::serial();
     let scratch = dexpipe_tests::Scratch::new("replay_determinism");
     // The default run, with a heartbeat timeout that a loaded test machine does not reach: a
-    // recorder killed as silent restarts into a new file, and the comparisons below are of
-    // one recording of the whole run.
+    // recorder killed as silent continues the recording but loses what it had not written,
+    // and the comparisons below need every frame's contour.
     let default = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/pipeline.toml"),
     )
@@ -150,6 +154,104 @@ fn a_recorded_run_replays_its_contours_and_summarises_as_the_supervisor_did() {
         compared, with_contour,
         "compared {compared} of {with_contour} contours"
     );
+}
+
+#[test]
+fn a_killed_recorder_is_restarted_and_continues_the_run_s_recording() {
+    let _serial = dexpipe_tests::serial();
+    let scratch = Scratch::new("recorder_killed");
+    let default = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/pipeline.toml"),
+    )
+    .expect("config/pipeline.toml");
+    // The tap writes every 0.5 s, so that it has written a good part of the run when it is
+    // killed; patient heartbeats, so that only the kill restarts it.
+    let config = default
+        .replace(
+            "[processes.rerun-tap.settings]\n",
+            "[processes.rerun-tap.settings]\nfile_batch_s = 0.5\n",
+        )
+        .replace("heartbeat_timeout_s = 1.5", "heartbeat_timeout_s = 10.0");
+    assert!(config.contains("file_batch_s = 0.5") && config.contains("= 10.0"));
+    let config = scratch.write("pipeline.toml", &config);
+    let prefix = dexpipe_tests::unique_prefix("recorder_killed");
+    let rrd = scratch.path.join("run.rrd");
+    let logs = scratch.path.join("logs");
+    let mut sup = Supervisor::start_in(
+        &scratch.path,
+        &[
+            "run",
+            config.to_str().expect("path"),
+            "--prefix",
+            &prefix,
+            "--log-dir",
+            logs.to_str().expect("path"),
+            "--record",
+            rrd.to_str().expect("path"),
+        ],
+    );
+    let timeout = Duration::from_secs(60);
+    let ready = sup.wait_for_line(timeout, |l| l.contains("rerun-tap is ready (pid "));
+    let pid = ready_pid(&ready).expect("the tap's pid");
+    let size = || std::fs::metadata(&rrd).map_or(0, |m| m.len());
+    wait_until(timeout, "the recording to pass 2 MB", || size() > 2_000_000);
+    let killed_at = size();
+    send_signal(pid, libc::SIGKILL);
+    sup.wait_for_line(timeout, |l| {
+        l.contains(&format!("rerun-tap (pid {pid}) ended")) && l.contains("restarting")
+    });
+    assert_eq!(
+        sup.wait_exit(Duration::from_secs(120)),
+        0,
+        "{}",
+        sup.output()
+    );
+    assert!(leftovers(&prefix).is_empty(), "{:?}", leftovers(&prefix));
+    let output = sup.output();
+    let log = std::fs::read_to_string(logs.join("rerun-tap.log")).unwrap_or_default();
+    assert!(
+        log.contains("continuing the recording after its first"),
+        "the restarted tap's log:\n{log}"
+    );
+
+    // Whole, from the run's start (the plant's first states), and one recording: its summary
+    // has the run's every phase in order and the tap's restart, as the supervisor saw them.
+    let recording = Recording::read(&rrd).expect("the continued recording reads back");
+    assert!(size() > killed_at, "nothing was written after the restart");
+    let first_state = recording
+        .stream(PlantState::SERVICE.name)
+        .iter()
+        .map(|b| {
+            raw::decode_message::<PlantState>(PlantState::SERVICE.name, b)
+                .expect("a plant state")
+                .header
+                .seq
+        })
+        .min()
+        .expect("plant states");
+    assert!(
+        first_state < 100,
+        "the recording begins at plant state {first_state}"
+    );
+    summary_agrees_with_the_supervisor(&rrd, &output);
+    let restarts = output
+        .lines()
+        .map(|l| l.split_whitespace().collect::<Vec<_>>())
+        .find(|cols| cols.first() == Some(&"rerun-tap") && cols.len() >= 8)
+        .map(|cols| cols[2].to_string());
+    assert_eq!(restarts.as_deref(), Some("1"), "{output}");
+    if let Some(rerun) = dexpipe_tests::rerun_cli() {
+        let out = std::process::Command::new(rerun)
+            .args(["rrd", "verify", "--check-footers", "false"])
+            .arg(&rrd)
+            .output()
+            .expect("rerun rrd verify");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
 }
 
 /// The supervisor's summary lines (`dexpipe_supervisor::summary`) against the recording's.

@@ -97,8 +97,23 @@ pub fn write_settings(
     Ok(path)
 }
 
+/// Whether a child is started for the first time in the run or restarted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Start {
+    /// Its first start (and its `--check`).
+    First,
+    /// A restart: a recorder continues the run's recording (`--append`) instead of starting it
+    /// over.
+    Restart,
+}
+
 /// The command line of a child (without spawning it).
-pub fn command(spec: &ProcessSpec, ctx: &LaunchContext, settings: Option<&Path>) -> Command {
+pub fn command(
+    spec: &ProcessSpec,
+    ctx: &LaunchContext,
+    settings: Option<&Path>,
+    start: Start,
+) -> Command {
     let mut cmd = Command::new(&spec.executable);
     cmd.args(&spec.section.args);
     if let Some(settings) = settings {
@@ -107,6 +122,9 @@ pub fn command(spec: &ProcessSpec, ctx: &LaunchContext, settings: Option<&Path>)
     if spec.section.recorder {
         if let Some(record) = &ctx.record {
             cmd.arg("--record").arg(record);
+            if start == Start::Restart {
+                cmd.arg("--append");
+            }
         }
         if let Some(url) = &ctx.view {
             cmd.arg("--connect").arg(url);
@@ -127,7 +145,7 @@ pub fn check(
     ctx: &LaunchContext,
     settings: Option<&Path>,
 ) -> Result<(), String> {
-    let mut cmd = command(spec, ctx, settings);
+    let mut cmd = command(spec, ctx, settings, Start::First);
     cmd.arg("--check").stdin(Stdio::null());
     let output = cmd
         .output()
@@ -147,9 +165,10 @@ pub fn spawn(
     spec: &ProcessSpec,
     ctx: &LaunchContext,
     settings: Option<&Path>,
+    start: Start,
     console: &Arc<Mutex<Console>>,
 ) -> std::io::Result<Running> {
-    let mut cmd = command(spec, ctx, settings);
+    let mut cmd = command(spec, ctx, settings, start);
     cmd.stdin(Stdio::null())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());

@@ -368,7 +368,18 @@ impl Driver<'_> {
                 error: "no such process".into(),
             };
         };
-        match child::spawn(spec, self.ctx, slot.settings.as_deref(), self.console) {
+        let start = if slot.pids.is_empty() {
+            child::Start::First
+        } else {
+            child::Start::Restart
+        };
+        match child::spawn(
+            spec,
+            self.ctx,
+            slot.settings.as_deref(),
+            start,
+            self.console,
+        ) {
             Ok(running) => {
                 let pid = running.pid;
                 slot.pids.push(pid);
