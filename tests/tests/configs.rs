@@ -1,7 +1,9 @@
 //! Every shipped `config/*.toml` is a promise: each one is run here as a user runs it (`dexpipe
 //! run FILE`, its whole duration, recording on), under a prefix of its own, and must succeed,
 //! write a recording that verifies and leave nothing in shared memory. Each file also declares
-//! the physical world once: no process table may repeat `[world]` or `[hand]`.
+//! the physical world once: no process table may repeat `[world]` or `[hand]`; and where a file
+//! runs both the allocator and the controller, the allocator's least force covers the
+//! controller's touch force.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -42,6 +44,53 @@ fn no_process_table_repeats_the_world_or_the_hand() {
             }
         }
     }
+}
+
+/// The allocator allocates every load-bearing contact at least the force the controller holds
+/// a loaded finger at (`min_normal_force_n >= task.touch_force_n`): else the controller raises
+/// a finger above its allocation and the forces no longer balance the object's weight.
+#[test]
+fn the_allocators_least_force_covers_the_controllers_touch_force() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../config/two-hosts");
+    let mut files = configs();
+    files.extend(
+        std::fs::read_dir(&dir)
+            .expect("config/two-hosts")
+            .map(|e| e.expect("entry").path())
+            .filter(|p| p.extension().is_some_and(|e| e == "toml")),
+    );
+    let mut checked = 0;
+    for file in files {
+        let doc: toml::Table = std::fs::read_to_string(&file)
+            .expect("read")
+            .parse()
+            .expect("TOML");
+        let settings = |process: &str| {
+            doc.get("processes").and_then(|p| p.get(process)).map(|t| {
+                t.get("settings")
+                    .cloned()
+                    .unwrap_or(toml::Value::Table(toml::Table::new()))
+            })
+        };
+        let (Some(allocator), Some(controller)) =
+            (settings("force-allocator"), settings("contact-controller"))
+        else {
+            continue;
+        };
+        let allocator: force_allocator_node::AllocatorSettings =
+            allocator.try_into().expect("the allocator's settings");
+        let controller: contact_controller_node::ControllerSettings =
+            controller.try_into().expect("the controller's settings");
+        assert!(
+            allocator.min_normal_force_n >= controller.task.touch_force_n,
+            "{}: force-allocator min_normal_force_n {} < contact-controller task.touch_force_n {}",
+            file.display(),
+            allocator.min_normal_force_n,
+            controller.task.touch_force_n
+        );
+        checked += 1;
+    }
+    assert!(checked >= 3, "{checked} configs run both");
 }
 
 #[test]

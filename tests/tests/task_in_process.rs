@@ -8,7 +8,10 @@
 //!   on Example 1's boundary, held throughout; the same on an object more slippery than
 //!   modelled (the plant's mu a quarter of the world's, below the third the margin covers): not held.
 //! - Thesis Example 1's path planned without a margin: dropped.
-//! - Example 1's path with the margins on a grippier object: every step executed, not dropped.
+//! - Example 1's path with the margins on a grippier object: every step executed, in order,
+//!   the object within the hold tolerance throughout and held at the end; the same path
+//!   without the allocator's least force (the controller then raises fingers above their
+//!   allocation): out of the tolerance.
 //!
 //! `DEXPIPE_TRACE_TASK=1 cargo test -p dexpipe-tests --test task_in_process -- --nocapture`
 //! prints the plan and, every 50 ms, the phase, the verdict, the motion in the hand, each
@@ -126,7 +129,8 @@ fn run_task_in(
         msg.header.stamp_ns = seq * 1_000_000;
         allocator.on_state(&msg);
         allocator.on_command(&command);
-        controller.on_setpoint(&allocator.setpoint());
+        let setpoint = allocator.setpoint();
+        controller.on_setpoint(&setpoint);
         let (next, _) = controller.step(Some(&msg));
         command = next;
         if let Some(advanced) = planner.on_progress(command.completed_steps) {
@@ -147,7 +151,9 @@ fn run_task_in(
                 let c = &command.fingers[i];
                 let s = &msg.fingers[i];
                 format!(
-                    "[sp {:.2} fn {:.2} ft {:.2}{}{}{}]",
+                    "[al {:.2}/{:.2} sp {:.2} fn {:.2} ft {:.2}{}{}{}]",
+                    setpoint.forces_n[i][0],
+                    setpoint.forces_n[i][1],
                     c.force_setpoint_n,
                     s.force_n,
                     s.tangential_force_n,
@@ -273,12 +279,9 @@ fn the_thesis_example_1_path_without_a_friction_margin_drops_the_object() {
 /// Thesis Example 1's start and goal on an object with three times the friction the planner
 /// plans for (mu 0.9, `friction_safety_factor` 3: the grasps and slides of the thesis's mu
 /// 0.3), jumps only onto pairs force closure at half of it (`jump_friction_factor` 2: a pair at
-/// its cones' edge needs 64 N of squeeze), loaded fingers kept at 1 N or more: every step of
-/// the planned path is executed on the plant's evidence and the object is never dropped.
-/// The largest motion in the hand is printed and bounded; it is above the 1 mm / 1 deg hold
-/// tolerance (the slides move the object), which is why the default pipeline sets no goal.
-#[test]
-fn the_example_1_path_is_executed_without_dropping_the_object() {
+/// its cones' edge needs 64 N of squeeze), loaded fingers kept at 1 N or more by the controller
+/// and allocated at least `min_normal_force_n` by the allocator.
+fn example_1_path(min_normal_force_n: f64) -> Outcome {
     let mut doc = pipeline();
     doc["world"]["object"]["friction_coefficient"] = toml::Value::Float(0.9);
     let controller = doc["processes"]["contact-controller"]["settings"]
@@ -290,6 +293,13 @@ fn the_example_1_path_is_executed_without_dropping_the_object() {
     task.as_table_mut()
         .expect("task")
         .insert("touch_force_n".into(), toml::Value::Float(1.0));
+    doc["processes"]["force-allocator"]["settings"]
+        .as_table_mut()
+        .expect("settings")
+        .insert(
+            "min_normal_force_n".into(),
+            toml::Value::Float(min_normal_force_n),
+        );
     let o = run_task_in(
         &doc,
         |p| {
@@ -301,14 +311,42 @@ fn the_example_1_path_is_executed_without_dropping_the_object() {
         settings(&doc, "plant-simulator"),
         16.0,
     );
-    report("Example 1, mu 0.9 planned for 0.3", &o);
+    report(
+        &format!("Example 1, mu 0.9 planned for 0.3, allocated >= {min_normal_force_n} N"),
+        &o,
+    );
+    o
+}
+
+/// With the allocator's least force at the controller's touch force, every step of the
+/// planned path is executed on the plant's evidence, in order, and the object stays within
+/// the hold tolerance in the hand (1 mm, 1 deg) throughout and is held at the end. (A
+/// contact may still slide for a moment while the set-points move to a new grasp's
+/// allocation: `first_not_held_s` is printed.)
+#[test]
+fn the_example_1_path_is_executed_with_the_object_in_the_hand() {
+    let o = example_1_path(1.0);
     assert!(o.planned_moves >= 4, "{o:?}");
     assert_eq!(o.completed_steps as usize, o.planned_moves, "{o:?}");
     let order: Vec<u32> = o.steps_at.iter().map(|s| s.0).collect();
     assert_eq!(order, (1..=o.planned_moves as u32).collect::<Vec<_>>());
     assert!(!o.ever_dropped, "{o:?}");
+    assert_eq!(o.final_status, Some(ObjectStatus::Held), "{o:?}");
     assert!(
-        o.max_displacement_m < 2e-3 && o.max_rotation_rad < 2f64.to_radians(),
+        o.max_displacement_m < 1e-3 && o.max_rotation_rad < 1f64.to_radians(),
+        "{o:?}"
+    );
+}
+
+/// The same path with an allocation that may leave a loaded contact below the controller's
+/// touch force (the thesis's problem, no least force): the controller raises that finger to
+/// the touch force, the forces balance nothing, and the object moves past the hold tolerance.
+#[test]
+fn the_example_1_path_without_a_least_allocated_force_moves_the_object_out_of_tolerance() {
+    let o = example_1_path(0.0);
+    assert!(!o.ever_dropped, "{o:?}");
+    assert!(
+        o.max_displacement_m >= 1e-3 || o.max_rotation_rad >= 1f64.to_radians(),
         "{o:?}"
     );
 }

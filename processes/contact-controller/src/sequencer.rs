@@ -686,21 +686,10 @@ impl Sequencer {
                     _ => allocated(i),
                 },
             };
-            // While the object is held a set-point moves at the bounded rate.
-            if let (
-                TaskPhase::Hold | TaskPhase::Regrasp { .. },
-                FingerGoal::Contact { force_setpoint_n },
-            ) = (self.phase, &mut task.goal)
-            {
-                let last = self.last_force_n[i];
-                if last > 0.0 && dt_s.is_finite() && dt_s > 0.0 {
-                    let step = timing.force_rate_n_per_s * dt_s;
-                    let wanted = *force_setpoint_n;
-                    *force_setpoint_n = wanted.clamp(last - step, last + step);
-                    settled &= !task.bears_load || *force_setpoint_n == wanted;
-                }
-            }
-            self.last_force_n[i] = match task.goal {
+        }
+        settled &= self.ramp_set_points(&mut fingers[..n], dt_s);
+        for (last, task) in self.last_force_n.iter_mut().zip(&fingers[..n]) {
+            *last = match task.goal {
                 FingerGoal::Contact { force_setpoint_n } => force_setpoint_n,
                 FingerGoal::Retract { .. } => 0.0,
             };
@@ -725,6 +714,62 @@ impl Sequencer {
             },
             awaiting,
         }
+    }
+
+    /// While the object is held, moves the set-points towards the goals' at the bounded rate
+    /// (`force_rate_n_per_s`); returns whether every load-bearing finger reached its goal.
+    ///
+    /// The load-bearing fingers move together, by one share of the way for all (the largest
+    /// change at the bounded rate): between two allocations that balance the same wrench, so
+    /// does every mix of them, and the contacts' tangential forces stay in their cones on the
+    /// way. Each finger clamped on its own would reach its new force at its own time, and the
+    /// forces between would balance nothing: the object moves until the tangential forces
+    /// make up for it. A finger that does not bear load (unloading, re-contacting) ramps on its
+    /// own.
+    fn ramp_set_points(&self, fingers: &mut [FingerTask], dt_s: f64) -> bool {
+        let held = matches!(self.phase, TaskPhase::Hold | TaskPhase::Regrasp { .. });
+        if !(held && dt_s.is_finite() && dt_s > 0.0) {
+            return true;
+        }
+        let step = self.config.timing.force_rate_n_per_s * dt_s;
+        let ramped = |i: usize, task: &FingerTask| match task.goal {
+            FingerGoal::Contact { force_setpoint_n } if self.last_force_n[i] > 0.0 => {
+                Some(force_setpoint_n)
+            }
+            _ => None,
+        };
+        let largest_change = fingers
+            .iter()
+            .enumerate()
+            .filter(|(_, task)| task.bears_load)
+            .filter_map(|(i, task)| Some((ramped(i, task)? - self.last_force_n[i]).abs()))
+            .fold(0.0, f64::max);
+        let share = if largest_change > step {
+            step / largest_change
+        } else {
+            1.0
+        };
+        let mut settled = true;
+        for (i, task) in fingers.iter_mut().enumerate() {
+            let Some(wanted) = ramped(i, task) else {
+                continue;
+            };
+            let last = self.last_force_n[i];
+            let next = if task.bears_load {
+                if share < 1.0 {
+                    last + share * (wanted - last)
+                } else {
+                    wanted
+                }
+            } else {
+                wanted.clamp(last - step, last + step)
+            };
+            settled &= !task.bears_load || next == wanted;
+            task.goal = FingerGoal::Contact {
+                force_setpoint_n: next,
+            };
+        }
+        settled
     }
 
     /// Hold: after `hold_s`, the plan's next step (once it has acknowledged every completed

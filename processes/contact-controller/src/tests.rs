@@ -944,6 +944,46 @@ fn a_held_fingers_set_point_follows_a_new_allocation_at_the_bounded_rate() {
     assert_eq!(force_of(run.steps(25).fingers[0].goal), 5.0);
 }
 
+/// The loaded fingers follow a new allocation together: every period each has gone the same
+/// share of its way (so the set-points between balance what both allocations balance), the
+/// largest change at the bounded rate, and all arrive in the same period.
+#[test]
+fn held_fingers_move_to_a_new_allocation_together() {
+    let mut plan = two_move_plan();
+    plan.moves.clear();
+    let mut run = Run::new(plan);
+    let mut config = seq_config();
+    config.timing.force_rate_n_per_s = 10.0;
+    run.s = Sequencer::new(config);
+    run.close_and_hold();
+    let before: Vec<f64> = run.step().fingers[..3]
+        .iter()
+        .map(|f| force_of(f.goal))
+        .collect();
+    let after = [5.0, 4.5, 3.5];
+    run.inputs.normal_forces_n = Some([after[0], after[1], after[2], 0.0]);
+    // The largest change, finger 0's, sets the pace.
+    let largest = (0..3)
+        .map(|i| (after[i] - before[i]).abs())
+        .fold(0.0, f64::max);
+    assert!(largest > 0.5, "{before:?}");
+    let periods = (largest / (10.0 * DT_S)).ceil() as usize;
+    for k in 1..=periods + 2 {
+        let now: Vec<f64> = run.step().fingers[..3]
+            .iter()
+            .map(|f| force_of(f.goal))
+            .collect();
+        let share = ((k as f64) * 10.0 * DT_S / largest).min(1.0);
+        for i in 0..3 {
+            let want = before[i] + share * (after[i] - before[i]);
+            assert!(
+                (now[i] - want).abs() < 1e-9,
+                "period {k}, finger {i}: {now:?}, share {share}"
+            );
+        }
+    }
+}
+
 #[test]
 fn a_plan_changed_under_a_step_is_followed_safely() {
     let mut run = Run::new(two_move_plan());

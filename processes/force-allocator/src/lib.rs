@@ -64,6 +64,9 @@ pub enum AllocError {
     /// The external wrench has a non-finite component.
     #[error("external wrench has a non-finite component")]
     InvalidWrench,
+    /// The least normal force is not a finite number >= 0.
+    #[error("least normal force must be finite and >= 0 N, got {0}")]
+    InvalidMinNormalForce(f64),
     /// Invalid solver options.
     #[error("invalid options: {0}")]
     InvalidOptions(String),
@@ -131,7 +134,8 @@ pub struct Solution {
     /// Numerical rank of `G`.
     pub grasp_map_rank: usize,
     /// Lagrange multipliers `λ` of eqs. 2.40-2.42 (thesis scaling), one per face, contact
-    /// major; empty unless optimal.
+    /// major, then one per contact's least normal force when one is required; empty unless
+    /// optimal.
     pub multipliers: Vec<f64>,
 }
 

@@ -1,5 +1,12 @@
 //! The linearised friction cones (eqs. 2.27-2.32) and the reduced problem of eqs. 2.34-2.37:
 //! `min |h|²` subject to `A h + b <= 0`, with `A = A^c N` and `b = A^c f^p`.
+//!
+//! Beyond the thesis, a least normal force `f_min` per contact
+//! ([`ReducedProblem::require_min_normal_force`]): `n` more rows `-N_(3i) h + f_min - f^p_(3i)
+//! <= 0`. A controller that cannot hold a contact below some force (its force mode ends below
+//! the switching threshold) then gets forces it can apply that still balance the wrench; raising
+//! one contact's force after the allocation breaks the balance, and the object moves until
+//! the contacts' tangential forces make up for it, past their cones if need be.
 
 use crate::grasp::{decompose, dot3, Contact, Decomposition, Factor, GraspMap};
 use crate::AllocError;
@@ -71,8 +78,10 @@ pub struct ReducedProblem {
     null_basis: Vec<f64>,
     /// `A`, row-major `nm × p`.
     a: Vec<f64>,
-    /// `b`, length `nm`.
+    /// `b`, length `nm` (plus `n` with a least normal force).
     b: Vec<f64>,
+    /// The least normal force per contact, N (0: none, the thesis's problem).
+    min_normal_n: f64,
 }
 
 impl ReducedProblem {
@@ -136,7 +145,47 @@ impl ReducedProblem {
             null_basis: decomposition.null_basis,
             a,
             b,
+            min_normal_n: 0.0,
         })
+    }
+
+    /// Requires every contact's normal force to be at least `min_normal_n` (0: no such rows,
+    /// the thesis's problem): `n` more constraints, after the `nm` cone rows.
+    pub fn require_min_normal_force(mut self, min_normal_n: f64) -> Result<Self, AllocError> {
+        if !(min_normal_n.is_finite() && min_normal_n >= 0.0) {
+            return Err(AllocError::InvalidMinNormalForce(min_normal_n));
+        }
+        let p = self.null_dim();
+        let dim = 3 * self.contacts;
+        let cone_rows = self.contacts * self.faces;
+        self.a.truncate(cone_rows * p);
+        self.b.truncate(cone_rows);
+        self.min_normal_n = min_normal_n;
+        if min_normal_n > 0.0 {
+            for i in 0..self.contacts {
+                for k in 0..p {
+                    self.a.push(-self.null_basis[k * dim + 3 * i]);
+                }
+                self.b.push(0.0);
+            }
+            self.set_min_normal_rows();
+        }
+        Ok(self)
+    }
+
+    /// `b` of the least-normal-force rows from `f^p`.
+    fn set_min_normal_rows(&mut self) {
+        let cone_rows = self.contacts * self.faces;
+        for i in 0..self.contacts {
+            if let Some(b) = self.b.get_mut(cone_rows + i) {
+                *b = self.min_normal_n - self.particular[3 * i];
+            }
+        }
+    }
+
+    /// The least normal force per contact (0: none).
+    pub fn min_normal_force_n(&self) -> f64 {
+        self.min_normal_n
     }
 
     /// Replaces the wrench: `f^p`, `b` and the range test anew from `factor` (that of
@@ -158,6 +207,7 @@ impl ReducedProblem {
             }
         }
         self.particular = decomposition_particular;
+        self.set_min_normal_rows();
     }
 
     /// Number of contacts `n`.
@@ -180,7 +230,7 @@ impl ReducedProblem {
         3 * self.contacts - self.rank
     }
 
-    /// Number of constraints `nm`.
+    /// Number of constraints: `nm`, plus `n` with a least normal force.
     pub fn constraint_count(&self) -> usize {
         self.b.len()
     }
@@ -207,13 +257,13 @@ impl ReducedProblem {
         &self.cone_rows
     }
 
-    /// Row `r` of `A = A^c N` (eq. 2.36), length `p`.
+    /// Row `r` of `A = A^c N` (eq. 2.36), then the least-normal-force rows `-N_(3i)`, length `p`.
     pub fn a_row(&self, r: usize) -> Option<&[f64]> {
         let p = self.null_dim();
         self.a.get(r * p..(r + 1) * p)
     }
 
-    /// `b = A^c f^p` (eq. 2.37).
+    /// `b = A^c f^p` (eq. 2.37), then the least-normal-force rows' `f_min - f^p_(3i)`.
     pub fn b(&self) -> &[f64] {
         &self.b
     }
@@ -309,11 +359,20 @@ impl PreparedGrasp {
         Ok(prepared)
     }
 
-    /// Whether this was prepared from exactly these contacts, `mu` and `faces`.
-    pub fn is_for(&self, contacts: &[Contact], mu: f64, faces: usize) -> bool {
+    /// Requires every contact's normal force to be at least `min_normal_n` in every problem
+    /// it gives ([`ReducedProblem::require_min_normal_force`]).
+    pub fn with_min_normal_force(mut self, min_normal_n: f64) -> Result<Self, AllocError> {
+        self.problem = self.problem.require_min_normal_force(min_normal_n)?;
+        Ok(self)
+    }
+
+    /// Whether this was prepared from exactly these contacts, `mu`, `faces` and least normal
+    /// force.
+    pub fn is_for(&self, contacts: &[Contact], mu: f64, faces: usize, min_normal_n: f64) -> bool {
         self.contacts.as_deref() == Some(contacts)
             && self.mu.to_bits() == mu.to_bits()
             && self.problem.faces == faces
+            && self.problem.min_normal_n.to_bits() == min_normal_n.to_bits()
     }
 
     /// The grasp map.

@@ -968,10 +968,10 @@ fn prepared_grasp_gives_the_problem_built_from_scratch() {
         let g = GraspMap::from_contacts(&contacts).unwrap();
         for faces in [4, 12] {
             let mut prepared = PreparedGrasp::from_contacts(&contacts, 0.3, faces).unwrap();
-            assert!(prepared.is_for(&contacts, 0.3, faces), "{name}");
-            assert!(!prepared.is_for(&contacts, 0.31, faces), "{name}");
-            assert!(!prepared.is_for(&contacts, 0.3, faces + 1), "{name}");
-            assert!(!prepared.is_for(&contacts[1..], 0.3, faces), "{name}");
+            assert!(prepared.is_for(&contacts, 0.3, faces, 0.0), "{name}");
+            assert!(!prepared.is_for(&contacts, 0.31, faces, 0.0), "{name}");
+            assert!(!prepared.is_for(&contacts, 0.3, faces + 1, 0.0), "{name}");
+            assert!(!prepared.is_for(&contacts[1..], 0.3, faces, 0.0), "{name}");
             for k in [0, 7, 31, 50, 99] {
                 let mut w = rotation_wrench(k);
                 w[2] = 0.1 * k as f64 - 2.0; // out of the plane: outside a rank-5 G's range
@@ -983,6 +983,85 @@ fn prepared_grasp_gives_the_problem_built_from_scratch() {
                 Some(AllocError::InvalidWrench)
             );
         }
+    }
+}
+
+/// A least normal force: every normal force at or above it, the wrench still balanced, the
+/// optimum unchanged where it already was above it, and the prepared grasp's problem that
+/// built from scratch.
+#[test]
+fn a_least_normal_force_is_met_and_the_forces_still_balance_the_wrench() {
+    let contacts = thesis_contacts();
+    let g = GraspMap::from_contacts(&contacts).unwrap();
+    let faces = 12;
+    for k in [0, 13, 40, 77] {
+        let w = rotation_wrench(k);
+        let free = Allocator::new(Method::ActiveSet)
+            .solve(&contacts, 0.3, faces, w)
+            .unwrap();
+        assert_eq!(free.status, Status::Optimal);
+        let least = free
+            .forces_n
+            .iter()
+            .map(|f| f[0])
+            .fold(f64::INFINITY, f64::min);
+        let most = free.forces_n.iter().map(|f| f[0]).fold(0.0, f64::max);
+        for (min_normal_n, binding) in [
+            (0.5 * least, false),
+            (0.5 * (least + most), true),
+            (2.0 * most, true),
+        ] {
+            let problem = ReducedProblem::new(&g, 0.3, faces, w)
+                .unwrap()
+                .require_min_normal_force(min_normal_n)
+                .unwrap();
+            assert_eq!(problem.constraint_count(), 3 * faces + 3);
+            for method in [Method::ActiveSet, Method::DualGradient] {
+                let got = Allocator::new(method).solve_reduced(&problem).unwrap();
+                assert_eq!(got.status, Status::Optimal, "{method:?} k {k}");
+                let tol = if method == Method::ActiveSet {
+                    1e-9
+                } else {
+                    1e-4
+                };
+                for f in &got.forces_n {
+                    assert!(
+                        f[0] >= min_normal_n - tol,
+                        "{method:?} k {k}: {f:?} < {min_normal_n}"
+                    );
+                    assert!(
+                        f[1].hypot(f[2]) <= 0.3 * f[0] + tol,
+                        "{method:?}: outside the cone"
+                    );
+                }
+                let balance = g.wrench_of(&got.forces_n).unwrap();
+                for (b, w) in balance.iter().zip(w) {
+                    assert!(
+                        (b + w).abs() <= tol,
+                        "{method:?} k {k}: G f = {balance:?}, w {w:?}"
+                    );
+                }
+                if binding {
+                    assert!(got.norm_n > free.norm_n + 1e-6, "{method:?} k {k}");
+                } else {
+                    assert!((got.norm_n - free.norm_n).abs() <= tol, "{method:?} k {k}");
+                }
+            }
+            let mut prepared = PreparedGrasp::from_contacts(&contacts, 0.3, faces)
+                .unwrap()
+                .with_min_normal_force(min_normal_n)
+                .unwrap();
+            assert!(prepared.is_for(&contacts, 0.3, faces, min_normal_n));
+            assert!(!prepared.is_for(&contacts, 0.3, faces, 0.0));
+            same_problem(prepared.problem(w).unwrap(), &problem);
+        }
+    }
+    for bad in [-0.1, f64::NAN, f64::INFINITY] {
+        let err = ReducedProblem::new(&g, 0.3, faces, rotation_wrench(0))
+            .unwrap()
+            .require_min_normal_force(bad)
+            .unwrap_err();
+        assert!(matches!(err, AllocError::InvalidMinNormalForce(_)), "{bad}");
     }
 }
 

@@ -66,6 +66,8 @@ pub const PROCESS_NAME: &str = "force-allocator";
 
 /// The highest control rate accepted, Hz.
 pub const MAX_RATE_HZ: f64 = 10_000.0;
+/// The largest `min_normal_force_n` accepted, N: far above what a finger of a hand applies.
+pub const MAX_MIN_NORMAL_FORCE_N: f64 = 1_000.0;
 
 /// How far from orthonormal (entrywise in `RᵀR - I`) the rotation of a plant state's
 /// `world_from_object` may be; a worse one is rejected and the previous pose kept.
@@ -87,6 +89,11 @@ pub struct AllocatorSettings {
     pub external_wrench: [f64; 6],
     /// The control rate: setpoints are published this often while there are contacts, Hz.
     pub rate_hz: f64,
+    /// The least normal force of every load-bearing contact, N (0: the thesis's problem).
+    /// Keep it at least the controller's `task.touch_force_n`, the least force it holds a
+    /// loaded finger at: a finger the controller raises above its allocation unbalances the
+    /// others, and the object moves until the contacts' tangential forces make up for it.
+    pub min_normal_force_n: f64,
 }
 
 impl Default for AllocatorSettings {
@@ -96,6 +103,7 @@ impl Default for AllocatorSettings {
             method: Method::ActiveSet,
             external_wrench: [0.0; 6],
             rate_hz: 1000.0,
+            min_normal_force_n: 0.5,
         }
     }
 }
@@ -114,6 +122,17 @@ impl AllocatorSettings {
             return err(
                 "external_wrench",
                 format!("{:?} must be finite", self.external_wrench),
+            );
+        }
+        if !(self.min_normal_force_n.is_finite()
+            && (0.0..=MAX_MIN_NORMAL_FORCE_N).contains(&self.min_normal_force_n))
+        {
+            return err(
+                "min_normal_force_n",
+                format!(
+                    "{} must be in [0, {MAX_MIN_NORMAL_FORCE_N}] N",
+                    self.min_normal_force_n
+                ),
             );
         }
         if !(self.rate_hz.is_finite() && self.rate_hz > 0.0 && self.rate_hz <= MAX_RATE_HZ) {
@@ -406,12 +425,14 @@ impl AllocatorNode {
         let contacts: Vec<Contact> = active.iter().map(|&i| grasp.contacts[i]).collect();
         let started = Instant::now();
         let faces = self.settings.faces;
+        let min_normal_n = self.settings.min_normal_force_n;
         let prepared = match self.prepared.take() {
-            Some(p) if p.is_for(&contacts, grasp.mu, faces) => Ok(p),
+            Some(p) if p.is_for(&contacts, grasp.mu, faces, min_normal_n) => Ok(p),
             _ => {
                 // A new grasp (contacts moved, another mu): the old active set is not its.
                 self.allocator.reset();
                 PreparedGrasp::from_contacts(&contacts, grasp.mu, faces)
+                    .and_then(|p| p.with_min_normal_force(min_normal_n))
             }
         };
         let result = prepared.and_then(|mut p| {
