@@ -152,6 +152,13 @@ impl ReducedProblem {
     /// Requires every contact's normal force to be at least `min_normal_n` (0: no such rows,
     /// the thesis's problem): `n` more constraints, after the `nm` cone rows.
     pub fn require_min_normal_force(mut self, min_normal_n: f64) -> Result<Self, AllocError> {
+        self.set_min_normal_force(min_normal_n)?;
+        Ok(self)
+    }
+
+    /// As [`Self::require_min_normal_force`], in place (a new value replaces the last; 0
+    /// removes the rows).
+    pub fn set_min_normal_force(&mut self, min_normal_n: f64) -> Result<(), AllocError> {
         if !(min_normal_n.is_finite() && min_normal_n >= 0.0) {
             return Err(AllocError::InvalidMinNormalForce(min_normal_n));
         }
@@ -170,7 +177,7 @@ impl ReducedProblem {
             }
             self.set_min_normal_rows();
         }
-        Ok(self)
+        Ok(())
     }
 
     /// `b` of the least-normal-force rows from `f^p`.
@@ -362,8 +369,13 @@ impl PreparedGrasp {
     /// Requires every contact's normal force to be at least `min_normal_n` in every problem
     /// it gives ([`ReducedProblem::require_min_normal_force`]).
     pub fn with_min_normal_force(mut self, min_normal_n: f64) -> Result<Self, AllocError> {
-        self.problem = self.problem.require_min_normal_force(min_normal_n)?;
+        self.set_min_normal_force(min_normal_n)?;
         Ok(self)
+    }
+
+    /// As [`Self::with_min_normal_force`], in place.
+    pub fn set_min_normal_force(&mut self, min_normal_n: f64) -> Result<(), AllocError> {
+        self.problem.set_min_normal_force(min_normal_n)
     }
 
     /// Whether this was prepared from exactly these contacts, `mu`, `faces` and least normal

@@ -174,9 +174,19 @@ enum Input {
 #[derive(Debug, Clone, PartialEq)]
 enum Outcome {
     Optimal,
+    /// Optimal for the thesis's problem: no forces balance the wrench with every contact at
+    /// `min_normal_force_n` or more (a grasp that is not force closure, such as fingers
+    /// under the object, cannot squeeze).
+    OptimalBelowLeastForce {
+        min_normal_n: f64,
+    },
     Infeasible,
-    RankDeficient { rank: usize },
-    IterationLimit { iterations: usize },
+    RankDeficient {
+        rank: usize,
+    },
+    IterationLimit {
+        iterations: usize,
+    },
     Failed(String),
 }
 
@@ -184,6 +194,10 @@ impl Outcome {
     fn text(&self, contacts: usize) -> String {
         match self {
             Outcome::Optimal => format!("optimal, {contacts} contacts"),
+            Outcome::OptimalBelowLeastForce { min_normal_n } => format!(
+                "optimal, {contacts} contacts, some below the least force {min_normal_n} N: no \
+                 forces of at least it balance the wrench on this grasp"
+            ),
             Outcome::Infeasible => {
                 format!("infeasible: {contacts} contacts cannot balance the wrench in the cones")
             }
@@ -435,8 +449,17 @@ impl AllocatorNode {
                     .and_then(|p| p.with_min_normal_force(min_normal_n))
             }
         };
+        let mut below_least_force = false;
         let result = prepared.and_then(|mut p| {
-            let solution = self.allocator.solve_prepared(&mut p, wrench);
+            let mut solution = self.allocator.solve_prepared(&mut p, wrench);
+            if min_normal_n > 0.0 && matches!(&solution, Ok(s) if s.status == Status::Infeasible) {
+                // The least force is a wish, not the grasp's: without it the thesis's
+                // problem, whose forces the controller raises where they are below it.
+                p.set_min_normal_force(0.0)?;
+                solution = self.allocator.solve_prepared(&mut p, wrench);
+                p.set_min_normal_force(min_normal_n)?;
+                below_least_force = true;
+            }
             self.prepared = Some(p);
             solution
         });
@@ -450,7 +473,11 @@ impl AllocatorNode {
                             message.forces_n[i] = *f;
                         }
                         message.norm_n = solution.norm_n;
-                        Outcome::Optimal
+                        if below_least_force {
+                            Outcome::OptimalBelowLeastForce { min_normal_n }
+                        } else {
+                            Outcome::Optimal
+                        }
                     }
                     Status::Infeasible => Outcome::Infeasible,
                     Status::RankDeficient => Outcome::RankDeficient {
@@ -464,7 +491,7 @@ impl AllocatorNode {
             Err(e) => Outcome::Failed(e.to_string()),
         };
         message.status = match outcome {
-            Outcome::Optimal => AllocationStatus::Optimal,
+            Outcome::Optimal | Outcome::OptimalBelowLeastForce { .. } => AllocationStatus::Optimal,
             Outcome::RankDeficient { .. } => AllocationStatus::RankDeficient,
             Outcome::Infeasible | Outcome::IterationLimit { .. } | Outcome::Failed(_) => {
                 AllocationStatus::Infeasible

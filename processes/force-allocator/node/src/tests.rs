@@ -129,6 +129,15 @@ fn close(a: &[f64], b: &[f64], tol: f64) -> bool {
     a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tol)
 }
 
+/// The node's defaults with the thesis's problem (no least normal force), whose answers the
+/// tests compare with the library's.
+fn thesis_settings() -> AllocatorSettings {
+    AllocatorSettings {
+        min_normal_force_n: 0.0,
+        ..AllocatorSettings::default()
+    }
+}
+
 #[test]
 fn defaults_validate_and_bad_keys_are_named() {
     let defaults = AllocatorSettings::default();
@@ -216,7 +225,7 @@ fn no_plan_gives_no_contacts() {
 
 #[test]
 fn three_contacts_balance_the_rotated_gravity() {
-    let settings = AllocatorSettings::default();
+    let settings = thesis_settings();
     let mg = World::default().object.mass_kg * 9.81;
     let mut node = AllocatorNode::new(settings, &World::default()).expect("node");
     let contacts = three_on_ellipse();
@@ -318,8 +327,7 @@ fn a_turning_object_is_followed_with_warm_starts() {
 /// cold solve's forces, to 1e-9, all the way round and through a change of contacts.
 #[test]
 fn warm_path_forces_are_the_cold_solves() {
-    let mut node =
-        AllocatorNode::new(AllocatorSettings::default(), &World::default()).expect("node");
+    let mut node = AllocatorNode::new(thesis_settings(), &World::default()).expect("node");
     let mut contacts = three_on_ellipse();
     node.on_plan(&plan(1, &contacts, 0.5));
     for k in 0..200 {
@@ -437,10 +445,69 @@ fn two_contact_plan_is_solved() {
     assert!(text.contains("rank deficient"), "{text}");
 }
 
+/// The default least normal force: met on a force-closure grasp as gravity turns, every
+/// loaded contact at it or more and the wrench balanced; where no forces of at least it
+/// balance the wrench (fingers under the object cannot squeeze), the thesis's forces,
+/// reported.
 #[test]
-fn infeasible_case_is_reported() {
+fn the_least_normal_force_is_met_where_the_grasp_can_squeeze() {
     let mut node =
         AllocatorNode::new(AllocatorSettings::default(), &World::default()).expect("node");
+    let least = node.settings().min_normal_force_n;
+    assert_eq!(least, 0.5);
+    let contacts = three_on_ellipse();
+    assert!(node.on_plan(&plan(1, &contacts, 0.5)));
+    let mut raised = 0;
+    for k in 0..100 {
+        let theta = 2.0 * PI * f64::from(k) / 100.0;
+        assert!(node.on_state(&state(k as u64 + 1, theta, 0.0)));
+        let out = node.setpoint();
+        assert_eq!(status(&out), AllocationStatus::Optimal, "k = {k}");
+        assert!(residual(&contacts, &out) < 1e-9, "k = {k}");
+        assert!(
+            out.forces_n[..3].iter().all(|f| f[0] >= least - 1e-9),
+            "k = {k}: {:?}",
+            out.forces_n
+        );
+        let thesis = Allocator::new(Method::ActiveSet)
+            .solve(&library_contacts(&contacts), 0.5, 8, node.wrench_ext())
+            .expect("solve");
+        raised += usize::from(thesis.forces_n.iter().any(|f| f[0] < least));
+    }
+    assert!(
+        raised > 10,
+        "the least force changed {raised} of 100 allocations"
+    );
+    assert_eq!(node.health().0, ProcessState::Running);
+
+    let mut cradled =
+        AllocatorNode::new(AllocatorSettings::default(), &World::default()).expect("node");
+    let under: Vec<PlanContact> = [-0.02, 0.0, 0.02]
+        .into_iter()
+        .map(|x| PlanContact {
+            boundary_index: 0,
+            finger: 0,
+            position_m: [x, -0.03, 0.0],
+            normal: [0.0, 1.0, 0.0],
+        })
+        .collect();
+    assert!(cradled.on_plan(&plan(1, &under, 0.3)));
+    assert!(cradled.on_state(&state(1, 0.0, 0.0)));
+    let out = cradled.setpoint();
+    assert_eq!(status(&out), AllocationStatus::Optimal);
+    assert!(residual(&under, &out) < 1e-9);
+    let thesis = Allocator::new(Method::ActiveSet)
+        .solve(&library_contacts(&under), 0.3, 8, cradled.wrench_ext())
+        .expect("solve");
+    assert!((thesis.norm_n - out.norm_n).abs() <= 1e-9 * thesis.norm_n);
+    let (health, text) = cradled.health();
+    assert_eq!(health, ProcessState::Degraded, "{text}");
+    assert!(text.contains("below the least force 0.5 N"), "{text}");
+}
+
+#[test]
+fn infeasible_case_is_reported() {
+    let mut node = AllocatorNode::new(thesis_settings(), &World::default()).expect("node");
     // Three fingers under a flat bottom, pushing up; the object upside down (gravity along +y
     // in its frame): the fingers would have to pull.
     let contacts: Vec<PlanContact> = [-0.02, 0.0, 0.02]
@@ -575,8 +642,7 @@ fn cradle() -> Vec<PlanContact> {
 
 #[test]
 fn an_unloaded_finger_gets_no_force_and_the_others_balance_the_wrench() {
-    let mut node =
-        AllocatorNode::new(AllocatorSettings::default(), &World::default()).expect("node");
+    let mut node = AllocatorNode::new(thesis_settings(), &World::default()).expect("node");
     let contacts = cradle();
     assert!(node.on_plan(&plan(1, &contacts, 0.5)));
     assert!(node.on_state(&state(3, PI / 3.0, 0.0)));
