@@ -475,15 +475,27 @@ pub struct FinishedRun {
     pub rrd: PathBuf,
 }
 
-/// Runs `dexpipe run config` as a user does, to its end (at most `timeout`), under a prefix of
-/// its own, in `scratch` (its working directory), logging and recording there; checks it left
-/// nothing in shared memory.
-pub fn run_config(config: &Path, scratch: &Scratch, name: &str, timeout: Duration) -> FinishedRun {
+/// A `dexpipe run` started by [`start_config`], still running.
+pub struct StartedRun {
+    /// The supervisor, its console lines read as they come.
+    pub sup: Supervisor,
+    /// Its iceoryx2 prefix.
+    pub prefix: String,
+    /// Its log directory (`<process>.log` each).
+    pub logs: PathBuf,
+    /// Its recording.
+    pub rrd: PathBuf,
+    config: PathBuf,
+}
+
+/// Starts `dexpipe run config` as a user does, under a prefix of its own, in `scratch` (its
+/// working directory), logging and recording there.
+pub fn start_config(config: &Path, scratch: &Scratch, name: &str) -> StartedRun {
     let prefix = unique_prefix(name);
     let logs = scratch.path.join("logs");
     let rrd = scratch.path.join(format!("{name}.rrd"));
     let config = std::path::absolute(config).expect("the config's absolute path");
-    let mut sup = Supervisor::start_in(
+    let sup = Supervisor::start_in(
         &scratch.path,
         &[
             "run",
@@ -496,20 +508,41 @@ pub fn run_config(config: &Path, scratch: &Scratch, name: &str, timeout: Duratio
             rrd.to_str().expect("path"),
         ],
     );
-    let code = sup.wait_exit(timeout);
-    let output = sup.output();
-    assert!(
-        leftovers(&prefix).is_empty(),
-        "{}: left {:?}",
-        config.display(),
-        leftovers(&prefix)
-    );
-    FinishedRun {
-        code,
-        output,
+    StartedRun {
+        sup,
+        prefix,
         logs,
         rrd,
+        config,
     }
+}
+
+impl StartedRun {
+    /// Waits for the run's end (at most `timeout`) and checks it left nothing in shared
+    /// memory.
+    pub fn finish(mut self, timeout: Duration) -> FinishedRun {
+        let code = self.sup.wait_exit(timeout);
+        let output = self.sup.output();
+        assert!(
+            leftovers(&self.prefix).is_empty(),
+            "{}: left {:?}",
+            self.config.display(),
+            leftovers(&self.prefix)
+        );
+        FinishedRun {
+            code,
+            output,
+            logs: self.logs,
+            rrd: self.rrd,
+        }
+    }
+}
+
+/// Runs `dexpipe run config` as a user does, to its end (at most `timeout`), under a prefix of
+/// its own, in `scratch` (its working directory), logging and recording there; checks it left
+/// nothing in shared memory.
+pub fn run_config(config: &Path, scratch: &Scratch, name: &str, timeout: Duration) -> FinishedRun {
+    start_config(config, scratch, name).finish(timeout)
 }
 
 /// Sends `signal` to `pid`.

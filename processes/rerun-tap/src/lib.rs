@@ -132,6 +132,27 @@ pub enum Sink {
     FileAndViewer(RecordTo, String),
 }
 
+impl std::fmt::Display for Sink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let file = |f: &mut std::fmt::Formatter<'_>, to: &RecordTo| {
+            let how = if to.append {
+                "continuing"
+            } else {
+                "recording to"
+            };
+            write!(f, "{how} {}", to.path.display())
+        };
+        match self {
+            Sink::File(to) => file(f, to),
+            Sink::Viewer(url) => write!(f, "streaming to the viewer at {url}"),
+            Sink::FileAndViewer(to, url) => {
+                file(f, to)?;
+                write!(f, " and streaming to the viewer at {url}")
+            }
+        }
+    }
+}
+
 /// The recording file, and whether it is started or continued.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct RecordTo {
@@ -954,7 +975,7 @@ pub fn run(settings: TapSettings, sink: &Sink, transport: &Transport) -> Result<
     let discover = waiter.every(DISCOVERY_PERIOD)?;
     // A cycle is one drain of every subscriber; a late one only batches more.
     let cycles = transport.cycle_timer(None);
-    let recording = || (ProcessState::Running, format!("recording to {sink:?}"));
+    let recording = || (ProcessState::Running, sink.to_string());
     let mut heartbeat = heartbeat.start(&waiter, recording())?;
     let mut woken = Woken::default();
     while waiter.wait(DISCOVERY_PERIOD, &mut woken)?.is_ok() {

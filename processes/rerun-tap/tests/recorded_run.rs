@@ -10,7 +10,7 @@
 use std::path::Path;
 use std::time::Duration;
 
-use dexpipe_tests::{leftovers, ready_pid, send_signal, wait_until, Scratch, Supervisor};
+use dexpipe_tests::{ready_pid, send_signal, wait_until, Scratch};
 
 use dexpipe_runtime::{admin, Transport};
 use ipc_types::*;
@@ -174,41 +174,25 @@ fn a_killed_recorder_is_restarted_and_continues_the_run_s_recording() {
         .replace("heartbeat_timeout_s = 1.5", "heartbeat_timeout_s = 10.0");
     assert!(config.contains("file_batch_s = 0.5") && config.contains("= 10.0"));
     let config = scratch.write("pipeline.toml", &config);
-    let prefix = dexpipe_tests::unique_prefix("recorder_killed");
-    let rrd = scratch.path.join("run.rrd");
-    let logs = scratch.path.join("logs");
-    let mut sup = Supervisor::start_in(
-        &scratch.path,
-        &[
-            "run",
-            config.to_str().expect("path"),
-            "--prefix",
-            &prefix,
-            "--log-dir",
-            logs.to_str().expect("path"),
-            "--record",
-            rrd.to_str().expect("path"),
-        ],
-    );
+    let mut run = dexpipe_tests::start_config(&config, &scratch, "recorder_killed");
     let timeout = Duration::from_secs(60);
-    let ready = sup.wait_for_line(timeout, |l| l.contains("rerun-tap is ready (pid "));
+    let ready = run
+        .sup
+        .wait_for_line(timeout, |l| l.contains("rerun-tap is ready (pid "));
     let pid = ready_pid(&ready).expect("the tap's pid");
-    let size = || std::fs::metadata(&rrd).map_or(0, |m| m.len());
-    wait_until(timeout, "the recording to pass 2 MB", || size() > 2_000_000);
-    let killed_at = size();
+    let size = |rrd: &Path| std::fs::metadata(rrd).map_or(0, |m| m.len());
+    wait_until(timeout, "the recording to pass 2 MB", || {
+        size(&run.rrd) > 2_000_000
+    });
+    let killed_at = size(&run.rrd);
     send_signal(pid, libc::SIGKILL);
-    sup.wait_for_line(timeout, |l| {
+    run.sup.wait_for_line(timeout, |l| {
         l.contains(&format!("rerun-tap (pid {pid}) ended")) && l.contains("restarting")
     });
-    assert_eq!(
-        sup.wait_exit(Duration::from_secs(120)),
-        0,
-        "{}",
-        sup.output()
-    );
-    assert!(leftovers(&prefix).is_empty(), "{:?}", leftovers(&prefix));
-    let output = sup.output();
-    let log = std::fs::read_to_string(logs.join("rerun-tap.log")).unwrap_or_default();
+    let run = run.finish(Duration::from_secs(120));
+    assert_eq!(run.code, 0, "{}", run.output);
+    let (rrd, output) = (&run.rrd, &run.output);
+    let log = std::fs::read_to_string(run.logs.join("rerun-tap.log")).unwrap_or_default();
     assert!(
         log.contains("continuing the recording after its first"),
         "the restarted tap's log:\n{log}"
@@ -216,8 +200,11 @@ fn a_killed_recorder_is_restarted_and_continues_the_run_s_recording() {
 
     // Whole, from the run's start (the plant's first states), and one recording: its summary
     // has the run's every phase in order and the tap's restart, as the supervisor saw them.
-    let recording = Recording::read(&rrd).expect("the continued recording reads back");
-    assert!(size() > killed_at, "nothing was written after the restart");
+    let recording = Recording::read(rrd).expect("the continued recording reads back");
+    assert!(
+        size(rrd) > killed_at,
+        "nothing was written after the restart"
+    );
     let first_state = recording
         .stream(PlantState::SERVICE.name)
         .iter()
@@ -233,7 +220,7 @@ fn a_killed_recorder_is_restarted_and_continues_the_run_s_recording() {
         first_state < 100,
         "the recording begins at plant state {first_state}"
     );
-    summary_agrees_with_the_supervisor(&rrd, &output);
+    summary_agrees_with_the_supervisor(rrd, output);
     let restarts = output
         .lines()
         .map(|l| l.split_whitespace().collect::<Vec<_>>())
@@ -243,7 +230,7 @@ fn a_killed_recorder_is_restarted_and_continues_the_run_s_recording() {
     if let Some(rerun) = dexpipe_tests::rerun_cli() {
         let out = std::process::Command::new(rerun)
             .args(["rrd", "verify", "--check-footers", "false"])
-            .arg(&rrd)
+            .arg(rrd)
             .output()
             .expect("rerun rrd verify");
         assert!(

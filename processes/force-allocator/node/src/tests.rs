@@ -445,6 +445,19 @@ fn two_contact_plan_is_solved() {
     assert!(text.contains("rank deficient"), "{text}");
 }
 
+/// Three fingers under a flat bottom, pushing up: no squeeze is possible.
+fn under_a_flat_bottom() -> Vec<PlanContact> {
+    [-0.02, 0.0, 0.02]
+        .into_iter()
+        .map(|x| PlanContact {
+            boundary_index: 0,
+            finger: 0,
+            position_m: [x, -0.03, 0.0],
+            normal: [0.0, 1.0, 0.0],
+        })
+        .collect()
+}
+
 /// The default least normal force: met on a force-closure grasp as gravity turns, every
 /// loaded contact at it or more and the wrench balanced; where no forces of at least it
 /// balance the wrench (fingers under the object cannot squeeze), the thesis's forces,
@@ -482,15 +495,7 @@ fn the_least_normal_force_is_met_where_the_grasp_can_squeeze() {
 
     let mut cradled =
         AllocatorNode::new(AllocatorSettings::default(), &World::default()).expect("node");
-    let under: Vec<PlanContact> = [-0.02, 0.0, 0.02]
-        .into_iter()
-        .map(|x| PlanContact {
-            boundary_index: 0,
-            finger: 0,
-            position_m: [x, -0.03, 0.0],
-            normal: [0.0, 1.0, 0.0],
-        })
-        .collect();
+    let under = under_a_flat_bottom();
     assert!(cradled.on_plan(&plan(1, &under, 0.3)));
     assert!(cradled.on_state(&state(1, 0.0, 0.0)));
     let out = cradled.setpoint();
@@ -508,17 +513,8 @@ fn the_least_normal_force_is_met_where_the_grasp_can_squeeze() {
 #[test]
 fn infeasible_case_is_reported() {
     let mut node = AllocatorNode::new(thesis_settings(), &World::default()).expect("node");
-    // Three fingers under a flat bottom, pushing up; the object upside down (gravity along +y
-    // in its frame): the fingers would have to pull.
-    let contacts: Vec<PlanContact> = [-0.02, 0.0, 0.02]
-        .into_iter()
-        .map(|x| PlanContact {
-            boundary_index: 0,
-            finger: 0,
-            position_m: [x, -0.03, 0.0],
-            normal: [0.0, 1.0, 0.0],
-        })
-        .collect();
+    // The object upside down (gravity along +y in its frame): the fingers would have to pull.
+    let contacts = under_a_flat_bottom();
     assert!(node.on_plan(&plan(1, &contacts, 0.3)));
     assert!(node.on_state(&state(1, 0.0, 0.0)));
     let upright = node.setpoint();
