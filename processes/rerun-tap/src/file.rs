@@ -161,7 +161,7 @@ fn whole_frames_len(file: &mut File) -> std::io::Result<Option<u64>> {
     file.seek(SeekFrom::Start(0))?;
     let mut reader = BufReader::new(&mut *file);
     let mut read_exact_at = |pos: u64, buf: &mut [u8]| -> std::io::Result<bool> {
-        if pos + buf.len() as u64 > file_len {
+        if pos.saturating_add(buf.len() as u64) > file_len {
             return Ok(false);
         }
         reader.seek(SeekFrom::Start(pos))?;
@@ -197,11 +197,14 @@ fn whole_frames_len(file: &mut File) -> std::io::Result<Option<u64>> {
         let Ok(message) = MessageHeader::from_rrd_bytes(&bytes) else {
             return Ok(Some(pos));
         };
-        let mut end = pos + bytes.len() as u64 + message.len;
+        // A corrupt length may be anything: saturating, it only ends the scan.
+        let mut end = pos
+            .saturating_add(bytes.len() as u64)
+            .saturating_add(message.len);
         // An end-of-stream message with a payload (the footer) is followed by the stream
         // footer that points at it.
         if message.kind == MessageKind::End && message.len > 0 {
-            end += StreamFooter::ENCODED_SIZE_BYTES as u64;
+            end = end.saturating_add(StreamFooter::ENCODED_SIZE_BYTES as u64);
         }
         if end > file_len {
             return Ok(Some(pos));
@@ -397,6 +400,17 @@ mod tests {
         let got = recorded(&cut);
         assert_eq!(got.len(), twice + 5);
         assert_eq!(got[twice..], [200, 201, 202, 203, 204]);
+
+        // A corrupt length (here the largest) ends the scan at the header before it.
+        let mut corrupt = bytes[..StreamHeader::ENCODED_SIZE_BYTES].to_vec();
+        corrupt.extend_from_slice(&2u64.to_le_bytes());
+        corrupt.extend_from_slice(&u64::MAX.to_le_bytes());
+        corrupt.extend_from_slice(&[0u8; 64]);
+        std::fs::write(&cut, &corrupt).unwrap();
+        assert_eq!(
+            whole_frames_len(&mut File::open(&cut).unwrap()).unwrap(),
+            Some(StreamHeader::ENCODED_SIZE_BYTES as u64)
+        );
 
         // Nothing to continue: started; not a recording: refused, untouched.
         let missing = dir.join("missing.rrd");

@@ -162,8 +162,16 @@ impl Run {
             std::thread::sleep(Duration::from_millis(20));
         };
         let left = admin::resource_files(&self.prefix);
-        // The logs and the recording are kept only when the run could not be stopped.
-        let _ = std::fs::remove_dir_all(&self.scratch);
+        // The console log, the logs and the recording are kept when the run failed or could
+        // not be stopped, to see why.
+        if code == 0 {
+            let _ = std::fs::remove_dir_all(&self.scratch);
+        } else {
+            eprintln!(
+                "dexpipe exited {code}: its console log, logs and recording are kept in {}",
+                self.scratch.display()
+            );
+        }
         Ok((code, left))
     }
 
