@@ -75,8 +75,9 @@ pub struct PlantSample {
     pub fingers: [FingerMeasurement; MAX_FINGERS],
     /// The approach, the pre-shapes reached and the contacts (the sequencer's evidence).
     pub progress: PlantProgress,
-    /// The plant reports a fault (e.g. a bridge whose device stopped answering): the hand
-    /// goes to its safe state at once, and resumes when a sample without it arrives.
+    /// The plant reports a fault (e.g. a bridge whose device stopped answering): the sample
+    /// counts as no fresh input, so the hand goes to its safe state once the fault has lasted
+    /// `stale_limit_periods`, and resumes with the first sample without it.
     pub fault: bool,
 }
 
@@ -216,11 +217,14 @@ impl HandController {
             ok
         });
         let was_stale = self.watchdog.health() == InputHealth::Stale;
-        let health = if valid.is_some_and(|p| p.fault) {
-            self.watchdog.fault()
-        } else {
-            self.watchdog.tick(valid.is_some())
-        };
+        // A sample whose plant reports a fault (a bridge that lost its device, a command it
+        // rejected) is no fresh input: the safe state after `stale_limit_periods` of them or
+        // of silence in a row. One faulted sample (a command another publisher sent in the
+        // last period that the plant rejected) is ridden out on the last good one, as one
+        // late sample is; a lasting fault is not.
+        let fresh = valid.filter(|p| !p.fault);
+        let health = self.watchdog.tick(fresh.is_some());
+        let valid = fresh;
         if let Some(p) = valid {
             self.last = Some(*p);
         }

@@ -1099,15 +1099,32 @@ fn hand_goes_safe_on_stale_input_and_resumes() {
     let back = hand.step(Some(&sample), &inputs, 1e-3);
     assert_eq!(back.status, CommandStatus::Ok);
     assert_eq!(back.fingers[0].mode, CommandMode::Position);
-    // A plant that reports a fault (a bridge that lost its device): safe at once, and back
-    // with the first sample without it.
+    // A plant that reports a fault (a bridge that lost its device, a command it rejected):
+    // no fresh input. One faulted sample is ridden out on the last good one; the limit's
+    // worth in a row (3 here) is the safe state; back with the first sample without it.
     let faulted = PlantSample {
         fault: true,
         ..sample
     };
     assert_eq!(
         hand.step(Some(&faulted), &inputs, 1e-3).status,
-        CommandStatus::Safe
+        CommandStatus::Ok
+    );
+    assert_eq!(
+        hand.step(Some(&sample), &inputs, 1e-3).status,
+        CommandStatus::Ok
+    );
+    let statuses: Vec<CommandStatus> = (0..4)
+        .map(|_| hand.step(Some(&faulted), &inputs, 1e-3).status)
+        .collect();
+    assert_eq!(
+        statuses,
+        [
+            CommandStatus::Ok,
+            CommandStatus::Ok,
+            CommandStatus::Safe,
+            CommandStatus::Safe
+        ]
     );
     assert_eq!(
         hand.step(Some(&sample), &inputs, 1e-3).status,

@@ -41,16 +41,6 @@ impl StaleInputWatchdog {
         self.health()
     }
 
-    /// One control period whose input says the plant itself is faulted (a bridge that lost
-    /// its device): stale at once, as if the limit had passed.
-    pub fn fault(&mut self) -> InputHealth {
-        if self.missed < self.limit {
-            self.missed = self.limit;
-            self.faults += 1;
-        }
-        self.health()
-    }
-
     /// The health now.
     pub fn health(&self) -> InputHealth {
         if self.missed >= self.limit {

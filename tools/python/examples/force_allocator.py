@@ -7,14 +7,17 @@ load), and publishes `force/setpoint` at `rate_hz`: the smallest contact forces 
 the object's weight plus `external_wrench` inside the linearised friction cones (the
 problem of the Rust allocator, thesis ch. 2):
 
-    min |f|^2  s.t.  G f = -w_ext,  A_c f <= 0 (each contact's `faces`-sided pyramid)
+    min |f|^2  s.t.  G f = -w_ext,  A_c f <= 0 (each contact's `faces`-sided pyramid),
+                     f_n,i >= min_normal_force_n (each contact's normal force)
 
 solved in the null space of the grasp map: `f = f_p + N h` with `f_p = -G^+ w_ext`, so
 `min |h|^2 s.t. A_c N h + A_c f_p <= 0`. With scipy installed (`solver = "scipy"`, or
 `"auto"`) the reduced problem goes to SLSQP; without, to an accelerated dual projected
 gradient in numpy (`"numpy"`; at most 20 000 iterations, past which it publishes infeasible,
 as the Rust node does the dual gradient's iteration limit). Either way the answer is checked
-against the cones before it is published as optimal.
+against the cones before it is published as optimal. As in the Rust node, where no forces of at
+least `min_normal_force_n` balance the wrench (a grasp that cannot squeeze), the problem without
+that bound is solved instead.
 
 In a pipeline file (the supervisor starts it like any process: `--settings`, `--check`, the
 heartbeat on `health/force-allocator`):
@@ -45,7 +48,8 @@ try:
 except ImportError:  # scipy is optional
     scipy = None
 
-DEFAULTS = {"faces": 8, "external_wrench": [0.0] * 6, "rate_hz": 200.0, "solver": "auto"}
+DEFAULTS = {"faces": 8, "external_wrench": [0.0] * 6, "rate_hz": 200.0, "solver": "auto",
+            "min_normal_force_n": 0.5}
 # Constraint slack accepted in the answer, N (the solvers' tolerance).
 CONE_TOLERANCE_N = 1e-6
 # Most iterations of the numpy solver per solve.
@@ -64,6 +68,9 @@ def validate(settings, world, _hand):
         raise InvalidSetting("external_wrench", f"{wrench} must be 6 finite numbers")
     if not (math.isfinite(s["rate_hz"]) and 0.0 < s["rate_hz"] <= 2000.0):
         raise InvalidSetting("rate_hz", f"{s['rate_hz']} must be in (0, 2000]")
+    least = s["min_normal_force_n"]
+    if not (isinstance(least, (int, float)) and math.isfinite(least) and 0.0 <= least <= 1000.0):
+        raise InvalidSetting("min_normal_force_n", f"{least} must be in [0, 1000] N")
     if s["solver"] not in ("auto", "scipy", "numpy"):
         raise InvalidSetting("solver", f"{s['solver']!r}: expected auto, scipy or numpy")
     if s["solver"] == "scipy" and scipy is None:
@@ -110,7 +117,7 @@ class Allocator:
     """The allocation for one set of contacts (grasp map, null space and cone rows computed
     once), warm-started from its previous answer as the wrench changes."""
 
-    def __init__(self, positions, normals, mu, faces, solver):
+    def __init__(self, positions, normals, mu, faces, solver, min_normal_n=0.0):
         self.solver = solver
         self.g = grasp_map(positions, normals)
         self.g_pinv = np.linalg.pinv(self.g, rcond=1e-9)
@@ -119,6 +126,12 @@ class Allocator:
         rank = int(np.sum(sigma > 1e-9 * sigma[0]))
         self.null = vt[rank:].T
         self.cone = np.kron(np.eye(len(positions)), friction_cone_rows(mu, faces))
+        # The least normal force: -f_n,i + min <= 0, after the cone rows.
+        self.offset = np.zeros(self.cone.shape[0])
+        if min_normal_n > 0.0:
+            least = -np.kron(np.eye(len(positions)), np.array([[1.0, 0.0, 0.0]]))
+            self.cone = np.vstack([self.cone, least])
+            self.offset = np.concatenate([self.offset, np.full(len(positions), min_normal_n)])
         self.a = self.cone @ self.null
         self.step = 2.0 / max(np.linalg.norm(self.a @ self.a.T, 2), 1e-12)
         self.h = np.zeros(self.null.shape[1])
@@ -167,20 +180,21 @@ class Allocator:
             return m.AllocationStatus.RANK_DEFICIENT, None, 0
         iterations = 0
         if self.null.shape[1] > 0:
-            h, iterations = self._reduced(self.cone @ f_p)
+            h, iterations = self._reduced(self.cone @ f_p + self.offset)
             if h is None:
                 # Published as infeasible, as the Rust node does an iteration limit.
                 return m.AllocationStatus.INFEASIBLE, None, iterations
             self.h = h
         forces = f_p + self.null @ self.h
-        if np.max(self.cone @ forces) > CONE_TOLERANCE_N:
+        if np.max(self.cone @ forces + self.offset) > CONE_TOLERANCE_N:
             return m.AllocationStatus.INFEASIBLE, None, iterations
         return m.AllocationStatus.OPTIMAL, forces.reshape(-1, 3), iterations
 
 
-def allocate(positions, normals, mu, faces, wrench, solver):
+def allocate(positions, normals, mu, faces, wrench, solver, min_normal_n=0.0):
     """One allocation from scratch: (status, forces or None, iterations)."""
-    return Allocator(positions, normals, mu, faces, solver).solve(np.asarray(wrench, float))
+    return Allocator(positions, normals, mu, faces, solver, min_normal_n).solve(
+        np.asarray(wrench, float))
 
 
 def run(transport, s, _world, _hand):
@@ -199,7 +213,7 @@ def run(transport, s, _world, _hand):
     state_stamp = None
     bears_load = [True] * m.MAX_CONTACTS
     outcome = "waiting for a grasp plan"
-    allocator, solved_for = None, None
+    allocator, without_least, solved_for = None, None, None
     heartbeat.beat(m.ProcessState.STARTING, f"python allocator ({solver})")
     print(f"python force allocator ({solver} solver) at {s['rate_hz']} Hz", file=sys.stderr,
           flush=True)
@@ -238,11 +252,15 @@ def run(transport, s, _world, _hand):
         if active and plan.mu > 0:
             key = (bytes(plan.contacts), plan.mu, tuple(active))
             if key != solved_for:
-                allocator = Allocator([plan.contacts[i].position_m for i in active],
-                                      [plan.contacts[i].normal for i in active], plan.mu,
-                                      s["faces"], solver)
+                contacts = ([plan.contacts[i].position_m for i in active],
+                            [plan.contacts[i].normal for i in active], plan.mu, s["faces"],
+                            solver)
+                allocator = Allocator(*contacts, s["min_normal_force_n"])
+                without_least = Allocator(*contacts)
                 solved_for = key
             status, forces, iterations = allocator.solve(wrench)
+            if status == m.AllocationStatus.INFEASIBLE and s["min_normal_force_n"] > 0.0:
+                status, forces, iterations = without_least.solve(wrench)
         solve_ns = time.perf_counter_ns() - started
         new_outcome = f"{status.name.lower().replace('_', ' ')}, {len(active)} contacts " \
             f"({solver})"
