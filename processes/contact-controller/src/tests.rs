@@ -926,8 +926,8 @@ fn a_jump_the_other_fingers_cannot_hold_alone_is_not_made() {
     assert_eq!(out.fingers[0].axis.motion, FingerMotion::Place);
 }
 
-#[test]
-fn a_held_fingers_set_point_follows_a_new_allocation_at_the_bounded_rate() {
+/// A run without regrasp moves, held, whose set-points move at 10 N/s.
+fn held_at_10_n_per_s() -> Run {
     let mut plan = two_move_plan();
     plan.moves.clear();
     let mut run = Run::new(plan);
@@ -935,6 +935,12 @@ fn a_held_fingers_set_point_follows_a_new_allocation_at_the_bounded_rate() {
     config.timing.force_rate_n_per_s = 10.0;
     run.s = Sequencer::new(config);
     run.close_and_hold();
+    run
+}
+
+#[test]
+fn a_held_fingers_set_point_follows_a_new_allocation_at_the_bounded_rate() {
+    let mut run = held_at_10_n_per_s();
     let f0 = force_of(run.step().fingers[0].goal);
     assert_eq!(f0, 3.0, "the allocation");
     // The allocation jumps by 2 N: at 10 N/s the set-point moves 10 DT_S per period.
@@ -949,13 +955,7 @@ fn a_held_fingers_set_point_follows_a_new_allocation_at_the_bounded_rate() {
 /// largest change at the bounded rate, and all arrive in the same period.
 #[test]
 fn held_fingers_move_to_a_new_allocation_together() {
-    let mut plan = two_move_plan();
-    plan.moves.clear();
-    let mut run = Run::new(plan);
-    let mut config = seq_config();
-    config.timing.force_rate_n_per_s = 10.0;
-    run.s = Sequencer::new(config);
-    run.close_and_hold();
+    let mut run = held_at_10_n_per_s();
     let before: Vec<f64> = run.step().fingers[..3]
         .iter()
         .map(|f| force_of(f.goal))
