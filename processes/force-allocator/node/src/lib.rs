@@ -31,6 +31,13 @@
 //! slot's index is its finger). No contact bearing load is published as `NoContacts` with
 //! zero forces.
 //!
+//! # The least force
+//!
+//! Every contact bearing load gets at least `min_normal_force_n` (the controller holds a
+//! loaded finger at its touch force or more, and a finger raised above its allocation would
+//! unbalance the others). Where no forces of at least it balance the wrench (a grasp that
+//! cannot squeeze), the thesis's problem is solved instead and the heartbeat says so.
+//!
 //! # When it publishes
 //!
 //! With contacts: every control period (`rate_hz`, the loop's own interval) and at once when
