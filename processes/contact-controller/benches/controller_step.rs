@@ -56,9 +56,7 @@ fn main() {
             force_n: if i % 2 == 0 { 0.0 } else { 5.0 } + rng.next(),
         })
         .collect();
-    let goal = FingerGoal::Contact {
-        force_setpoint_n: 5.0,
-    };
+    let goal = FingerGoal::contact(5.0);
     println!("| operation | median ns/op | p99 ns/op | mean ns/op |");
     println!("|---|---:|---:|---:|");
     for (name, switching) in [

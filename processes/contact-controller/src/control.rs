@@ -69,6 +69,23 @@ pub enum Switching {
     Position,
 }
 
+/// When position control (q = 0) detects the contact and hands over to force control.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ContactDetection {
+    /// At gamma2 (sec. 4.4.3): the finger closes on an object that stays put (on its
+    /// support, or fixed), so the contact force under position control passes gamma2.
+    #[default]
+    Impact,
+    /// At the middle of the hysteresis band, (gamma1 + gamma2) / 2: the finger closes on an
+    /// object the other fingers hold. Their force control lets it give way, so the finger's
+    /// position controller pushes it along until its own spring (k_p toward x1^d) balances
+    /// the others, and the contact can settle inside the band without ever reaching gamma2
+    /// (1.78 N against gamma2 = 1.98 N for a jump on the default pipeline's ellipse). The
+    /// middle of the band is still far above gamma1 against the force noise, so the force
+    /// controller does not hand back at once.
+    Yielding,
+}
+
 /// What the task asks of one finger now.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum FingerGoal {
@@ -77,6 +94,8 @@ pub enum FingerGoal {
     Contact {
         /// f_c^d, N.
         force_setpoint_n: f64,
+        /// Which force counts as contact under position control.
+        detection: ContactDetection,
     },
     /// Leave contact and hold `position_m` (surface at 0, so a retract point is negative):
     /// in force mode the set-point drops to 0 until the force falls to gamma1, then position
@@ -85,6 +104,16 @@ pub enum FingerGoal {
         /// Where to hold, m.
         position_m: f64,
     },
+}
+
+impl FingerGoal {
+    /// Contact with `force_setpoint_n`, detected at gamma2 (an object that stays put).
+    pub const fn contact(force_setpoint_n: f64) -> Self {
+        Self::Contact {
+            force_setpoint_n,
+            detection: ContactDetection::Impact,
+        }
+    }
 }
 
 /// One finger's measurement, as received on `plant/state`.
@@ -241,19 +270,28 @@ impl FingerController {
         if !(dt_s.is_finite() && dt_s > 0.0) {
             return Err(ControlError::InvalidStep { dt_s });
         }
-        let (retracting, force_setpoint_n, position_setpoint_m) = match goal {
-            FingerGoal::Contact { force_setpoint_n } if force_setpoint_n.is_finite() => {
-                (false, force_setpoint_n.max(0.0), self.gains.x1d_m)
+        let g = self.gains;
+        let (retracting, force_setpoint_n, position_setpoint_m, contact_n) = match goal {
+            FingerGoal::Contact {
+                force_setpoint_n,
+                detection,
+            } if force_setpoint_n.is_finite() => {
+                let contact_n = match detection {
+                    ContactDetection::Impact => g.gamma2_n,
+                    ContactDetection::Yielding => 0.5 * (g.gamma1_n + g.gamma2_n),
+                };
+                (false, force_setpoint_n.max(0.0), g.x1d_m, contact_n)
             }
-            FingerGoal::Retract { position_m } if position_m.is_finite() => (true, 0.0, position_m),
+            FingerGoal::Retract { position_m } if position_m.is_finite() => {
+                (true, 0.0, position_m, f64::INFINITY)
+            }
             _ => return Err(ControlError::NonFinite { field: "goal" }),
         };
-        let g = self.gains;
         let detection_force_n = self.filter.update(m.force_n, dt_s);
         let before = self.mode;
         self.mode = match self.switching {
             Switching::Hysteresis => match self.mode {
-                Mode::Position if !retracting && detection_force_n >= g.gamma2_n => Mode::Force,
+                Mode::Position if !retracting && detection_force_n >= contact_n => Mode::Force,
                 Mode::Force if detection_force_n <= g.gamma1_n => Mode::Position,
                 q => q,
             },

@@ -128,11 +128,16 @@ impl HandController {
             });
         }
         let timing = config.sequencer.timing;
-        if !(timing.unload_s.is_finite() && timing.unload_s >= 0.0) {
-            return Err(ControlError::InvalidConfig {
-                field: "sequencer.unload_s",
-                reason: "must be finite and >= 0",
-            });
+        for (field, s) in [
+            ("sequencer.unload_s", timing.unload_s),
+            ("sequencer.contact_settle_s", timing.contact_settle_s),
+        ] {
+            if !(s.is_finite() && s >= 0.0) {
+                return Err(ControlError::InvalidConfig {
+                    field,
+                    reason: "must be finite and >= 0",
+                });
+            }
         }
         if !config
             .fingers
@@ -293,8 +298,12 @@ impl HandController {
                 && finger.mode() == Mode::Force
                 && !sample.progress.fingers[i].moving;
             let goal = match task.goal {
-                FingerGoal::Contact { force_setpoint_n } if holding => FingerGoal::Contact {
+                FingerGoal::Contact {
+                    force_setpoint_n,
+                    detection,
+                } if holding => FingerGoal::Contact {
                     force_setpoint_n: self.grip.hold(i, measured, force_setpoint_n),
+                    detection,
                 },
                 goal => {
                     self.grip.release(i);

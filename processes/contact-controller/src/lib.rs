@@ -51,7 +51,8 @@ pub mod sequencer;
 pub mod watchdog;
 
 pub use control::{
-    FingerController, FingerGoal, FingerMeasurement, FingerOutput, Gains, Mode, Switching,
+    ContactDetection, FingerController, FingerGoal, FingerMeasurement, FingerOutput, Gains, Mode,
+    Switching,
 };
 pub use design::{design, Design, DesignChoices, DesignError, DesignRequest};
 pub use grip::{Grip, GripStiffness};

@@ -10,20 +10,23 @@
 //!   `touch_force_n`; a slide is complete when the plant reports the id reached and `f` in
 //!   contact;
 //! - [`MoveStage::Close`] (a jump only): `f` closes at `touch_force_n` on its new axis; complete
-//!   when the hysteresis detects the contact (force mode) and the plant says it touches;
+//!   once the hysteresis has detected the contact (force mode) and the plant has said it
+//!   touches, without a break, for `contact_settle_s`. While the object is held (hold,
+//!   regrasp) every contact goal detects contact at the middle of the hysteresis band
+//!   ([`ContactDetection::Yielding`]): the others let the object give way to a closing finger;
 //! - [`MoveStage::Acknowledge`]: the step counts as completed; `f` still bears no load until the
 //!   plan's `current_step` passes it (the planner re-published the new contacts, so the
 //!   allocator solves on the new geometry); then the next step starts.
 //!
-//! No step advances on a timer: only the unload ramp and the hold are timed (by the `dt`
-//! given). A plan that changes under a step (another plan id, or a step that no longer
+//! No step advances on a timer: only the unload ramp, the hold and the contact's settling
+//! are timed (by the `dt` given). A plan that changes under a step (another plan id, or a step that no longer
 //! matches) lets the current stage finish where it must (a motion under way, a re-contact),
 //! then the fingers close on their current axes and the sequence follows the new plan's
 //! `current_step`.
 
 use std::fmt;
 
-use crate::control::{FingerGoal, Mode};
+use crate::control::{ContactDetection, FingerGoal, Mode};
 use crate::MAX_FINGERS;
 
 /// The stage of one regrasp move.
@@ -358,6 +361,12 @@ pub struct TaskTiming {
     /// leaves force mode, so that the finger stays in force control. Small: the allocator
     /// does not count it. Default 0.5.
     pub touch_force_n: f64,
+    /// How long a jump's finger must stay in contact in force control at its new point
+    /// before the move counts as done and it bears load again, s: a contact made under
+    /// position control on the held object can still slide for some tens of milliseconds
+    /// while its force settles (it is still being made, so the plant's verdict does not count
+    /// it), and loaded at once it would be a loaded contact sliding. Default 0.1.
+    pub contact_settle_s: f64,
     /// Release after the hold (and the regrasp sequence); otherwise hold for good. Default
     /// false.
     pub release: bool,
@@ -374,6 +383,7 @@ impl Default for TaskTiming {
             hold_s: 1.0,
             unload_s: 0.3,
             touch_force_n: 0.5,
+            contact_settle_s: 0.1,
             release: false,
             force_rate_n_per_s: 20.0,
         }
@@ -418,6 +428,9 @@ struct ActiveMove {
     /// The allocator found no forces for the other fingers alone: the jump is not made, the
     /// finger stays loaded and the task holds.
     blocked: bool,
+    /// Since when (phase time, s) the jump's finger has been in contact in force control at
+    /// its new point without a break.
+    contact_since_s: Option<f64>,
 }
 
 /// The phase machine. It reads plain inputs, the plant's evidence and the fingers' modes q;
@@ -634,13 +647,9 @@ impl Sequencer {
                 .filter(|f| f.is_finite() && *f > 0.0)
                 .unwrap_or(default_force_n)
                 .max(timing.touch_force_n);
-            FingerGoal::Contact {
-                force_setpoint_n: f,
-            }
+            FingerGoal::contact(f)
         };
-        let touch = FingerGoal::Contact {
-            force_setpoint_n: timing.touch_force_n,
-        };
+        let touch = FingerGoal::contact(timing.touch_force_n);
         let mut fingers = [FingerTask {
             goal: open,
             axis: AxisCommand::default(),
@@ -674,10 +683,10 @@ impl Sequencer {
                                 } else {
                                     1.0
                                 };
-                                FingerGoal::Contact {
-                                    force_setpoint_n: a.unload_from_n
+                                FingerGoal::contact(
+                                    a.unload_from_n
                                         + (timing.touch_force_n - a.unload_from_n) * share,
-                                }
+                                )
                             }
                             (MoveStage::Move, MoveKind::Jump) => open,
                             _ => touch,
@@ -686,11 +695,20 @@ impl Sequencer {
                     _ => allocated(i),
                 },
             };
+            // While the others hold the object, a finger (re-)closing on it pushes it
+            // along: contact is detected inside the hysteresis band.
+            if let FingerGoal::Contact { detection, .. } = &mut task.goal {
+                if matches!(self.phase, TaskPhase::Hold | TaskPhase::Regrasp { .. }) {
+                    *detection = ContactDetection::Yielding;
+                }
+            }
         }
         settled &= self.ramp_set_points(&mut fingers[..n], dt_s);
         for (last, task) in self.last_force_n.iter_mut().zip(&fingers[..n]) {
             *last = match task.goal {
-                FingerGoal::Contact { force_setpoint_n } => force_setpoint_n,
+                FingerGoal::Contact {
+                    force_setpoint_n, ..
+                } => force_setpoint_n,
                 FingerGoal::Retract { .. } => 0.0,
             };
         }
@@ -733,9 +751,9 @@ impl Sequencer {
         }
         let step = self.config.timing.force_rate_n_per_s * dt_s;
         let ramped = |i: usize, task: &FingerTask| match task.goal {
-            FingerGoal::Contact { force_setpoint_n } if self.last_force_n[i] > 0.0 => {
-                Some(force_setpoint_n)
-            }
+            FingerGoal::Contact {
+                force_setpoint_n, ..
+            } if self.last_force_n[i] > 0.0 => Some(force_setpoint_n),
             _ => None,
         };
         let largest_change = fingers
@@ -765,9 +783,12 @@ impl Sequencer {
                 wanted.clamp(last - step, last + step)
             };
             settled &= !task.bears_load || next == wanted;
-            task.goal = FingerGoal::Contact {
-                force_setpoint_n: next,
-            };
+            if let FingerGoal::Contact {
+                force_setpoint_n, ..
+            } = &mut task.goal
+            {
+                *force_setpoint_n = next;
+            }
         }
         settled
     }
@@ -818,6 +839,7 @@ impl Sequencer {
             unload_from_n: self.last_force_n[mv.finger],
             preshape_id: 0,
             blocked: false,
+            contact_since_s: None,
         });
         self.enter(TaskPhase::Regrasp {
             step,
@@ -911,10 +933,17 @@ impl Sequencer {
                 MoveKind::Slide => self.complete(step),
             },
             MoveStage::Close => {
-                if mode == Mode::Force && evidence.in_contact && reached {
-                    self.complete(step)
-                } else {
-                    Awaiting::Touch { finger: f }
+                let contact_since_s = (mode == Mode::Force && evidence.in_contact && reached)
+                    .then(|| active.contact_since_s.unwrap_or(t));
+                match contact_since_s {
+                    Some(since) if t - since >= timing.contact_settle_s => self.complete(step),
+                    _ => {
+                        self.active = Some(ActiveMove {
+                            contact_since_s,
+                            ..active
+                        });
+                        Awaiting::Touch { finger: f }
+                    }
                 }
             }
             MoveStage::Acknowledge => {

@@ -213,12 +213,52 @@ fn meas(position_m: f64, force_n: f64) -> FingerMeasurement {
     }
 }
 
+/// On an object that gives way (the others hold it), contact is detected at the middle of
+/// the band (gamma1 0.2, gamma2 0.4: 0.3); the release is still at gamma1. A force that
+/// settles at 0.35, inside the band, stays in position mode with the impact detection.
+#[test]
+fn a_yielding_contact_is_detected_in_the_middle_of_the_band() {
+    let yielding = FingerGoal::Contact {
+        force_setpoint_n: 5.0,
+        detection: ContactDetection::Yielding,
+    };
+    let mut c = FingerController::new(gains(), Switching::Hysteresis);
+    let forces = [0.0, 0.29, 0.31, 0.25, 0.21, 0.2, 0.29];
+    let expect = [
+        Mode::Position,
+        Mode::Position,
+        Mode::Force,
+        Mode::Force,
+        Mode::Force,
+        Mode::Position,
+        Mode::Position,
+    ];
+    for (f, q) in forces.iter().zip(expect) {
+        let out = c.step(&meas(0.0, *f), yielding, 1e-3).expect("step");
+        assert_eq!(out.mode, q, "force {f}");
+    }
+    let mut c = FingerController::new(gains(), Switching::Hysteresis);
+    for _ in 0..1000 {
+        let out = c
+            .step(&meas(0.0, 0.35), FingerGoal::contact(5.0), 1e-3)
+            .expect("step");
+        assert_eq!(out.mode, Mode::Position);
+    }
+    // A retract never detects contact.
+    let out = c
+        .step(
+            &meas(0.0, 0.35),
+            FingerGoal::Retract { position_m: -1e-3 },
+            1e-3,
+        )
+        .expect("step");
+    assert_eq!(out.mode, Mode::Position);
+}
+
 #[test]
 fn hysteresis_switches_at_gamma2_up_and_gamma1_down() {
     let mut c = FingerController::new(gains(), Switching::Hysteresis);
-    let goal = FingerGoal::Contact {
-        force_setpoint_n: 5.0,
-    };
+    let goal = FingerGoal::contact(5.0);
     let forces = [0.0, 0.3, 0.39, 0.4, 0.3, 0.21, 0.2, 0.3, 0.39];
     let expect = [
         Mode::Position,
@@ -276,14 +316,8 @@ fn hysteresis_switches_at_gamma2_up_and_gamma1_down() {
 #[test]
 fn retract_releases_through_gamma1_and_never_re_detects() {
     let mut c = FingerController::new(gains(), Switching::Hysteresis);
-    c.step(
-        &meas(1e-4, 5.0),
-        FingerGoal::Contact {
-            force_setpoint_n: 5.0,
-        },
-        1e-3,
-    )
-    .expect("step");
+    c.step(&meas(1e-4, 5.0), FingerGoal::contact(5.0), 1e-3)
+        .expect("step");
     assert_eq!(c.mode(), Mode::Force);
     let retract = FingerGoal::Retract { position_m: -2e-3 };
     let out = c.step(&meas(1e-4, 3.0), retract, 1e-3).expect("step");
@@ -298,9 +332,7 @@ fn retract_releases_through_gamma1_and_never_re_detects() {
 #[test]
 fn position_baseline_switches_on_the_surface() {
     let mut c = FingerController::new(gains(), Switching::Position);
-    let goal = FingerGoal::Contact {
-        force_setpoint_n: 5.0,
-    };
+    let goal = FingerGoal::contact(5.0);
     let modes: Vec<Mode> = [-1e-4, 0.0, 1e-4, -1e-9]
         .iter()
         .map(|x| c.step(&meas(*x, 9.0), goal, 1e-3).expect("step").mode)
@@ -378,6 +410,8 @@ fn seq_config() -> SequencerConfig {
             hold_s: 0.5,
             unload_s: 0.2,
             touch_force_n: 0.5,
+            // A jump is done on the first period of contact here (the wait has its own test).
+            contact_settle_s: 0.0,
             release: true,
             // Set-points follow the allocation at once here (the ramp has its own test).
             force_rate_n_per_s: 1e9,
@@ -387,9 +421,16 @@ fn seq_config() -> SequencerConfig {
 
 const DT_S: f64 = 0.01;
 const OPEN: FingerGoal = FingerGoal::Retract { position_m: -5e-3 };
-const TOUCH: FingerGoal = FingerGoal::Contact {
-    force_setpoint_n: 0.5,
-};
+/// Contact with the object the others hold (Hold, Regrasp): detected in the band.
+const fn on_held(force_setpoint_n: f64) -> FingerGoal {
+    FingerGoal::Contact {
+        force_setpoint_n,
+        detection: ContactDetection::Yielding,
+    }
+}
+
+/// A re-contact at the touch force.
+const TOUCH: FingerGoal = on_held(0.5);
 
 /// A contact on the circle of radius 0.04 m at angle `theta`, its normal toward the centre.
 fn on_circle(theta: f64) -> PlanarContact {
@@ -437,8 +478,12 @@ struct Run {
 
 impl Run {
     fn new(plan: PlanInput) -> Self {
+        Self::with_config(plan, seq_config())
+    }
+
+    fn with_config(plan: PlanInput, config: SequencerConfig) -> Self {
         Self {
-            s: Sequencer::new(seq_config()),
+            s: Sequencer::new(config),
             inputs: SequencerInputs {
                 plan,
                 tracked: TrackStatus::Translated,
@@ -529,7 +574,9 @@ fn loads(o: &SequencerOutput) -> Vec<bool> {
 
 fn force_of(goal: FingerGoal) -> f64 {
     match goal {
-        FingerGoal::Contact { force_setpoint_n } => force_setpoint_n,
+        FingerGoal::Contact {
+            force_setpoint_n, ..
+        } => force_setpoint_n,
         FingerGoal::Retract { .. } => f64::NAN,
     }
 }
@@ -556,17 +603,10 @@ fn sequencer_without_plan_contacts_closes_on_the_initial_axes() {
     run.inputs.tracked = TrackStatus::Synthesised;
     let out = run.step();
     assert_eq!(out.phase, TaskPhase::Close, "no contacts: no pre-shape");
-    assert_eq!(
-        out.fingers[0].goal,
-        FingerGoal::Contact {
-            force_setpoint_n: 3.0
-        }
-    );
+    assert_eq!(out.fingers[0].goal, FingerGoal::contact(3.0));
     assert_eq!(
         out.fingers[2].goal,
-        FingerGoal::Contact {
-            force_setpoint_n: 2.0
-        },
+        FingerGoal::contact(2.0),
         "NaN set-point -> default"
     );
     assert!(out.fingers[..3]
@@ -670,6 +710,56 @@ fn jump_with_evidence(report_reached: bool, periods: usize) -> (TaskPhase, usize
     (out.phase, out.completed_steps)
 }
 
+/// A jump's finger counts as placed once it has been in contact in force control at its new
+/// point for `contact_settle_s` without a break; until then it bears no load.
+#[test]
+fn a_jump_is_done_after_its_contact_has_settled() {
+    let mut config = seq_config();
+    config.timing.contact_settle_s = 0.045; // done 5 periods after the first in contact
+    let mut run = Run::with_config(two_move_plan(), config);
+    run.close_and_hold();
+    let close = TaskPhase::Regrasp {
+        step: 0,
+        stage: MoveStage::Close,
+    };
+    run.until(
+        TaskPhase::Regrasp {
+            step: 0,
+            stage: MoveStage::Move,
+        },
+        200,
+    );
+    run.modes[0] = Mode::Position;
+    run.plant.fingers[0].in_contact = false;
+    run.reach(0);
+    assert_eq!(run.step().phase, close);
+    run.modes[0] = Mode::Force;
+    run.plant.fingers[0].in_contact = true;
+    for _ in 0..4 {
+        let out = run.step();
+        assert_eq!(out.phase, close);
+        assert!(!out.fingers[0].bears_load);
+    }
+    // A break in the contact starts the wait again.
+    run.plant.fingers[0].in_contact = false;
+    assert_eq!(run.step().phase, close);
+    run.plant.fingers[0].in_contact = true;
+    for _ in 0..5 {
+        assert_eq!(run.step().phase, close);
+    }
+    let out = run.step();
+    assert_eq!(
+        (out.phase, out.completed_steps),
+        (
+            TaskPhase::Regrasp {
+                step: 0,
+                stage: MoveStage::Acknowledge
+            },
+            1
+        )
+    );
+}
+
 #[test]
 fn a_jump_whose_finger_never_reports_its_pre_shape_stays_in_move() {
     let acknowledge = TaskPhase::Regrasp {
@@ -697,12 +787,7 @@ fn two_move_plan_runs_in_order_on_the_plants_evidence() {
     run.close_and_hold();
     let out = run.step();
     assert_eq!(out.phase, TaskPhase::Hold);
-    assert_eq!(
-        out.fingers[0].goal,
-        FingerGoal::Contact {
-            force_setpoint_n: 3.0
-        }
-    );
+    assert_eq!(out.fingers[0].goal, on_held(3.0));
     // Step 0, the jump of finger 0, after hold_s: unload from its allocated 3 N to the touch
     // force.
     let (out, periods) = run.until(
@@ -727,12 +812,7 @@ fn two_move_plan_runs_in_order_on_the_plants_evidence() {
         })
     {
         ramp.push(force_of(out.fingers[0].goal));
-        assert_eq!(
-            out.fingers[1].goal,
-            FingerGoal::Contact {
-                force_setpoint_n: 4.5
-            }
-        );
+        assert_eq!(out.fingers[1].goal, on_held(4.5));
         out = run.step();
     }
     // Linear from 3 N at the stage start, down to the touch force at unload_s (0.2 s).
@@ -834,12 +914,7 @@ fn two_move_plan_runs_in_order_on_the_plants_evidence() {
     assert_eq!(out.completed_steps, 1);
     // A slide keeps its contact loaded: the grasp stays a three-contact one.
     assert_eq!(loads(&out), [true, true, true]);
-    assert_eq!(
-        out.fingers[0].goal,
-        FingerGoal::Contact {
-            force_setpoint_n: 3.2
-        }
-    );
+    assert_eq!(out.fingers[0].goal, on_held(3.2));
     let (out, _) = run.until(
         TaskPhase::Regrasp {
             step: 1,
@@ -853,9 +928,7 @@ fn two_move_plan_runs_in_order_on_the_plants_evidence() {
     assert_eq!(out.fingers[2].axis.preshape, on_circle(4.2));
     assert_eq!(
         out.fingers[2].goal,
-        FingerGoal::Contact {
-            force_setpoint_n: 5.0
-        },
+        on_held(5.0),
         "force control with the allocated force throughout"
     );
     // Reached but the contact is lost: not complete.
@@ -1011,12 +1084,7 @@ fn a_plan_changed_under_a_step_is_followed_safely() {
     let out = run.step();
     assert_eq!(out.phase, TaskPhase::Close, "unloading abandoned");
     assert!(out.fingers[..3].iter().all(|f| f.bears_load));
-    assert_eq!(
-        out.fingers[0].goal,
-        FingerGoal::Contact {
-            force_setpoint_n: 3.0
-        }
-    );
+    assert_eq!(out.fingers[0].goal, FingerGoal::contact(3.0));
     assert_eq!(run.step().phase, TaskPhase::Hold);
     let (out, _) = run.until(
         TaskPhase::Regrasp {
@@ -1282,9 +1350,7 @@ fn detection_filter_off_is_the_bare_hysteresis() {
     assert_eq!(bare.detection_filter_time_constant_s, 0.0);
     // Without a filter the switch sees the raw force: one sample at gamma2 switches.
     let mut c = FingerController::new(Gains::from(&bare), Switching::Hysteresis);
-    let goal = FingerGoal::Contact {
-        force_setpoint_n: 5.0,
-    };
+    let goal = FingerGoal::contact(5.0);
     c.step(&meas(-1e-3, 0.0), goal, 1e-3).expect("step");
     let out = c.step(&meas(0.0, bare.gamma2_n), goal, 1e-3).expect("step");
     assert_eq!(out.mode, Mode::Force);

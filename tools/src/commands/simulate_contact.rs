@@ -178,9 +178,7 @@ pub fn simulate(p: &Problem) -> Result<Outcome, ToolError> {
         .map_err(|e| ToolError::input("<root>", e.to_string()))?;
     let mut noise = GaussianNoise::new(p.seed);
     let mut controller = FingerController::new(Gains::from(&design), p.switching);
-    let goal = FingerGoal::Contact {
-        force_setpoint_n: p.force_setpoint_n,
-    };
+    let goal = FingerGoal::contact(p.force_setpoint_n);
     let mut samples = Vec::with_capacity(steps as usize + 1);
     let (mut touched, mut was_in, mut losses) = (false, false, 0u64);
     let mut impact = None;

@@ -136,6 +136,7 @@ impl ControllerSettings {
         for (key, v) in [
             ("task.hold_s", task.hold_s),
             ("task.unload_s", task.unload_s),
+            ("task.contact_settle_s", task.contact_settle_s),
             ("grip.stiffness_n_per_m", self.grip.stiffness_n_per_m),
             ("grip.damping_ns_per_m", self.grip.damping_ns_per_m),
         ] {
