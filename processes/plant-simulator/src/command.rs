@@ -46,6 +46,10 @@ pub struct FingerCommand {
     pub preshape_id: u32,
     /// The planned contact point and closing direction, object frame.
     pub preshape: PreShape,
+    /// Whether the finger's contact is meant to carry load; false while the task lets go of
+    /// it (unloading, moving, re-contacting in a regrasp jump): its sliding is then no slip
+    /// of the object ([`crate::grasp::GraspPlant::let_go`]).
+    pub bears_load: bool,
 }
 
 impl Default for FingerCommand {
@@ -61,6 +65,7 @@ impl Default for FingerCommand {
                 point_m: [0.0; 2],
                 inward_direction: [0.0; 2],
             },
+            bears_load: true,
         }
     }
 }

@@ -250,6 +250,7 @@ impl HandPlant {
             return Ok(());
         }
         for (i, c) in fingers.iter().enumerate() {
+            self.grasp.let_go(i, !c.bears_load);
             if c.preshape_id == self.commanded_preshape[i] {
                 continue;
             }

@@ -340,6 +340,7 @@ fn finger_command(f: &ipc_types::FingerCommand) -> FingerCommand {
             point_m: f.preshape_point_m,
             inward_direction: f.preshape_direction,
         },
+        bears_load: f.bears_load != 0,
     }
 }
 

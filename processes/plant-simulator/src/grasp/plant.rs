@@ -238,6 +238,8 @@ pub struct GraspPlant {
     establish_min_contacts: usize,
     supported: bool,
     periods: u64,
+    /// The fingers the hand is letting go of ([`GraspPlant::let_go`]).
+    letting_go: [bool; MAX_FINGERS],
     /// The contacts evaluated at the current state.
     now: [Option<ContactEval>; MAX_FINGERS],
 }
@@ -308,6 +310,7 @@ impl GraspPlant {
             establish_min_contacts: config.establish_min_contacts,
             supported: config.supported,
             periods: 0,
+            letting_go: [false; MAX_FINGERS],
             now: [None; MAX_FINGERS],
         };
         plant.refresh();
@@ -443,6 +446,18 @@ impl GraspPlant {
         Ok(())
     }
 
+    /// Whether the hand is letting go of `finger`'s contact (it is unloaded so that the
+    /// others carry the object, to leave for a new contact): such a contact slides once its
+    /// falling normal force no longer covers the tangential force its friction spring holds,
+    /// and that is the finger leaving, not the object slipping, so its sliding does not count
+    /// in the verdict (the object's motion limits still judge the grasp). False for every
+    /// finger at the start.
+    pub fn let_go(&mut self, finger: usize, letting_go: bool) {
+        if let Some(flag) = self.letting_go.get_mut(finger) {
+            *flag = letting_go;
+        }
+    }
+
     /// Advances one control period with the actuator forces `actuator_force_n` (N, one per
     /// finger, along each closing axis, inward positive) held constant over it. A finger
     /// moving to a pre-shape ignores its command; a sliding one follows it.
@@ -549,12 +564,15 @@ impl GraspPlant {
                 .flatten()
                 .filter(|e| e.truth.normal_force_n > 0.0)
                 .count(),
-            // A commanded slide slides on purpose.
+            // A commanded slide slides on purpose, and so does a contact let go of.
             sliding_contacts: self
                 .now
                 .iter()
                 .zip(&self.fingers)
-                .filter(|(e, f)| f.slide.is_none() && e.is_some_and(|e| e.truth.sliding))
+                .zip(&self.letting_go)
+                .filter(|((e, f), &letting_go)| {
+                    !letting_go && f.slide.is_none() && e.is_some_and(|e| e.truth.sliding)
+                })
                 .count(),
         }
     }

@@ -572,3 +572,67 @@ fn the_same_slide_with_too_little_normal_force_drops_the_object() {
     eprintln!("slide at 0.3 N: {:?}", plant.truth());
     assert_eq!(plant.verdict(), Verdict::Dropped);
 }
+
+/// The 4 cm box (mu 0.5) held by three fingers: 0 and 2 on its left face, 1 cm above and below
+/// the centroid, at 2 N each, and 1 on its right face at 4 N; their friction springs share
+/// the weight. Finger 2 is then unloaded to 0.3 N over 0.3 s while finger 0 takes over its
+/// normal force: once its cap falls below its share of the weight, finger 2's contact slides
+/// (its spring hands the load to the others) until the ramp ends, some 60 ms, while the object
+/// stays where the others hold it. Returns the truth after 0.6 s, with finger 2 let go of
+/// (`let_go`) or not, and whether its contact slid.
+fn box_with_a_finger_unloaded(let_go: bool) -> (GraspTruth, bool) {
+    let stiffness_n_per_m = FingerParams::thesis_default().contact.stiffness_n_per_m;
+    let finger = |origin_world_m: Vec2, inward: f64, force_n: f64| FingerSpec {
+        params: FingerParams::thesis_default(),
+        axis: ClosingAxis {
+            origin_world_m,
+            direction_world: [inward, 0.0],
+        },
+        position_m: force_n / stiffness_n_per_m,
+        velocity_m_per_s: 0.0,
+    };
+    let mut config = GraspPlantConfig::new(
+        object(rectangle(0.02, 0.02), 0.1),
+        vec![
+            finger([-0.02, 0.01], 1.0, 2.0),
+            finger([0.02, 0.0], -1.0, 4.0),
+            finger([-0.02, -0.01], 1.0, 2.0),
+        ],
+    );
+    config.friction_coefficient = 0.5;
+    let mut plant = GraspPlant::new(config).expect("plant");
+    plant.let_go(2, let_go);
+    let gain = 40.0;
+    let mut slid = false;
+    for period in 0..600 {
+        let share = ((period as f64 - 100.0) / 300.0).clamp(0.0, 1.0);
+        let unloaded_n = 2.0 - 1.7 * share;
+        let set_points_n = [4.0 - unloaded_n, 4.0, unloaded_n];
+        let mut u = [0.0; 3];
+        for (i, u) in u.iter_mut().enumerate() {
+            let measured = plant.contact(i).map_or(0.0, |t| t.axial_force_n);
+            *u = force_control_command(measured, set_points_n[i], gain);
+        }
+        plant.step(&u).expect("step");
+        slid |= plant.contact(2).is_some_and(|c| c.sliding);
+    }
+    (plant.truth(), slid)
+}
+
+/// A contact that slides for longer than the persistence while the others hold the object
+/// makes it slipping, though it stays in the hand; the same contact let go of (its finger
+/// unloading to leave) is the finger leaving, not a slip.
+#[test]
+fn a_contact_let_go_of_may_slide_without_the_object_slipping() {
+    let (counted, counted_slid) = box_with_a_finger_unloaded(false);
+    let (let_go, let_go_slid) = box_with_a_finger_unloaded(true);
+    for (truth, slid) in [(&counted, counted_slid), (&let_go, let_go_slid)] {
+        eprintln!("{:?} {:?} {slid}", truth.verdict, truth.first_slip_s);
+        assert!(slid, "{truth:?}");
+        assert!(truth.max_displacement_m < 1e-3, "{truth:?}");
+        assert!(truth.max_rotation_rad < 1f64.to_radians(), "{truth:?}");
+    }
+    assert!(counted.first_slip_s.is_some(), "{counted:?}");
+    assert_eq!(let_go.verdict, Verdict::Held);
+    assert_eq!(let_go.first_slip_s, None, "{let_go:?}");
+}

@@ -12,7 +12,9 @@
 //!   least `slide_persistence_s` (default 20 ms). A contact that touches the cap for a few
 //!   periods while the load redistributes (the statically indeterminate tangential forces
 //!   settle on the contacts' stiffness, not on the allocator's split) and sticks again is
-//!   not a slip; one that stays at the cap is, and the motion limits catch the rest;
+//!   not a slip; one that stays at the cap is, and the motion limits catch the rest. A
+//!   commanded slide, and a contact the hand lets go of (its finger unloading to leave for a
+//!   new contact: [`super::GraspPlant::let_go`]), slide on purpose and are not counted;
 //! - Held otherwise.
 //!
 //! An object lifted off its support first comes to rest where the true contacts balance
