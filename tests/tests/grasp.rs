@@ -1,8 +1,10 @@
 //! The physical grasp closed through the whole pipeline (issue: "the object must be able to
 //! fall"): the shipped `config/pipeline.toml` pre-shapes, closes and holds the thesis ellipse,
-//! lifted off its support, and the same run on an object more slippery than the model (the
-//! plant's friction coefficient a quarter of the world's, below the third the planner's margin covers)
-//! fails with the slip reported.
+//! lifted off its support, regrasps it along the planner's path to the configured goal (every
+//! step reached in order) and holds it there; the same run on an object more slippery than the
+//! model (the plant's friction coefficient a quarter of the world's, below the third the
+//! planner's margin covers) fails with the slip reported. (`configs.rs` runs the same file and
+//! verifies its recording.)
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -24,9 +26,43 @@ fn the_default_pipeline_makes_the_grasp_and_holds_the_ellipse() {
         run_config(&pipeline_toml(), &scratch, "grasp_default", TIMEOUT);
     assert_eq!(code, 0, "{output}");
     assert!(output.contains("object held at the end"), "{output}");
-    for phase in ["pre-shape", "close", "hold"] {
+    for phase in ["pre-shape", "close", "hold", "regrasp"] {
         assert!(output.contains(phase), "phase {phase} missing:\n{output}");
     }
+    // The planner's path to the configured goal, every step reached in order and counted by
+    // the supervisor's summary.
+    let doc: toml::Table = std::fs::read_to_string(pipeline_toml())
+        .expect("pipeline.toml")
+        .parse()
+        .expect("TOML");
+    let goal: Vec<i64> = doc["processes"]["grasp-planner"]["settings"]["goal"]
+        .as_array()
+        .expect("the shipped pipeline sets a goal")
+        .iter()
+        .map(|v| v.as_integer().expect("a sample"))
+        .collect();
+    let planned = format!("-> {goal:?}: ");
+    let moves: usize = output
+        .lines()
+        .find_map(|l| {
+            let (_, rest) = l.split_once(planned.as_str())?;
+            rest.split_once(" moves")?.0.parse().ok()
+        })
+        .unwrap_or_else(|| panic!("no regrasp path to the goal planned:\n{output}"));
+    assert!(moves >= 2, "{output}");
+    let reached: Vec<usize> = output
+        .lines()
+        .filter_map(|l| {
+            let (_, rest) = l.split_once("regrasp step ")?;
+            let (k, rest) = rest.split_once(" of ")?;
+            rest.ends_with(" reached").then(|| k.parse().ok())?
+        })
+        .collect();
+    assert_eq!(reached, (1..=moves).collect::<Vec<_>>(), "{output}");
+    assert!(
+        output.contains(&format!("regrasp steps completed: {moves}")),
+        "{output}"
+    );
 }
 
 #[test]

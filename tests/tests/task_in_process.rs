@@ -4,9 +4,11 @@
 //! camera and the tracker are left out: the planner is handed the object's boundary and the
 //! grasp counts as tracked. Deterministic, so every step of a regrasp path can be checked.
 //!
-//! - With the planner's friction margin (the pipeline's settings): pre-shape, close and hold
-//!   on Example 1's boundary, held throughout; the same on an object more slippery than
-//!   modelled (the plant's mu a quarter of the world's, below the third the margin covers): not held.
+//! - With the planner's friction margin (the pipeline's settings): pre-shape, close, hold and
+//!   the shipped regrasp path on Example 1's boundary, held throughout; the same path with the
+//!   jump's finger loaded before its contact settles: slipping for a moment; the same grasp
+//!   on an object more slippery than modelled (the plant's mu a quarter of the world's, below
+//!   the third the margin covers): not held.
 //! - Thesis Example 1's path planned without a margin: dropped.
 //! - Example 1's path with the margins on a grippier object: every step executed, in order,
 //!   the object within the hold tolerance throughout and held at the end; the same path
@@ -229,7 +231,7 @@ fn mu(doc: &toml::Table) -> f64 {
 #[test]
 fn with_the_friction_margin_the_grasp_is_made_and_held() {
     let doc = pipeline();
-    let o = run_task(|_| {}, settings(&doc, "plant-simulator"), 12.0);
+    let o = run_task(|p| p.goal = None, settings(&doc, "plant-simulator"), 12.0);
     report("default", &o);
     for phase in [TaskPhase::PreShape, TaskPhase::Close, TaskPhase::Hold] {
         assert!(o.phases.contains(&phase), "{o:?}");
@@ -242,6 +244,52 @@ fn with_the_friction_margin_the_grasp_is_made_and_held() {
         o.max_displacement_m < 1e-3 && o.max_rotation_rad < 1f64.to_radians(),
         "{o:?}"
     );
+}
+
+/// The shipped pipeline's own regrasp path (its `goal`): slides, then a jump whose finger
+/// unloads, leaves, is placed on its new contact and closes again, each step on the plant's
+/// evidence; the object is held throughout (never once not held) and at the end.
+#[test]
+fn the_shipped_regrasp_path_is_executed_with_the_object_held_throughout() {
+    let doc = pipeline();
+    let o = run_task(|_| {}, settings(&doc, "plant-simulator"), 14.0);
+    report("the shipped goal", &o);
+    shipped_path_executed(&o);
+    assert_eq!(o.first_not_held_s, None, "{o:?}");
+    assert_eq!(o.final_status, Some(ObjectStatus::Held), "{o:?}");
+    assert!(
+        o.max_displacement_m < 1e-3 && o.max_rotation_rad < 1f64.to_radians(),
+        "{o:?}"
+    );
+}
+
+/// Every step of the shipped path was completed, in order.
+fn shipped_path_executed(o: &Outcome) {
+    assert!(o.planned_moves >= 2, "{o:?}");
+    let order: Vec<u32> = o.steps_at.iter().map(|s| s.0).collect();
+    assert_eq!(
+        order,
+        (1..=o.planned_moves as u32).collect::<Vec<_>>(),
+        "{o:?}"
+    );
+    assert!(!o.ever_dropped, "{o:?}");
+}
+
+/// The same path with the jump's finger loaded as soon as it is in force control at its new
+/// point (`task.contact_settle_s = 0`): its contact, made under position control on the held
+/// object, is still sliding when it starts to bear load, and the plant calls the object
+/// slipping for a moment.
+#[test]
+fn a_jump_loaded_before_its_contact_settles_slips() {
+    let mut doc = pipeline();
+    doc["processes"]["contact-controller"]["settings"]["task"]
+        .as_table_mut()
+        .expect("task")
+        .insert("contact_settle_s".into(), toml::Value::Float(0.0));
+    let o = run_task_in(&doc, |_| {}, settings(&doc, "plant-simulator"), 14.0);
+    report("the shipped goal, loaded at first contact", &o);
+    shipped_path_executed(&o);
+    assert!(o.first_not_held_s.is_some(), "{o:?}");
 }
 
 #[test]
