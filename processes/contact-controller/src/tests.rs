@@ -213,6 +213,17 @@ fn meas(position_m: f64, force_n: f64) -> FingerMeasurement {
     }
 }
 
+/// The modes of a fresh hysteresis controller (gamma1 0.2, gamma2 0.4) stepped through
+/// `forces_n` with `goal`, and its switch count.
+fn modes_along(goal: FingerGoal, forces_n: &[f64]) -> (Vec<Mode>, u64) {
+    let mut c = FingerController::new(gains(), Switching::Hysteresis);
+    let modes = forces_n
+        .iter()
+        .map(|&f| c.step(&meas(0.0, f), goal, 1e-3).expect("step").mode)
+        .collect();
+    (modes, c.switches())
+}
+
 /// On an object that gives way (the others hold it), contact is detected at the middle of
 /// the band (gamma1 0.2, gamma2 0.4: 0.3); the release is still at gamma1. A force that
 /// settles at 0.35, inside the band, stays in position mode with the impact detection.
@@ -222,21 +233,9 @@ fn a_yielding_contact_is_detected_in_the_middle_of_the_band() {
         force_setpoint_n: 5.0,
         detection: ContactDetection::Yielding,
     };
-    let mut c = FingerController::new(gains(), Switching::Hysteresis);
-    let forces = [0.0, 0.29, 0.31, 0.25, 0.21, 0.2, 0.29];
-    let expect = [
-        Mode::Position,
-        Mode::Position,
-        Mode::Force,
-        Mode::Force,
-        Mode::Force,
-        Mode::Position,
-        Mode::Position,
-    ];
-    for (f, q) in forces.iter().zip(expect) {
-        let out = c.step(&meas(0.0, *f), yielding, 1e-3).expect("step");
-        assert_eq!(out.mode, q, "force {f}");
-    }
+    let (p, f) = (Mode::Position, Mode::Force);
+    let (modes, _) = modes_along(yielding, &[0.0, 0.29, 0.31, 0.25, 0.21, 0.2, 0.29]);
+    assert_eq!(modes, [p, p, f, f, f, p, p]);
     let mut c = FingerController::new(gains(), Switching::Hysteresis);
     for _ in 0..1000 {
         let out = c
@@ -257,25 +256,12 @@ fn a_yielding_contact_is_detected_in_the_middle_of_the_band() {
 
 #[test]
 fn hysteresis_switches_at_gamma2_up_and_gamma1_down() {
-    let mut c = FingerController::new(gains(), Switching::Hysteresis);
+    let (p, f) = (Mode::Position, Mode::Force);
     let goal = FingerGoal::contact(5.0);
     let forces = [0.0, 0.3, 0.39, 0.4, 0.3, 0.21, 0.2, 0.3, 0.39];
-    let expect = [
-        Mode::Position,
-        Mode::Position,
-        Mode::Position,
-        Mode::Force,
-        Mode::Force,
-        Mode::Force,
-        Mode::Position,
-        Mode::Position,
-        Mode::Position,
-    ];
-    for (f, q) in forces.iter().zip(expect) {
-        let out = c.step(&meas(0.0, *f), goal, 1e-3).expect("step");
-        assert_eq!(out.mode, q, "force {f}");
-    }
-    assert_eq!(c.switches(), 2);
+    let (modes, switches) = modes_along(goal, &forces);
+    assert_eq!(modes, [p, p, p, f, f, f, p, p, p]);
+    assert_eq!(switches, 2);
     // Position controller (4.5) and force controller (4.6) outputs.
     let mut c = FingerController::new(gains(), Switching::Hysteresis);
     let out = c

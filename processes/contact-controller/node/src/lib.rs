@@ -604,8 +604,14 @@ mod node_tests {
         assert_eq!(key("[design]\np2 = -1.0"), "design.p2");
         assert_eq!(key("[task]\nhold_s = -1.0"), "task.hold_s");
         assert_eq!(key("[task]\nunload_s = -0.1"), "task.unload_s");
-        assert_eq!(key("[task]\ncontact_settle_s = -0.1"), "task.contact_settle_s");
-        assert_eq!(key("[task]\ncontact_settle_s = nan"), "task.contact_settle_s");
+        assert_eq!(
+            key("[task]\ncontact_settle_s = -0.1"),
+            "task.contact_settle_s"
+        );
+        assert_eq!(
+            key("[task]\ncontact_settle_s = nan"),
+            "task.contact_settle_s"
+        );
         // The default design's gamma1 is about 0.35 N.
         assert_eq!(key("[task]\ntouch_force_n = 0.3"), "task.touch_force_n");
         let s: ControllerSettings = toml::from_str("[task]\ntouch_force_n = 0.4").expect("parse");
