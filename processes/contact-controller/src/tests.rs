@@ -662,21 +662,29 @@ fn pre_shape_waits_for_every_finger_to_report_its_id() {
         .all(|f| matches!(f.goal, FingerGoal::Contact { .. }) && f.bears_load));
 }
 
+impl Run {
+    /// Closes, holds, and runs to step 0's (the jump's) Move stage with finger 0 lifted
+    /// (position mode, out of contact).
+    fn to_the_jumps_move(&mut self) {
+        self.close_and_hold();
+        self.until(
+            TaskPhase::Regrasp {
+                step: 0,
+                stage: MoveStage::Move,
+            },
+            200,
+        );
+        self.modes[0] = Mode::Position;
+        self.plant.fingers[0].in_contact = false;
+    }
+}
+
 /// To the jump's Move stage; then `periods` periods with finger 0 lifted (position mode),
 /// its pre-shape reported reached or not.
 fn jump_with_evidence(report_reached: bool, periods: usize) -> (TaskPhase, usize) {
     let mut run = Run::new(two_move_plan());
-    run.close_and_hold();
-    run.until(
-        TaskPhase::Regrasp {
-            step: 0,
-            stage: MoveStage::Move,
-        },
-        200,
-    );
-    run.modes[0] = Mode::Position;
+    run.to_the_jumps_move();
     run.plant.fingers[0].moving = true;
-    run.plant.fingers[0].in_contact = false;
     run.steps(periods);
     if report_reached {
         run.reach(0);
@@ -703,20 +711,11 @@ fn a_jump_is_done_after_its_contact_has_settled() {
     let mut config = seq_config();
     config.timing.contact_settle_s = 0.045; // done 5 periods after the first in contact
     let mut run = Run::with_config(two_move_plan(), config);
-    run.close_and_hold();
     let close = TaskPhase::Regrasp {
         step: 0,
         stage: MoveStage::Close,
     };
-    run.until(
-        TaskPhase::Regrasp {
-            step: 0,
-            stage: MoveStage::Move,
-        },
-        200,
-    );
-    run.modes[0] = Mode::Position;
-    run.plant.fingers[0].in_contact = false;
+    run.to_the_jumps_move();
     run.reach(0);
     assert_eq!(run.step().phase, close);
     run.modes[0] = Mode::Force;
