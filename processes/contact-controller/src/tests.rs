@@ -665,7 +665,7 @@ fn pre_shape_waits_for_every_finger_to_report_its_id() {
 impl Run {
     /// Closes, holds, and runs to step 0's (the jump's) Move stage with finger 0 lifted
     /// (position mode, out of contact).
-    fn to_the_jumps_move(&mut self) {
+    fn run_to_the_jumps_move(&mut self) {
         self.close_and_hold();
         self.until(
             TaskPhase::Regrasp {
@@ -683,7 +683,7 @@ impl Run {
 /// its pre-shape reported reached or not.
 fn jump_with_evidence(report_reached: bool, periods: usize) -> (TaskPhase, usize) {
     let mut run = Run::new(two_move_plan());
-    run.to_the_jumps_move();
+    run.run_to_the_jumps_move();
     run.plant.fingers[0].moving = true;
     run.steps(periods);
     if report_reached {
@@ -715,7 +715,7 @@ fn a_jump_is_done_after_its_contact_has_settled() {
         step: 0,
         stage: MoveStage::Close,
     };
-    run.to_the_jumps_move();
+    run.run_to_the_jumps_move();
     run.reach(0);
     assert_eq!(run.step().phase, close);
     run.modes[0] = Mode::Force;
