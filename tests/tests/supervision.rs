@@ -1,7 +1,8 @@
 #![allow(clippy::unwrap_used)]
 //! Every path of the supervisor with real processes: a silent child (SIGSTOP) restarted, the
 //! startup timeout of a child that never beats, a crash loop restarted at once then backed
-//! off (doubling, capped) up to `restart_limit`, `restart = "always"` against `"on-failure"`, `required = false`, a slow
+//! off (doubling, capped) up to `restart_limit`, `restart = "always"` against `"on-failure"`, `required = false`, a
+//! `realtime_priority` applied (and refused without CAP_SYS_NICE), a slow
 //! but beating planner that is not killed, and the lockstep plant restarted under its
 //! controller. Each waits on conditions with deadlines and leaves nothing in /dev/shm.
 
@@ -410,4 +411,82 @@ fn the_lockstep_plant_closes_the_loop_again_after_its_controller_is_killed() {
     drop(probe);
     let out = stop(sup, &prefix);
     assert!(!out.contains("plant-simulator (pid"), "{out}");
+}
+
+/// `realtime_priority`: the child runs under SCHED_FIFO at that priority (a stub prints its
+/// own policy with `chrt -p`); a supervisor without CAP_SYS_NICE (dropped with `setpriv`)
+/// says the priority was not applied, and the child runs under the normal scheduler.
+#[test]
+fn a_realtime_priority_is_applied_and_a_refusal_is_reported() {
+    let _serial = serial();
+    let scratch = Scratch::new("realtime");
+    let run = |name: &str, wrapper: &[&str]| -> (String, String) {
+        let prefix = unique_prefix(name);
+        let policy = scratch.path.join(format!("{name}.txt"));
+        let config = scratch.write(
+            &format!("{name}.toml"),
+            &format!(
+                "[pipeline]\nname = \"{name}\"\n\
+                 [processes.test-sink]\nbinary = \"test-sink\"\n{}",
+                stub(
+                    "loop",
+                    &format!("chrt -p $$ > {}; exit 0", policy.display()),
+                    "restart = \"never\"\nrealtime_priority = 7",
+                )
+            ),
+        );
+        let logs = scratch.path.join(format!("{name}-logs"));
+        let dexpipe = binary("dexpipe");
+        let mut args: Vec<&str> = wrapper.to_vec();
+        args.extend([
+            dexpipe.to_str().unwrap(),
+            "run",
+            config.to_str().unwrap(),
+            "--prefix",
+            &prefix,
+            "--duration",
+            "2",
+            "--log-dir",
+            logs.to_str().unwrap(),
+        ]);
+        let (code, stdout, stderr) = run_to_end(Path::new(args[0]), &args[1..]);
+        let output = format!("{stdout}{stderr}");
+        assert_eq!(code, 0, "{output}");
+        assert!(
+            leftovers(&prefix).is_empty(),
+            "left: {:?}",
+            leftovers(&prefix)
+        );
+        let policy = std::fs::read_to_string(&policy).unwrap_or_default();
+        (policy, output)
+    };
+    let permitted = std::process::Command::new("chrt")
+        .args(["-f", "1", "true"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if permitted {
+        let (policy, output) = run("realtime_applied", &["env"]);
+        assert!(
+            policy.contains("SCHED_FIFO") && policy.contains("priority: 7"),
+            "{policy}\n{output}"
+        );
+        assert!(!output.contains("not applied"), "{output}");
+    } else {
+        eprintln!("this test process may not use SCHED_FIFO itself: only the refusal is tested");
+    }
+    let (policy, output) = run(
+        "realtime_refused",
+        &[
+            "setpriv",
+            "--bounding-set",
+            "-sys_nice",
+            "--inh-caps",
+            "-sys_nice",
+        ],
+    );
+    assert!(policy.contains("SCHED_OTHER"), "{policy}\n{output}");
+    assert!(
+        output.contains("loop: realtime_priority 7 not applied"),
+        "{output}"
+    );
 }

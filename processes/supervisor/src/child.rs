@@ -173,8 +173,9 @@ pub fn spawn(
         .stdout(Stdio::piped())
         .stderr(Stdio::piped());
     // SAFETY: the closure runs in the forked child before exec and calls only
-    // async-signal-safe functions (setpgid, prctl, getppid, _exit).
+    // async-signal-safe functions (setpgid, prctl, getppid, sched_setscheduler, _exit).
     let parent = unsafe { libc::getpid() };
+    let realtime_priority = spec.section.realtime_priority;
     unsafe {
         cmd.pre_exec(move || {
             libc::setpgid(0, 0);
@@ -183,11 +184,30 @@ pub fn spawn(
                 // The supervisor died between fork and prctl.
                 libc::_exit(1);
             }
+            // Before exec, so that every thread the child starts inherits it. A refusal is
+            // found and reported by the supervisor below (nothing can be logged here).
+            if let Some(priority) = realtime_priority {
+                let param = libc::sched_param {
+                    sched_priority: i32::from(priority),
+                };
+                libc::sched_setscheduler(0, libc::SCHED_FIFO, &param);
+            }
             Ok(())
         });
     }
     let mut child = cmd.spawn()?;
     let pid = child.id();
+    if let Some(priority) = realtime_priority {
+        // SAFETY: reads the scheduling policy of our own child; no memory is shared.
+        let policy = unsafe { libc::sched_getscheduler(pid as libc::pid_t) };
+        if policy != libc::SCHED_FIFO {
+            log::warn!(
+                "{}: realtime_priority {priority} not applied (SCHED_FIFO needs CAP_SYS_NICE or \
+                 an RLIMIT_RTPRIO of at least {priority}); it runs under the normal scheduler",
+                spec.name
+            );
+        }
+    }
     let log_path = ctx.log_dir.join(format!("{}.log", spec.name));
     let log = Arc::new(Mutex::new(
         std::fs::OpenOptions::new()

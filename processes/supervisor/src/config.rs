@@ -185,6 +185,12 @@ pub struct ProcessSection {
     /// Most restarts in one run.
     #[serde(default = "default_limit")]
     pub restart_limit: u32,
+    /// Run the child under the real-time FIFO scheduler at this priority (1..=99): the
+    /// 1 kHz loop's processes, so that the rest of the pipeline cannot delay their answer.
+    /// Not applied (a warning) where the supervisor may not (no CAP_SYS_NICE, or an
+    /// RLIMIT_RTPRIO below it).
+    #[serde(default)]
+    pub realtime_priority: Option<u8>,
     /// Environment variables for the child.
     #[serde(default)]
     pub env: BTreeMap<String, String>,
@@ -398,6 +404,14 @@ fn check_values(schema: &FileSchema, file: &str) -> Result<(), ConfigError> {
                     s.restart_limit
                 ),
             ));
+        }
+        if let Some(p) = s.realtime_priority {
+            if !(1..=99).contains(&p) {
+                return Err(err(
+                    format!("processes.{name}.realtime_priority"),
+                    &format!("expected a SCHED_FIFO priority in 1..=99, got {p}"),
+                ));
+            }
         }
         if s.binary.is_empty() {
             return Err(err(
@@ -699,6 +713,14 @@ depends_on = ["b", "a"]
                 process("restart_limit = 10001"),
                 "test.toml: key `processes.a.restart_limit`: expected at most 10000 restarts, got 10001",
             ),
+            (
+                process("realtime_priority = 0"),
+                "test.toml: key `processes.a.realtime_priority`: expected a SCHED_FIFO priority in 1..=99, got 0",
+            ),
+            (
+                process("realtime_priority = 100"),
+                "test.toml: key `processes.a.realtime_priority`: expected a SCHED_FIFO priority in 1..=99, got 100",
+            ),
         ];
         for (text, expected) in cases {
             assert_eq!(parse(&text).unwrap_err().to_string(), expected);
@@ -709,6 +731,8 @@ depends_on = ["b", "a"]
             "restart_limit = 10000\ncrash_loop_backoff_s = 0.0",
         ))
         .expect("the limit");
+        parse(&process("realtime_priority = 1")).expect("the lowest");
+        parse(&process("realtime_priority = 99")).expect("the highest");
         // A restart_limit past u32 is a type error naming the key, not a wrapped number.
         let err = parse(&process("restart_limit = 4294967296"))
             .unwrap_err()
