@@ -40,6 +40,7 @@ pub mod cli;
 pub mod columns;
 pub mod discovery;
 pub mod file;
+pub mod heap;
 pub mod phase_portrait;
 pub mod raw;
 pub mod recording;

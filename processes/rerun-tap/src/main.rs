@@ -6,6 +6,8 @@ use std::process::ExitCode;
 use rerun_tap::{SinkArgs, TapSettings, PROCESS_NAME};
 
 fn main() -> ExitCode {
+    // Before the first batch is allocated: freed batches go back to the system.
+    rerun_tap::heap::return_freed_memory();
     dexpipe_runtime::child::main_with(
         PROCESS_NAME,
         "Subscribe to every dexpipe stream and log it to rerun: an .rrd recording (--record) or a live viewer (--connect).",
