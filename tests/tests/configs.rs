@@ -113,7 +113,7 @@ fn every_shipped_config_runs_to_success_as_a_user_runs_it() {
             let recorded: &PathBuf = default_recording.as_ref().expect("pipeline.toml ran first");
             std::fs::copy(recorded, scratch.path.join("dexpipe.rrd")).expect("copy dexpipe.rrd");
         }
-        // The longest shipped run is 15 s; starting on a busy 2-core machine takes a while.
+        // The longest shipped run is 21 s; starting on a busy 2-core machine takes a while.
         let run = run_config(&file, &scratch, name, Duration::from_secs(120));
         assert_eq!(run.code, 0, "{}:\n{}", file.display(), run.output);
         if name == "replay" {

@@ -11,7 +11,7 @@ use std::time::Duration;
 
 use dexpipe_tests::{run_config, serial, FinishedRun, Scratch};
 
-/// A 15 s run and its start on a busy 2-core machine.
+/// A 20 s run and its start on a busy 2-core machine.
 const TIMEOUT: Duration = Duration::from_secs(180);
 
 fn pipeline_toml() -> PathBuf {

@@ -97,9 +97,8 @@ fn a_recorded_run_replays_its_contours_and_summarises_as_the_supervisor_did() {
         extractor.wait_for("the extractor's first heartbeat", || {
             health.receive().map(|_| ())
         });
-        let (code, _, stderr) = dexpipe_tests::run_to_end(
-            Path::new(env!("CARGO_BIN_EXE_dexpipe-recording")),
-            &[
+        let mut replay = std::process::Command::new(env!("CARGO_BIN_EXE_dexpipe-recording"))
+            .args([
                 "replay",
                 run.rrd.to_str().expect("path"),
                 "--prefix",
@@ -109,9 +108,26 @@ fn a_recorded_run_replays_its_contours_and_summarises_as_the_supervisor_did() {
                 // Each frame once the extractor's contour of the one before is out: none is
                 // skipped, however slow this build's extractor.
                 "--as-fast-as-consumed",
-            ],
-        );
-        assert_eq!(code, 0, "{stderr}");
+            ])
+            .stdin(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("dexpipe-recording replay");
+        // The contours are taken while the replay runs: a run has more frames than the
+        // subscriber's buffer holds.
+        let replayed = extractor.wait_for("the replay's end", || {
+            while let Some(contour) = out.receive() {
+                got.push(*contour);
+            }
+            replay.try_wait().expect("the replay's status")
+        });
+        let mut stderr = String::new();
+        std::io::Read::read_to_string(
+            &mut replay.stderr.take().expect("the replay's stderr"),
+            &mut stderr,
+        )
+        .expect("the replay's stderr");
+        assert!(replayed.success(), "{stderr}");
         assert!(!stderr.contains("not seen consumed"), "{stderr}");
         // The replayed frames are numbered from 1: a contour names its frame.
         let last = expected.len() as u64;
