@@ -1,9 +1,9 @@
 #![allow(clippy::unwrap_used)]
 //! Every path of the supervisor with real processes: a silent child (SIGSTOP) restarted, the
 //! startup timeout of a child that never beats, a crash loop restarted at once then backed
-//! off (doubling, capped) up to `restart_limit`, `restart = "always"` against `"on-failure"`, `required = false`, a
-//! `realtime_priority` applied (and refused without CAP_SYS_NICE), a slow
-//! but beating planner that is not killed, and the lockstep plant restarted under its
+//! off (doubling, capped) up to `restart_limit`, `restart = "always"` against `"on-failure"`,
+//! `required = false`, a `realtime_priority` applied (and refused without CAP_SYS_NICE), a
+//! slow but beating planner that is not killed, and the lockstep plant restarted under its
 //! controller. Each waits on conditions with deadlines and leaves nothing in /dev/shm.
 
 use std::path::Path;

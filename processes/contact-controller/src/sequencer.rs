@@ -19,10 +19,10 @@
 //!   allocator solves on the new geometry); then the next step starts.
 //!
 //! No step advances on a timer: only the unload ramp, the hold and the contact's settling
-//! are timed (by the `dt` given). A plan that changes under a step (another plan id, or a step that no longer
-//! matches) lets the current stage finish where it must (a motion under way, a re-contact),
-//! then the fingers close on their current axes and the sequence follows the new plan's
-//! `current_step`.
+//! are timed (by the `dt` given). A plan that changes under a step (another plan id, or a
+//! step that no longer matches) lets the current stage finish where it must (a motion under
+//! way, a re-contact), then the fingers close on their current axes and the sequence follows
+//! the new plan's `current_step`.
 
 use std::fmt;
 
