@@ -387,6 +387,25 @@ fn watchdog_goes_stale_at_the_limit_and_recovers() {
     assert_eq!(w.missed_periods(), 0);
 }
 
+/// Four periods of no fresh input at a stale limit of 3: two ridden out, then the safe state.
+const RIDE_OUT_THEN_SAFE: [CommandStatus; 4] = [
+    CommandStatus::Ok,
+    CommandStatus::Ok,
+    CommandStatus::Safe,
+    CommandStatus::Safe,
+];
+
+/// The statuses of four periods that each receive `plant`.
+fn four_statuses(
+    hand: &mut HandController,
+    plant: Option<&PlantSample>,
+    inputs: &SequencerInputs,
+) -> Vec<CommandStatus> {
+    (0..4)
+        .map(|_| hand.step(plant, inputs, 1e-3).status)
+        .collect()
+}
+
 fn seq_config() -> SequencerConfig {
     SequencerConfig {
         num_fingers: 3,
@@ -1126,18 +1145,8 @@ fn hand_goes_safe_on_stale_input_and_resumes() {
         );
     }
     assert_eq!(hand.phase(), TaskPhase::Close);
-    let statuses: Vec<CommandStatus> = (0..4)
-        .map(|_| hand.step(None, &inputs, 1e-3).status)
-        .collect();
-    assert_eq!(
-        statuses,
-        [
-            CommandStatus::Ok,
-            CommandStatus::Ok,
-            CommandStatus::Safe,
-            CommandStatus::Safe
-        ]
-    );
+    // Two more periods ride out on the last sample; the third (the limit, 3) is safe.
+    assert_eq!(four_statuses(&mut hand, None, &inputs), RIDE_OUT_THEN_SAFE);
     let safe = hand.step(None, &inputs, 1e-3);
     assert_eq!(safe.fingers[0].mode, CommandMode::Off);
     assert_eq!(safe.fingers[0].actuator_force_n, 0.0);
@@ -1167,17 +1176,9 @@ fn hand_goes_safe_on_stale_input_and_resumes() {
         hand.step(Some(&sample), &inputs, 1e-3).status,
         CommandStatus::Ok
     );
-    let statuses: Vec<CommandStatus> = (0..4)
-        .map(|_| hand.step(Some(&faulted), &inputs, 1e-3).status)
-        .collect();
     assert_eq!(
-        statuses,
-        [
-            CommandStatus::Ok,
-            CommandStatus::Ok,
-            CommandStatus::Safe,
-            CommandStatus::Safe
-        ]
+        four_statuses(&mut hand, Some(&faulted), &inputs),
+        RIDE_OUT_THEN_SAFE
     );
     assert_eq!(
         hand.step(Some(&sample), &inputs, 1e-3).status,
