@@ -114,6 +114,7 @@ fn main() {
                     ..PlantProgress::default()
                 },
                 fault: false,
+                time_s: 0.0,
             }
         })
         .collect();

@@ -79,6 +79,10 @@ pub struct PlantSample {
     /// counts as no fresh input, so the hand goes to its safe state once the fault has lasted
     /// `stale_limit_periods`, and resumes with the first sample without it.
     pub fault: bool,
+    /// The plant's own clock (simulated or the device's), s. A sample whose clock is behind
+    /// the last one's comes from a new plant (a restarted simulator or device): the hand
+    /// closes again, as after stale inputs.
+    pub time_s: f64,
 }
 
 /// Configuration of the hand controller.
@@ -106,6 +110,7 @@ pub struct HandController {
     sequencer: Sequencer,
     watchdog: StaleInputWatchdog,
     last: Option<PlantSample>,
+    plant_restarts: u64,
     invalid_inputs: u64,
     open_position_m: f64,
     grip: Grip,
@@ -179,6 +184,7 @@ impl HandController {
             sequencer: Sequencer::new(seq),
             watchdog: StaleInputWatchdog::new(config.stale_limit_periods),
             last: None,
+            plant_restarts: 0,
             invalid_inputs: 0,
             open_position_m: seq.timing.open_position_m,
             grip: Grip::new(grip, config.contact_stiffness_n_per_m, timing.touch_force_n),
@@ -198,6 +204,11 @@ impl HandController {
     /// Plant states rejected as invalid (wrong finger count, non-finite values).
     pub fn invalid_inputs(&self) -> u64 {
         self.invalid_inputs
+    }
+
+    /// How often the plant's clock went back (a new plant or device took over).
+    pub fn plant_restarts(&self) -> u64 {
+        self.plant_restarts
     }
 
     /// The phase now.
@@ -230,6 +241,11 @@ impl HandController {
         let fresh = valid.filter(|p| !p.fault);
         let health = self.watchdog.tick(fresh.is_some());
         let valid = fresh;
+        let new_plant =
+            matches!((valid, self.last), (Some(p), Some(last)) if p.time_s < last.time_s);
+        if new_plant {
+            self.plant_restarts += 1;
+        }
         if let Some(p) = valid {
             self.last = Some(*p);
         }
@@ -274,7 +290,14 @@ impl HandController {
             (InputHealth::Fresh, None, Some(p)) => p,
             (InputHealth::Fresh, None, None) => return out,
         };
-        if was_stale {
+        if new_plant {
+            // Its object and fingers start over: what the fingers and the grip knew is void.
+            for f in &mut self.fingers {
+                f.reset();
+            }
+            self.grip.reset();
+        }
+        if was_stale || new_plant {
             self.sequencer.recover();
         }
         let mut modes = [Mode::Position; MAX_FINGERS];

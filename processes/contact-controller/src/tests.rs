@@ -1129,6 +1129,7 @@ fn hand_goes_safe_on_stale_input_and_resumes() {
             ..PlantProgress::default()
         },
         fault: false,
+        time_s: 0.0,
     };
     let inputs = SequencerInputs {
         plan: PlanInput {
@@ -1184,6 +1185,28 @@ fn hand_goes_safe_on_stale_input_and_resumes() {
         hand.step(Some(&sample), &inputs, 1e-3).status,
         CommandStatus::Ok
     );
+    // A plant whose clock goes back is a new one (a restarted simulator or device): the
+    // fingers start over in position mode and the hand closes again.
+    let pressed = PlantSample {
+        time_s: 5.0,
+        fingers: [meas(1e-4, 3.0); MAX_FINGERS],
+        ..sample
+    };
+    for _ in 0..50 {
+        hand.step(Some(&pressed), &inputs, 1e-3);
+    }
+    assert_eq!(hand.fingers()[0].mode(), Mode::Force);
+    assert_eq!(hand.phase(), TaskPhase::Hold);
+    assert_eq!(hand.plant_restarts(), 0);
+    let restarted = PlantSample {
+        time_s: 0.001,
+        ..sample
+    };
+    let out = hand.step(Some(&restarted), &inputs, 1e-3);
+    assert_eq!(hand.plant_restarts(), 1);
+    assert_eq!(out.status, CommandStatus::Ok);
+    assert_eq!(out.fingers[0].mode, CommandMode::Position);
+    assert_eq!(hand.phase(), TaskPhase::Close);
     // A touch force at or below gamma1 would let the hysteresis leave force mode.
     let mut low_touch = seq_config();
     low_touch.timing.touch_force_n = d.gamma1_n;

@@ -212,6 +212,8 @@ pub struct ControllerNode {
     plan_seq: u64,
     /// `[hand]`'s control period, s.
     period_s: f64,
+    /// The plant restarts already logged.
+    plant_restarts_logged: u64,
 }
 
 impl ControllerNode {
@@ -228,6 +230,7 @@ impl ControllerNode {
             last_state: None,
             last_command: None,
             plan_seq: 0,
+            plant_restarts_logged: 0,
         };
         node.inputs.plan = node.default_plan();
         if !node.settings.require_tracking {
@@ -362,9 +365,17 @@ impl ControllerNode {
                 progress,
                 fault: ipc_types::PlantStatus::from_wire(s.status)
                     == Some(ipc_types::PlantStatus::Fault),
+                time_s: s.sim_time_ns as f64 * 1e-9,
             }
         });
         let command = self.hand.step(sample.as_ref(), &self.inputs, self.period_s);
+        if self.hand.plant_restarts() != self.plant_restarts_logged {
+            self.plant_restarts_logged = self.hand.plant_restarts();
+            log::warn!(
+                "the plant's clock went back: a new plant or device; closing again ({} so far)",
+                self.plant_restarts_logged
+            );
+        }
         let (seq, stamp) = self.last_state.unwrap_or((0, 0));
         let mut msg = ControlCommand {
             state_seq: seq,
