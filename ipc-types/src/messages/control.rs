@@ -106,6 +106,9 @@ wire_enum! {
         Ok = 1 => "ok",
         /// Inputs are stale: no force, fingers retract.
         Safe = 2 => "safe",
+        /// Inputs went stale a short while ago: the plant keeps applying the last command it
+        /// applied (the fields repeat the controller's last Ok command); nothing new starts.
+        Hold = 3 => "hold",
     }
 }
 

@@ -87,6 +87,7 @@ fn main() {
         fingers: vec![gains; MAX_FINGERS],
         switching: Switching::Hysteresis,
         stale_limit_periods: 3,
+        hold_periods: 0,
         sequencer: seq,
         grip: contact_controller::GripStiffness::default(),
         contact_stiffness_n_per_m: 1e4,

@@ -17,6 +17,9 @@ pub enum CommandStatus {
     Ok,
     /// Inputs are stale: no force, fingers retract.
     Safe,
+    /// Inputs went stale a short while ago (`hold_periods`): the last Ok command again, its
+    /// axes at rest; the plant keeps applying what it applied.
+    Hold,
 }
 
 /// The mode of one finger's command.
@@ -62,7 +65,7 @@ pub struct HandCommand {
     pub completed_steps: usize,
     /// The regrasp move executed now.
     pub active_move: Option<RegraspMove>,
-    /// What the sequencer waits for (`Nothing` in the safe state).
+    /// What the sequencer waits for (`Nothing` in the safe state and while holding).
     pub awaiting: Awaiting,
 }
 
@@ -76,8 +79,9 @@ pub struct PlantSample {
     /// The approach, the pre-shapes reached and the contacts (the sequencer's evidence).
     pub progress: PlantProgress,
     /// The plant reports a fault (e.g. a bridge whose device stopped answering): the sample
-    /// counts as no fresh input, so the hand goes to its safe state once the fault has lasted
-    /// `stale_limit_periods`, and resumes with the first sample without it.
+    /// counts as no fresh input, so the hand holds its last command once the fault has lasted
+    /// `stale_limit_periods` (and goes to its safe state `hold_periods` later), and resumes
+    /// with the first sample without it.
     pub fault: bool,
     /// The plant's own clock (simulated or the device's), s. A sample whose clock is behind
     /// the last one's comes from a new plant (a restarted simulator or device): the hand
@@ -92,8 +96,12 @@ pub struct HandConfig {
     pub fingers: Vec<Gains>,
     /// Hysteresis (the thesis) or the position-switching baseline.
     pub switching: Switching,
-    /// Control periods without a fresh plant state before the safe state.
+    /// Control periods without a fresh plant state before the last command is held.
     pub stale_limit_periods: u32,
+    /// Control periods of holding before the safe state (0: the safe state at once). Fresh
+    /// input within them resumes the task where it was; after the safe state the hand closes
+    /// again.
+    pub hold_periods: u32,
     /// Task timing.
     pub sequencer: SequencerConfig,
     /// The grip's stiffness while the object is held.
@@ -110,6 +118,8 @@ pub struct HandController {
     sequencer: Sequencer,
     watchdog: StaleInputWatchdog,
     last: Option<PlantSample>,
+    /// The last Ok command: what a hold repeats.
+    last_ok: Option<HandCommand>,
     plant_restarts: u64,
     invalid_inputs: u64,
     open_position_m: f64,
@@ -182,8 +192,9 @@ impl HandController {
                 .map(|g| FingerController::new(*g, config.switching))
                 .collect(),
             sequencer: Sequencer::new(seq),
-            watchdog: StaleInputWatchdog::new(config.stale_limit_periods),
+            watchdog: StaleInputWatchdog::new(config.stale_limit_periods, config.hold_periods),
             last: None,
+            last_ok: None,
             plant_restarts: 0,
             invalid_inputs: 0,
             open_position_m: seq.timing.open_position_m,
@@ -234,8 +245,10 @@ impl HandController {
         });
         let was_stale = self.watchdog.health() == InputHealth::Stale;
         // A sample whose plant reports a fault (a bridge that lost its device, a command it
-        // rejected) is no fresh input: the safe state after `stale_limit_periods` of them or
-        // of silence in a row. One faulted sample (a command another publisher sent in the
+        // rejected) is no fresh input: the last command held after `stale_limit_periods` of
+        // them or of silence in a row, the safe state `hold_periods` later. Fresh input during
+        // the hold resumes the task where it was (a stalled host, a late device); after the
+        // safe state, or from a new plant, the hand closes again. One faulted sample (a command another publisher sent in the
         // last period that the plant rejected) is ridden out on the last good one, as one
         // late sample is; a lasting fault is not.
         let fresh = valid.filter(|p| !p.fault);
@@ -276,6 +289,10 @@ impl HandController {
             awaiting: Awaiting::Nothing,
         };
         let sample = match (health, valid, self.last) {
+            // Hold: the last Ok command again (safe if there was none).
+            (InputHealth::Holding, _, _) => {
+                return self.last_ok.as_ref().map_or(out, HandCommand::held);
+            }
             (InputHealth::Stale, _, _) => {
                 if !was_stale {
                     for f in &mut self.fingers {
@@ -349,6 +366,20 @@ impl HandController {
             };
         }
         out.awaiting = plan.awaiting;
+        self.last_ok = Some(out.clone());
         out
+    }
+}
+
+impl HandCommand {
+    /// This command held: status Hold, every axis at rest where it was commanded.
+    fn held(&self) -> Self {
+        let mut held = self.clone();
+        held.status = CommandStatus::Hold;
+        held.awaiting = Awaiting::Nothing;
+        for f in &mut held.fingers {
+            f.axis.motion = FingerMotion::Hold;
+        }
+        held
     }
 }

@@ -17,8 +17,8 @@
 //!   its axis along the boundary under force control), release, over plain input structs;
 //!   every step advances on the plant's evidence (pre-shapes reached, contacts), not on a
 //!   timer.
-//! - [`watchdog`]: periods without a fresh plant state -> safe command and fault status,
-//!   resumed when input returns.
+//! - [`watchdog`]: periods without a fresh plant state -> the last command held, then the
+//!   safe command and fault status; resumed when input returns.
 //! - [`grip`]: the grip's stiffness, a virtual spring-damper on each loaded finger's
 //!   estimate of the object's surface added to its force set-point while the object is held,
 //!   so that force-controlled fingers do not let it drift.

@@ -376,7 +376,7 @@ fn detection_filter_grows_with_the_noise() {
 
 #[test]
 fn watchdog_goes_stale_at_the_limit_and_recovers() {
-    let mut w = StaleInputWatchdog::new(3);
+    let mut w = StaleInputWatchdog::new(3, 0);
     assert_eq!(w.tick(true), InputHealth::Fresh);
     assert_eq!(w.tick(false), InputHealth::Fresh);
     assert_eq!(w.tick(false), InputHealth::Fresh);
@@ -384,6 +384,17 @@ fn watchdog_goes_stale_at_the_limit_and_recovers() {
     assert_eq!(w.tick(false), InputHealth::Stale);
     assert_eq!(w.faults(), 1);
     assert_eq!(w.tick(true), InputHealth::Fresh);
+    assert_eq!(w.missed_periods(), 0);
+}
+
+#[test]
+fn watchdog_holds_from_the_limit_and_goes_stale_after_the_hold() {
+    use InputHealth::*;
+    let mut w = StaleInputWatchdog::new(2, 3);
+    let seen: Vec<InputHealth> = (0..6).map(|_| w.tick(false)).collect();
+    assert_eq!(seen, [Fresh, Holding, Holding, Holding, Stale, Stale]);
+    assert_eq!(w.faults(), 1);
+    assert_eq!(w.tick(true), Fresh);
     assert_eq!(w.missed_periods(), 0);
 }
 
@@ -1116,6 +1127,7 @@ fn hand_goes_safe_on_stale_input_and_resumes() {
         fingers: vec![Gains::from(&d); 2],
         switching: Switching::Hysteresis,
         stale_limit_periods: 3,
+        hold_periods: 0,
         sequencer: seq_config(),
         grip: crate::GripStiffness::default(),
         contact_stiffness_n_per_m: 1e4,
@@ -1215,6 +1227,7 @@ fn hand_goes_safe_on_stale_input_and_resumes() {
             fingers: vec![Gains::from(&d); 2],
             switching: Switching::Hysteresis,
             stale_limit_periods: 3,
+            hold_periods: 0,
             sequencer: low_touch,
             grip: crate::GripStiffness::default(),
             contact_stiffness_n_per_m: 1e4,
@@ -1228,11 +1241,80 @@ fn hand_goes_safe_on_stale_input_and_resumes() {
         fingers: vec![],
         switching: Switching::Hysteresis,
         stale_limit_periods: 3,
+        hold_periods: 0,
         sequencer: seq_config(),
         grip: crate::GripStiffness::default(),
         contact_stiffness_n_per_m: 1e4,
     })
     .is_err());
+}
+
+#[test]
+fn a_short_silence_holds_the_last_command_and_the_task_goes_on_a_long_one_closes_again() {
+    let d = design(&thesis(10.0)).expect("design");
+    let mut hand = HandController::new(HandConfig {
+        fingers: vec![Gains::from(&d); 2],
+        switching: Switching::Hysteresis,
+        stale_limit_periods: 3,
+        hold_periods: 5,
+        sequencer: seq_config(),
+        grip: crate::GripStiffness::default(),
+        contact_stiffness_n_per_m: 1e4,
+    })
+    .expect("hand");
+    let pressed = PlantSample {
+        num_fingers: 2,
+        fingers: [meas(1e-4, 3.0); MAX_FINGERS],
+        progress: PlantProgress {
+            approach_complete: true,
+            ..PlantProgress::default()
+        },
+        fault: false,
+        time_s: 0.0,
+    };
+    let inputs = SequencerInputs {
+        plan: PlanInput {
+            grasp_ready: true,
+            ..PlanInput::default()
+        },
+        tracked: TrackStatus::Synthesised,
+        ..SequencerInputs::default()
+    };
+    let mut last = hand.step(Some(&pressed), &inputs, 1e-3);
+    for _ in 0..50 {
+        last = hand.step(Some(&pressed), &inputs, 1e-3);
+    }
+    assert_eq!(hand.phase(), TaskPhase::Hold);
+    assert_eq!(last.status, CommandStatus::Ok);
+    // Periods 1-2 ride out, 3-7 hold the last command (the last ride-out's), 8 is safe.
+    let run: Vec<HandCommand> = (0..8).map(|_| hand.step(None, &inputs, 1e-3)).collect();
+    let statuses: Vec<CommandStatus> = run.iter().map(|c| c.status).collect();
+    use CommandStatus::{Hold, Ok as Fine, Safe};
+    assert_eq!(statuses, [Fine, Fine, Hold, Hold, Hold, Hold, Hold, Safe]);
+    for held in &run[2..7] {
+        for (h, f) in held.fingers[..2].iter().zip(&run[1].fingers) {
+            assert_eq!(h.actuator_force_n, f.actuator_force_n);
+            assert_eq!((h.mode, h.bears_load), (f.mode, f.bears_load));
+            assert_eq!(h.axis.motion, FingerMotion::Hold);
+        }
+    }
+    // Fresh input after the safe state: the hand closes again.
+    hand.step(Some(&pressed), &inputs, 1e-3);
+    assert_eq!(hand.phase(), TaskPhase::Close);
+    for _ in 0..50 {
+        hand.step(Some(&pressed), &inputs, 1e-3);
+    }
+    assert_eq!(hand.phase(), TaskPhase::Hold);
+    // Fresh input within the hold: the task goes on where it was, the fingers in force mode.
+    for _ in 0..6 {
+        hand.step(None, &inputs, 1e-3);
+    }
+    let back = hand.step(Some(&pressed), &inputs, 1e-3);
+    assert_eq!(back.status, CommandStatus::Ok);
+    assert_eq!(hand.phase(), TaskPhase::Hold);
+    assert!(back.fingers[..2]
+        .iter()
+        .all(|f| f.mode == CommandMode::Force));
 }
 
 #[test]

@@ -95,7 +95,7 @@ pub struct CommandFrame {
     pub state_seq: u64,
     /// The task phase (ipc `TaskPhase` values: 0 idle .. 7 pre-shape).
     pub phase: u32,
-    /// 1 ok, 2 safe (no force, retract).
+    /// 1 ok, 2 safe (no force, retract), 3 hold (keep the last applied command).
     pub status: u32,
     /// Valid entries of `fingers`.
     pub num_fingers: u32,
@@ -485,7 +485,7 @@ fn decode_command(header: Header, r: &mut Reader<'_>) -> Result<CommandFrame, Fr
     };
     let _reserved = r.u32();
     check("phase", c.phase <= 7)?;
-    check("status", matches!(c.status, 1 | 2))?;
+    check("status", (1..=3).contains(&c.status))?;
     check("num_fingers", c.num_fingers as usize <= MAX_FINGERS)?;
     for f in &mut c.fingers {
         *f = FingerCommand {

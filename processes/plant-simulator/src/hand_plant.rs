@@ -20,7 +20,8 @@
 //! - A safe command (the controller's stale-input state) engages the plant's own retract
 //!   servo on every finger, `u = -k (s - s_set) - d v` toward the command's position
 //!   set-point, as real hardware's low-level position hold would; it starts no motion and
-//!   releases nothing.
+//!   releases nothing. A hold command (the controller's inputs went stale a moment ago) is
+//!   not applied at all: the node keeps the last applied command, as real hardware would.
 //! - [`HandPlant::step`] advances one control period with each finger's actuator force held
 //!   over it (zero-order hold); [`HandPlant::state`] reads the fingers with Gaussian noise on
 //!   position, velocity and force, and reports the verdict, the object's pose and every

@@ -568,6 +568,13 @@ pub fn summary(report: &RunReport) -> String {
                 task.completed_steps
             );
         }
+        if task.holds > 0 {
+            let _ = writeln!(
+                out,
+                "            the controller held its last command {} time(s) (no fresh plant/state)",
+                task.holds
+            );
+        }
         if task.safe_commands {
             let _ = writeln!(out, "            the controller went to its safe state");
         }

@@ -38,6 +38,10 @@ pub struct TaskReport {
     pub completed_steps: u32,
     /// The controller's command was in its safe state at least once.
     pub safe_commands: bool,
+    /// Times the controller's command went to Hold (its inputs went stale for a moment).
+    pub holds: u32,
+    /// The status of the controller's last command.
+    last_status: u32,
     /// Last end-to-end latency plant/state -> control/command seen, ns.
     pub last_command_latency_ns: Option<u64>,
 }
@@ -77,6 +81,10 @@ impl TaskReport {
         if command.status == CommandStatus::Safe.to_wire() {
             self.safe_commands = true;
         }
+        if command.status == CommandStatus::Hold.to_wire() && self.last_status != command.status {
+            self.holds += 1;
+        }
+        self.last_status = command.status;
         self.completed_steps = command.completed_steps;
         self.last_command_latency_ns = Some(
             command

@@ -12,8 +12,9 @@
 //!   message's `stamp_ns` is when it was published, its `origin_stamp_ns` that of the frame or
 //!   plant state it was derived from.
 //! - `soak`: resident memory of every process and the drop counters of its heartbeat, sampled
-//!   through a long run; fails when memory grew more than 5 % after the warm-up, a drop counter
-//!   grew, or the prefix left files behind.
+//!   through a long run; fails when memory grew more than 5 % after the warm-up (the peak of
+//!   the last window against that of the first, so that a batch's sawtooth is not growth), a
+//!   drop counter grew, the task failed, or the prefix left files behind.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -588,33 +589,60 @@ fn soak(seconds: f64, warm_up_s: f64, every_s: f64) -> anyhow::Result<bool> {
             }
         }
     }
+    // The RSS of a process that works in batches (the tap: 5 s of rows, then a file write) is
+    // a sawtooth, so two single samples can land on a trough and a crest. Growth compares
+    // the crests: the largest sample of the first window after the warm-up against that of
+    // the last window of the same length.
+    let window_s = (seconds - warm_up_s).max(every_s) / 3.0;
+    let window_s = window_s.min(120.0).max(every_s);
     println!(
-        "soak: default pipeline, {seconds} s, sampled every {every_s} s, warm-up {warm_up_s} s"
+        "soak: default pipeline, {seconds} s, sampled every {every_s} s, warm-up {warm_up_s} s; \
+         growth: the largest RSS of the last {window_s:.0} s against that of the first \
+         {window_s:.0} s after the warm-up"
     );
-    println!("| process | RSS after warm-up (KiB) | RSS at the end (KiB) | growth | of it anonymous: after warm-up, end (KiB) | drops after warm-up | drops at the end | cycle overruns (end) | restarts |");
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("| process | RSS peak, first window (KiB) | RSS peak, last window (KiB) | growth | RSS range after warm-up (KiB) | of it anonymous: peaks, first and last window (KiB) | drops after warm-up | drops at the end | cycle overruns (end) | restarts |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     let mut ok = true;
     for name in &run.processes {
         let Some(v) = samples.get(name) else {
             ok = false;
-            println!("| {name} | - | - | - | - | - | - | - | no heartbeat |");
+            println!("| {name} | - | - | - | - | - | - | - | - | no heartbeat |");
             continue;
         };
-        let Some(warm) = v.iter().find(|s| s.t_s >= warm_up_s).or(v.first()) else {
+        let after: Vec<&Sample> = v.iter().filter(|s| s.t_s >= warm_up_s).collect();
+        let (Some(warm), Some(last)) = (after.first(), after.last()) else {
+            ok = false;
+            println!("| {name} | - | - | - | - | - | - | - | - | no sample after the warm-up |");
             continue;
         };
-        let Some(last) = v.last() else { continue };
-        let growth = (last.rss_kib as f64 - warm.rss_kib as f64) / warm.rss_kib as f64 * 100.0;
+        let first_window: Vec<&Sample> = after
+            .iter()
+            .copied()
+            .filter(|s| s.t_s < warm.t_s + window_s)
+            .collect();
+        let last_window: Vec<&Sample> = after
+            .iter()
+            .copied()
+            .filter(|s| s.t_s > last.t_s - window_s)
+            .collect();
+        let peak = |w: &[&Sample], f: fn(&Sample) -> u64| w.iter().map(|s| f(s)).max().unwrap_or(0);
+        let (rss_first, rss_last) = (
+            peak(&first_window, |s| s.rss_kib),
+            peak(&last_window, |s| s.rss_kib),
+        );
+        let (anon_first, anon_last) = (
+            peak(&first_window, |s| s.anon_kib),
+            peak(&last_window, |s| s.anon_kib),
+        );
+        let low = after.iter().map(|s| s.rss_kib).min().unwrap_or(0);
+        let high = peak(&after, |s| s.rss_kib);
+        let growth = (rss_last as f64 - rss_first as f64) / (rss_first.max(1)) as f64 * 100.0;
         let pids: std::collections::BTreeSet<u32> = v.iter().map(|s| s.pid).collect();
         let restarts = pids.len() - 1;
         let good = growth < 5.0 && last.drops == warm.drops && restarts == 0;
         ok &= good;
         println!(
-            "| {name} | {} | {} | {growth:+.1} % | {}, {} | {} | {} | {} | {restarts} |",
-            warm.rss_kib,
-            last.rss_kib,
-            warm.anon_kib,
-            last.anon_kib,
+            "| {name} | {rss_first} | {rss_last} | {growth:+.1} % | {low} to {high} | {anon_first}, {anon_last} | {} | {} | {} | {restarts} |",
             warm.drops,
             last.drops,
             last.overruns
@@ -625,13 +653,14 @@ fn soak(seconds: f64, warm_up_s: f64, every_s: f64) -> anyhow::Result<bool> {
     drop(transport);
     let (code, left) = run.stop()?;
     println!(
-        "dexpipe exited {code}; files of the prefix left in /dev/shm and the iceoryx2 root: {}",
+        "dexpipe exited {code} (0: the task succeeded); files of the prefix left in /dev/shm and \
+         the iceoryx2 root: {}",
         left.len()
     );
     for f in &left {
         println!("  left: {}", f.display());
     }
-    Ok(ok && left.is_empty())
+    Ok(ok && code == 0 && left.is_empty())
 }
 
 fn main() -> ExitCode {

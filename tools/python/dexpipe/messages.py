@@ -118,6 +118,7 @@ class TaskPhase(enum.IntEnum):
 class CommandStatus(enum.IntEnum):
     OK = 1
     SAFE = 2
+    HOLD = 3
 
 
 class FingerMotion(enum.IntEnum):

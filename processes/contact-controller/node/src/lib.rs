@@ -2,9 +2,10 @@
 //! `control/command`.
 //!
 //! The loop has its own interval timer at the control period, so that it keeps publishing
-//! (safe) commands when the plant is gone: each period without a fresh `plant/state` is a
-//! `HandController::step(None, ..)`, and after `stale_limit_periods` of them the command is
-//! `Safe` (no force, fingers retract) and the heartbeat says `Fault`, until states return.
+//! commands when the plant is gone: each period without a fresh `plant/state` is a
+//! `HandController::step(None, ..)`. After `stale_limit_periods` of them the command is
+//! `Hold` (the last Ok command again, for `hold_periods`; the heartbeat says `Degraded`), then
+//! `Safe` (no force, fingers retract; the heartbeat says `Fault`), until states return.
 //! With `react_to_state = true` (the default) a `plant/state` is answered as soon as it
 //! arrives rather than at the next tick, which keeps the round trip short; the tick then only
 //! steps when no state came in its period.
@@ -46,6 +47,10 @@ pub const PROCESS_NAME: &str = "contact-controller";
 /// (1 s at 1 kHz) for a plant state no longer protects the hand.
 pub const MAX_STALE_LIMIT_PERIODS: u32 = 1000;
 
+/// Most `hold_periods` (5 s at 1 kHz): a hand that repeats its last command for longer
+/// without news of the plant is no longer in control of it.
+pub const MAX_HOLD_PERIODS: u32 = 5000;
+
 /// The settings of the process (`[processes.contact-controller.settings]`); every key is
 /// optional. The contact the gains are designed for, the fingers, the force sensor's noise and
 /// the control period are `[hand]`'s: the plant's own.
@@ -58,8 +63,10 @@ pub struct ControllerSettings {
     pub design: DesignChoices,
     /// `"hysteresis"` (the thesis) or `"position"` (the baseline of sec. 4.3).
     pub switching: Switching,
-    /// Periods without a fresh plant state before the safe command.
+    /// Periods without a fresh plant state before the last command is held.
     pub stale_limit_periods: u32,
+    /// Periods of holding the last command before the safe command (0: safe at once).
+    pub hold_periods: u32,
     /// Answer a plant state as soon as it arrives (else at the next tick).
     pub react_to_state: bool,
     /// The task's timing and open position (`[processes.contact-controller.settings.task]`).
@@ -79,6 +86,7 @@ impl Default for ControllerSettings {
             design: DesignChoices::default(),
             switching: Switching::Hysteresis,
             stale_limit_periods: 3,
+            hold_periods: 0,
             react_to_state: true,
             task: TaskTiming::default(),
             grip: GripStiffness::default(),
@@ -132,6 +140,15 @@ impl ControllerSettings {
                 ),
             );
         }
+        if self.hold_periods > MAX_HOLD_PERIODS {
+            return err(
+                "hold_periods",
+                format!(
+                    "must be in 0..={MAX_HOLD_PERIODS}, got {}",
+                    self.hold_periods
+                ),
+            );
+        }
         let task = &self.task;
         for (key, v) in [
             ("task.hold_s", task.hold_s),
@@ -180,6 +197,7 @@ impl ControllerSettings {
             fingers: vec![Gains::from(&d); hand.fingers],
             switching: self.switching,
             stale_limit_periods: self.stale_limit_periods,
+            hold_periods: self.hold_periods,
             sequencer: SequencerConfig {
                 num_fingers: hand.fingers,
                 default_force_n: self.force_setpoint_n,
@@ -383,6 +401,7 @@ impl ControllerNode {
             status: match command.status {
                 CommandStatus::Ok => WireStatus::Ok,
                 CommandStatus::Safe => WireStatus::Safe,
+                CommandStatus::Hold => WireStatus::Hold,
             }
             .to_wire(),
             num_fingers: command.num_fingers as u32,
@@ -429,6 +448,14 @@ impl ControllerNode {
                 ProcessState::Fault,
                 format!(
                     "safe: no fresh, fault-free plant/state for {} periods (phase {phase})",
+                    self.hand.watchdog().missed_periods()
+                ),
+            ),
+            Some(c) if c.status == CommandStatus::Hold => (
+                ProcessState::Degraded,
+                format!(
+                    "holding the last command: no fresh, fault-free plant/state for {} periods \
+                     (phase {phase})",
                     self.hand.watchdog().missed_periods()
                 ),
             ),
@@ -534,7 +561,7 @@ pub fn run_until(
     let mut heartbeat = transport.heartbeat()?.start(&waiter, node.health())?;
     let mut woken = Woken::default();
     let mut stepped_this_period = false;
-    let mut reported_safe = false;
+    let mut reported_status = WireStatus::Ok.to_wire();
     while let Ok(()) = waiter.wait(HEARTBEAT_PERIOD, &mut woken)? {
         if deadline.is_some_and(|d| Instant::now() >= d) {
             break;
@@ -565,12 +592,12 @@ pub fn run_until(
             commands.publish((origin > 0).then_some(origin), |m| *m = msg)?;
             cycle.finish();
             stepped_this_period = true;
-            // Going safe, or leaving it, is news for the supervisor now, not at the next
-            // beat: a plant restarted at once can end a fault within one heartbeat period.
-            let safe = msg.status == WireStatus::Safe.to_wire();
-            if safe != reported_safe {
+            // Holding or going safe, or leaving either, is news for the supervisor now, not
+            // at the next beat: a plant restarted at once can end a fault within one
+            // heartbeat period.
+            if msg.status != reported_status {
                 heartbeat.report(node.health())?;
-                reported_safe = safe;
+                reported_status = msg.status;
             }
         }
         if ticked {
@@ -611,6 +638,7 @@ mod node_tests {
                 .key
         };
         assert_eq!(key("stale_limit_periods = 0"), "stale_limit_periods");
+        assert_eq!(key("hold_periods = 5001"), "hold_periods");
         assert_eq!(key("force_setpoint_n = -1.0"), "force_setpoint_n");
         assert_eq!(key("[design]\np2 = -1.0"), "design.p2");
         assert_eq!(key("[task]\nhold_s = -1.0"), "task.hold_s");
@@ -701,6 +729,41 @@ mod node_tests {
         let (back, _) = node.step(Some(&state(6, -1e-3)));
         assert_eq!(back.status, WireStatus::Ok.to_wire());
         assert_eq!(back.state_seq, 6);
+    }
+
+    #[test]
+    fn holds_the_last_command_for_hold_periods_then_goes_safe() {
+        let settings = ControllerSettings {
+            hold_periods: 2,
+            ..ControllerSettings::default()
+        };
+        let mut node = ControllerNode::new(settings, &Hand::default()).expect("node");
+        let mut last_ok = None;
+        for seq in 1..=5 {
+            last_ok = Some(node.step(Some(&state(seq, -1e-3))).0);
+        }
+        let last_ok = last_ok.expect("ok");
+        let run: Vec<(ControlCommand, ProcessState)> = (0..5)
+            .map(|_| {
+                let (c, _) = node.step(None);
+                (c, node.health().0)
+            })
+            .collect();
+        let statuses: Vec<u32> = run.iter().map(|(c, _)| c.status).collect();
+        let (ok, hold, safe) = (
+            WireStatus::Ok.to_wire(),
+            WireStatus::Hold.to_wire(),
+            WireStatus::Safe.to_wire(),
+        );
+        assert_eq!(statuses, [ok, ok, hold, hold, safe]);
+        let (held, state) = &run[2];
+        assert_eq!(*state, ProcessState::Degraded);
+        assert_eq!(run[4].1, ProcessState::Fault);
+        for (h, f) in held.fingers.iter().zip(&last_ok.fingers) {
+            assert_eq!(h.actuator_force_n, f.actuator_force_n);
+            assert_eq!(h.mode, f.mode);
+            assert_eq!(h.motion, WireMotion::Hold.to_wire());
+        }
     }
 
     #[test]

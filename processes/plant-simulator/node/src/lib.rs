@@ -382,7 +382,14 @@ impl PlantNode {
             Some(TaskPhase::Hold | TaskPhase::Regrasp) => HandPhase::Holding,
             _ => HandPhase::NotHolding,
         };
-        let safe = CommandStatus::from_wire(command.status) == Some(CommandStatus::Safe);
+        let status = CommandStatus::from_wire(command.status);
+        if status == Some(CommandStatus::Hold) {
+            // The controller lost its inputs a moment ago: what is applied stays applied (on
+            // a plant that has applied nothing yet, nothing).
+            self.last_rejected = false;
+            return Ok(());
+        }
+        let safe = status == Some(CommandStatus::Safe);
         let result = self.plant.apply_command(&fingers[..n], phase, safe);
         self.last_rejected = result.is_err();
         result
@@ -670,6 +677,24 @@ mod node_tests {
         );
         node.on_command(&command(3, 1.0)).expect("valid");
         assert_eq!(node.step().status, PlantStatus::Ok);
+    }
+
+    #[test]
+    fn a_hold_command_keeps_what_is_applied_and_starts_nothing() {
+        let mut node = PlantNode::new(&PlantSettings::default(), &Model::default()).expect("node");
+        node.on_command(&command(3, 2.0)).expect("valid");
+        // A hold whose fields differ (a Hold-phase command that would release the support,
+        // other forces): none of it is applied.
+        let mut hold = command(3, 7.0);
+        hold.status = CommandStatus::Hold.to_wire();
+        hold.phase = TaskPhase::Hold.to_wire();
+        node.on_command(&hold).expect("a hold is accepted");
+        let (applied, safe) = node.plant().applied_command();
+        assert!(!safe);
+        assert!(applied.iter().all(|f| f.actuator_force_n == 2.0));
+        assert!(node.plant().grasp().is_supported());
+        assert_eq!(node.step().status, PlantStatus::Ok);
+        assert_eq!(node.rejected_commands(), 0);
     }
 
     #[test]
