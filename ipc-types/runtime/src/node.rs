@@ -58,6 +58,37 @@ fn handle_termination_signals_now(node: &Node<Ipc>) {
     }
 }
 
+/// SIGINT and SIGTERM blocked on this thread while it lives (pending ones are delivered when
+/// it drops, to whatever handler is installed by then).
+struct TerminationSignalsBlocked {
+    previous: libc::sigset_t,
+}
+
+impl TerminationSignalsBlocked {
+    fn new() -> Self {
+        // SAFETY: the sets are plain data initialised by sigemptyset before use; the calls
+        // only change this thread's signal mask.
+        unsafe {
+            let mut set: libc::sigset_t = std::mem::zeroed();
+            let mut previous: libc::sigset_t = std::mem::zeroed();
+            libc::sigemptyset(&mut set);
+            libc::sigaddset(&mut set, libc::SIGINT);
+            libc::sigaddset(&mut set, libc::SIGTERM);
+            libc::pthread_sigmask(libc::SIG_BLOCK, &set, &mut previous);
+            Self { previous }
+        }
+    }
+}
+
+impl Drop for TerminationSignalsBlocked {
+    fn drop(&mut self) {
+        // SAFETY: restores the mask saved in `new`.
+        unsafe {
+            libc::pthread_sigmask(libc::SIG_SETMASK, &self.previous, std::ptr::null_mut());
+        }
+    }
+}
+
 /// The prefix named by [`PREFIX_ENV`], else [`DEFAULT_PREFIX`].
 pub fn prefix_from_env() -> String {
     std::env::var(PREFIX_ENV).unwrap_or_else(|_| DEFAULT_PREFIX.to_string())
@@ -139,6 +170,9 @@ impl Transport {
             reason,
         };
         let name = NodeName::new(process).map_err(|err| node_err(format!("{err:?}")))?;
+        // The node is listed alive once created, before its handlers exist: SIGINT/SIGTERM
+        // wait (blocked) until they do, so that a signal in between is handled, not fatal.
+        let blocked = TerminationSignalsBlocked::new();
         let node = NodeBuilder::new()
             .name(&name)
             .config(&config)
@@ -146,6 +180,7 @@ impl Transport {
             .create::<Ipc>()
             .map_err(|err| node_err(format!("{err:?}")))?;
         handle_termination_signals_now(&node);
+        drop(blocked);
         restrict_global_management(prefix);
         Ok(Self {
             node,
