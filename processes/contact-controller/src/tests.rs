@@ -1120,37 +1120,52 @@ fn a_plan_changed_under_a_step_is_followed_safely() {
     assert_eq!(run.s.axes(), &axes[..]);
 }
 
-#[test]
-fn hand_goes_safe_on_stale_input_and_resumes() {
+/// A two-finger hand of the thesis's design (k_c = 10 N/mm) with a stale limit of 3.
+fn two_finger_config(hold_periods: u32) -> HandConfig {
     let d = design(&thesis(10.0)).expect("design");
-    let mut hand = HandController::new(HandConfig {
+    HandConfig {
         fingers: vec![Gains::from(&d); 2],
         switching: Switching::Hysteresis,
         stale_limit_periods: 3,
-        hold_periods: 0,
+        hold_periods,
         sequencer: seq_config(),
         grip: crate::GripStiffness::default(),
         contact_stiffness_n_per_m: 1e4,
-    })
-    .expect("hand");
-    let sample = PlantSample {
+    }
+}
+
+/// A sample of two fingers at `position_m` reading `force_n`, the approach complete.
+fn two_finger_sample(position_m: f64, force_n: f64) -> PlantSample {
+    PlantSample {
         num_fingers: 2,
-        fingers: [meas(-1e-3, 0.0); MAX_FINGERS],
+        fingers: [meas(position_m, force_n); MAX_FINGERS],
         progress: PlantProgress {
             approach_complete: true,
             ..PlantProgress::default()
         },
         fault: false,
         time_s: 0.0,
-    };
-    let inputs = SequencerInputs {
+    }
+}
+
+/// Inputs with a force-closure grasp ready and a synthesised track.
+fn grasp_ready_inputs() -> SequencerInputs {
+    SequencerInputs {
         plan: PlanInput {
             grasp_ready: true,
             ..PlanInput::default()
         },
         tracked: TrackStatus::Synthesised,
         ..SequencerInputs::default()
-    };
+    }
+}
+
+#[test]
+fn hand_goes_safe_on_stale_input_and_resumes() {
+    let d = design(&thesis(10.0)).expect("design");
+    let mut hand = HandController::new(two_finger_config(0)).expect("hand");
+    let sample = two_finger_sample(-1e-3, 0.0);
+    let inputs = grasp_ready_inputs();
     for _ in 0..3 {
         assert_eq!(
             hand.step(Some(&sample), &inputs, 1e-3).status,
@@ -1224,13 +1239,8 @@ fn hand_goes_safe_on_stale_input_and_resumes() {
     low_touch.timing.touch_force_n = d.gamma1_n;
     assert!(matches!(
         HandController::new(HandConfig {
-            fingers: vec![Gains::from(&d); 2],
-            switching: Switching::Hysteresis,
-            stale_limit_periods: 3,
-            hold_periods: 0,
             sequencer: low_touch,
-            grip: crate::GripStiffness::default(),
-            contact_stiffness_n_per_m: 1e4,
+            ..two_finger_config(0)
         }),
         Err(ControlError::InvalidConfig {
             field: "sequencer.touch_force_n",
@@ -1239,47 +1249,16 @@ fn hand_goes_safe_on_stale_input_and_resumes() {
     ));
     assert!(HandController::new(HandConfig {
         fingers: vec![],
-        switching: Switching::Hysteresis,
-        stale_limit_periods: 3,
-        hold_periods: 0,
-        sequencer: seq_config(),
-        grip: crate::GripStiffness::default(),
-        contact_stiffness_n_per_m: 1e4,
+        ..two_finger_config(0)
     })
     .is_err());
 }
 
 #[test]
 fn a_short_silence_holds_the_last_command_and_the_task_goes_on_a_long_one_closes_again() {
-    let d = design(&thesis(10.0)).expect("design");
-    let mut hand = HandController::new(HandConfig {
-        fingers: vec![Gains::from(&d); 2],
-        switching: Switching::Hysteresis,
-        stale_limit_periods: 3,
-        hold_periods: 5,
-        sequencer: seq_config(),
-        grip: crate::GripStiffness::default(),
-        contact_stiffness_n_per_m: 1e4,
-    })
-    .expect("hand");
-    let pressed = PlantSample {
-        num_fingers: 2,
-        fingers: [meas(1e-4, 3.0); MAX_FINGERS],
-        progress: PlantProgress {
-            approach_complete: true,
-            ..PlantProgress::default()
-        },
-        fault: false,
-        time_s: 0.0,
-    };
-    let inputs = SequencerInputs {
-        plan: PlanInput {
-            grasp_ready: true,
-            ..PlanInput::default()
-        },
-        tracked: TrackStatus::Synthesised,
-        ..SequencerInputs::default()
-    };
+    let mut hand = HandController::new(two_finger_config(5)).expect("hand");
+    let pressed = two_finger_sample(1e-4, 3.0);
+    let inputs = grasp_ready_inputs();
     let mut last = hand.step(Some(&pressed), &inputs, 1e-3);
     for _ in 0..50 {
         last = hand.step(Some(&pressed), &inputs, 1e-3);
