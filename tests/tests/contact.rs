@@ -97,7 +97,22 @@ fn wait_regulated(states: &dexpipe_runtime::Subscriber<PlantState>, window: usiz
 }
 
 fn start(scratch: &Scratch, prefix: &str, name: &str, with_tap: bool) -> Supervisor {
-    let cfg = scratch.write("run.toml", &config(name, with_tap));
+    start_holding(scratch, prefix, name, with_tap, 0)
+}
+
+/// `start` with the controller's `hold_periods`.
+fn start_holding(
+    scratch: &Scratch,
+    prefix: &str,
+    name: &str,
+    with_tap: bool,
+    hold_periods: u32,
+) -> Supervisor {
+    let text = config(name, with_tap).replace(
+        "stale_limit_periods = 3\n",
+        &format!("stale_limit_periods = 3\nhold_periods = {hold_periods}\n"),
+    );
+    let cfg = scratch.write("run.toml", &text);
     let logs = scratch.path.join("logs");
     let rrd = scratch.path.join("run.rrd");
     let mut args = vec![
@@ -257,6 +272,87 @@ fn sigkilled_plant_makes_the_controller_safe_within_3_periods_and_it_resumes() {
     stop(sup, &prefix);
     assert!(!process_alive(plant_pid));
     assert!(!process_alive(new_pid));
+}
+
+/// Regulates with `hold_periods`, then SIGSTOPs the plant until the controller has sent 30
+/// commands that are not Ok (holds or safe ones), SIGCONTs it and returns every command from
+/// the stop until 300 Ok ones after it.
+fn stall_the_plant(test: &str, hold_periods: u32) -> Vec<ControlCommand> {
+    let scratch = Scratch::new(test);
+    let prefix = unique_prefix(test);
+    let mut sup = start_holding(&scratch, &prefix, test, false, hold_periods);
+    let plant_pid = wait_ready(&mut sup, "plant-simulator", None);
+    wait_ready(&mut sup, "contact-controller", None);
+    let probe = Transport::open("test-probe", &prefix).expect("probe");
+    let states = probe.subscriber::<PlantState>().expect("states");
+    let commands = probe.subscriber::<ControlCommand>().expect("commands");
+    wait_regulated(&states, 200);
+    while commands.receive().is_some() {}
+    send_signal(plant_pid, libc::SIGSTOP);
+    let mut seen: Vec<ControlCommand> = Vec::new();
+    let not_ok = |c: &ControlCommand| c.status != CommandStatus::Ok.to_wire();
+    wait_until(
+        Duration::from_secs(5),
+        "30 commands without a plant",
+        || {
+            while let Some(c) = commands.receive() {
+                seen.push(*c);
+            }
+            seen.iter().filter(|c| not_ok(c)).count() >= 30
+        },
+    );
+    send_signal(plant_pid, libc::SIGCONT);
+    let stalled = seen.len();
+    wait_until(Duration::from_secs(10), "300 Ok commands again", || {
+        while let Some(c) = commands.receive() {
+            seen.push(*c);
+        }
+        seen[stalled..]
+            .iter()
+            .filter(|c| c.status == CommandStatus::Ok.to_wire())
+            .count()
+            >= 300
+    });
+    drop((commands, states, probe));
+    stop(sup, &prefix);
+    seen
+}
+
+#[test]
+fn a_stalled_plant_is_ridden_out_by_the_hold_and_without_it_the_hand_closes_again() {
+    let _serial = serial();
+    let has = |seen: &[ControlCommand], status: CommandStatus| {
+        seen.iter().any(|c| c.status == status.to_wire())
+    };
+    let closes = |seen: &[ControlCommand]| {
+        seen.iter()
+            .any(|c| c.phase == ipc_types::TaskPhase::Close.to_wire())
+    };
+    // Holding for 2 s (far longer than the stall): the last command again, never the safe
+    // one, and the task goes on in Hold, every finger in force mode.
+    let held = stall_the_plant("contact_hold", 2000);
+    assert!(has(&held, CommandStatus::Hold), "no hold");
+    assert!(!has(&held, CommandStatus::Safe), "went safe");
+    assert!(!closes(&held), "closed again after a hold");
+    let resumed: Vec<&ControlCommand> = held
+        .iter()
+        .skip_while(|c| c.status == CommandStatus::Ok.to_wire())
+        .filter(|c| c.status == CommandStatus::Ok.to_wire())
+        .collect();
+    assert!(resumed.iter().all(|c| {
+        c.phase == ipc_types::TaskPhase::Hold.to_wire()
+            && c.fingers[..3]
+                .iter()
+                .all(|f| f.mode == ControlMode::Force.to_wire())
+    }));
+    // The flip: no hold. The same stall is the safe state, and the hand closes again.
+    let safe = stall_the_plant("contact_no_hold", 0);
+    assert!(
+        !has(&safe, CommandStatus::Hold),
+        "held without hold_periods"
+    );
+    assert!(has(&safe, CommandStatus::Safe), "no safe command");
+    assert!(closes(&safe), "did not close again after the safe state");
 }
 
 #[test]

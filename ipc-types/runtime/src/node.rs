@@ -5,6 +5,7 @@
 use core::time::Duration;
 use std::sync::Arc;
 
+use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 use ipc_types::{Message, ServiceDef};
@@ -210,9 +211,15 @@ impl Transport {
         &self.node
     }
 
-    /// Sleeps for `period`; false once SIGINT or SIGTERM has been received.
+    /// Sleeps for `period`; false once SIGINT or SIGTERM has been received. A sleep cut short
+    /// by another signal (the SIGCONT after a SIGSTOP) is not one: the next look checks for a
+    /// termination request.
     pub fn sleep(&self, period: Duration) -> bool {
-        self.node.wait(period).is_ok()
+        match self.node.wait(period) {
+            Ok(()) => true,
+            Err(NodeWaitFailure::TerminationRequest) => false,
+            Err(NodeWaitFailure::Interrupt) => self.node.wait(Duration::ZERO).is_ok(),
+        }
     }
 
     /// The event service paired with the publish-subscribe service `name` (its publishers

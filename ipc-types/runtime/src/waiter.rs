@@ -188,27 +188,38 @@ impl Waiter {
             Duration::ZERO
         };
         let timers = self.timers.borrow();
-        let result = self
-            .waitset
-            .wait_and_process_once_with_timeout(
-                |id| {
-                    if let Some((_, raw)) = timers.iter().find(|(timer, _)| *timer == id) {
-                        drain_timer(*raw);
-                    }
-                    woken.ids.push(id);
-                    CallbackProgression::Continue
-                },
-                timeout,
-            )
-            .map_err(wait_err)?;
+        let mut run = |timeout: Duration| {
+            self.waitset
+                .wait_and_process_once_with_timeout(
+                    |id| {
+                        if let Some((_, raw)) = timers.iter().find(|(timer, _)| *timer == id) {
+                            drain_timer(*raw);
+                        }
+                        woken.ids.push(id);
+                        CallbackProgression::Continue
+                    },
+                    timeout,
+                )
+                .map_err(wait_err)
+        };
+        let mut result = run(timeout)?;
+        if result == WaitSetRunResult::Interrupt {
+            // The wait was interrupted by a signal: SIGINT or SIGTERM, or one that is none
+            // (the SIGCONT after a SIGSTOP, a debugger's). The next look checks for a
+            // termination request first; anything else is a wake-up with nothing fired, not
+            // an end of the loop.
+            result = run(Duration::ZERO)?;
+        }
         for id in attached {
             if !woken.ids.contains(&id) {
                 woken.ids.push(id);
             }
         }
         Ok(match result {
-            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt => Err(Stop::Signal),
-            WaitSetRunResult::StopRequest | WaitSetRunResult::AllEventsHandled => Ok(()),
+            WaitSetRunResult::TerminationRequest => Err(Stop::Signal),
+            WaitSetRunResult::Interrupt
+            | WaitSetRunResult::StopRequest
+            | WaitSetRunResult::AllEventsHandled => Ok(()),
         })
     }
 }

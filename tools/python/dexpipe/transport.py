@@ -402,8 +402,13 @@ class Waiter:
             return fired
         ids, result = self.waitset.wait_and_process_with_timeout(
             iox2.Duration.from_secs_f64(timeout_s))
-        if result in (iox2.WaitSetRunResult.TerminationRequest,
-                      iox2.WaitSetRunResult.Interrupt):
+        if result == iox2.WaitSetRunResult.Interrupt:
+            # Interrupted by a signal: SIGINT/SIGTERM, or one that is none (the SIGCONT
+            # after a SIGSTOP). The next look checks for a termination request first.
+            more, result = self.waitset.wait_and_process_with_timeout(
+                iox2.Duration.from_secs_f64(0.0))
+            ids = list(ids) + list(more)
+        if result == iox2.WaitSetRunResult.TerminationRequest:
             return None
         for attachment in ids:
             for guard, subscriber in self._attached:
