@@ -248,9 +248,9 @@ impl HandController {
         // rejected) is no fresh input: the last command held after `stale_limit_periods` of
         // them or of silence in a row, the safe state `hold_periods` later. Fresh input during
         // the hold resumes the task where it was (a stalled host, a late device); after the
-        // safe state, or from a new plant, the hand closes again. One faulted sample (a command another publisher sent in the
-        // last period that the plant rejected) is ridden out on the last good one, as one
-        // late sample is; a lasting fault is not.
+        // safe state, or from a new plant, the hand closes again. One faulted sample (a
+        // command another publisher sent in the last period that the plant rejected) is
+        // ridden out on the last good one, as one late sample is; a lasting fault is not.
         let fresh = valid.filter(|p| !p.fault);
         let health = self.watchdog.tick(fresh.is_some());
         let valid = fresh;

@@ -224,4 +224,29 @@ mod tests {
             "{dropped}"
         );
     }
+
+    #[test]
+    fn each_run_of_hold_commands_counts_once_and_a_safe_one_is_seen() {
+        let mut task = TaskReport::default();
+        for status in [
+            CommandStatus::Ok,
+            CommandStatus::Hold,
+            CommandStatus::Hold,
+            CommandStatus::Ok,
+            CommandStatus::Hold,
+        ] {
+            task.observe_command(&ControlCommand {
+                status: status.to_wire(),
+                ..ControlCommand::default()
+            });
+        }
+        assert_eq!(task.holds, 2);
+        assert!(!task.safe_commands);
+        task.observe_command(&ControlCommand {
+            status: CommandStatus::Safe.to_wire(),
+            ..ControlCommand::default()
+        });
+        assert_eq!(task.holds, 2);
+        assert!(task.safe_commands);
+    }
 }
