@@ -8,6 +8,7 @@ use crate::geometry::{
     angle_between_rad, distance_px, inward_normal_rad, perimeter_px, ContourMoments,
     ContourPosition, Point,
 };
+use crate::grasp::GraspKind;
 use crate::TrackError;
 
 /// The criteria; bit `i` of [`Verdict::failed`] is criterion `i`.
@@ -17,7 +18,8 @@ pub enum Criterion {
     /// than the contact tolerance.
     Contact = 0,
     /// The grasp is still force closure with the new contour's normals (two fingers: the grasp
-    /// line inside both friction cones; three: grasp-planner's exact test).
+    /// line inside both friction cones, the fingers pushing towards each other or, for an
+    /// expansion grasp, away from each other; three: grasp-planner's exact test).
     Closure = 1,
     /// The view is consistent with the reference view: the object's elongation and the
     /// grasp's width relative to `sqrt(area)` changed by less than their tolerances (an object
@@ -184,13 +186,14 @@ impl Analyser {
         self.count(Criterion::ALL.iter().map(|c| c.bit()).sum())
     }
 
-    /// Evaluates the translated grasp at `positions` on `contour` (refined onto it),
-    /// refinement having moved the points at most `displacement_px`.
+    /// Evaluates the translated grasp of `kind` at `positions` on `contour` (refined onto
+    /// it), refinement having moved the points at most `displacement_px`.
     pub(crate) fn evaluate(
         &mut self,
         contour: &[Point],
         moments: &ContourMoments,
         positions: &[ContourPosition],
+        kind: GraspKind,
         displacement_px: f64,
         reference: &ReferenceShape,
     ) -> Verdict {
@@ -202,7 +205,7 @@ impl Analyser {
         if displacement_px.is_nan() || displacement_px > tolerance {
             failed |= Criterion::Contact.bit();
         }
-        if !self.closure(contour, moments, positions) {
+        if !self.closure(contour, moments, positions, kind) {
             failed |= Criterion::Closure.bit();
         }
         let mut points = [[0.0; 2]; crate::grasp::MAX_FINGERS];
@@ -238,6 +241,7 @@ impl Analyser {
         contour: &[Point],
         moments: &ContourMoments,
         positions: &[ContourPosition],
+        kind: GraspKind,
     ) -> bool {
         let half_window_px = self.normal_window_fraction * perimeter_px(contour);
         let mut contacts = [Contact {
@@ -251,26 +255,50 @@ impl Analyser {
             };
         }
         match positions.len() {
-            2 => squeezing_inside_cones(&contacts[0], &contacts[1], self.friction.half_angle_rad()),
+            2 => pair_inside_cones(
+                &contacts[0],
+                &contacts[1],
+                kind,
+                self.friction.half_angle_rad(),
+            ),
             3 => force_closure_3(&[contacts[0], contacts[1], contacts[2]], &self.friction),
             _ => grasp_planner::force_closure(&contacts[..positions.len()], &self.friction),
         }
     }
 }
 
-/// The two-finger squeezing test: the line between the contacts inside both friction cones,
-/// each finger pushing towards the other.
-pub(crate) fn squeezing_inside_cones(a: &Contact, b: &Contact, half_angle_rad: f64) -> bool {
+/// The angles between each contact's inward normal and the line its finger pushes along: towards
+/// the other finger for a squeezing grasp, away from it for an expansion grasp (the fingers
+/// open inside a slot). `None` for coincident contacts.
+pub(crate) fn push_angles_rad(a: &Contact, b: &Contact, kind: GraspKind) -> Option<[f64; 2]> {
     let d = [
         b.position_m[0] - a.position_m[0],
         b.position_m[1] - a.position_m[1],
     ];
     if d == [0.0, 0.0] {
-        return false;
+        return None;
     }
     let towards = d[1].atan2(d[0]);
-    angle_between_rad(a.normal_rad, towards) < half_angle_rad
-        && angle_between_rad(b.normal_rad, towards + std::f64::consts::PI) < half_angle_rad
+    let away = towards + std::f64::consts::PI;
+    let (push_a, push_b) = match kind {
+        GraspKind::Squeezing => (towards, away),
+        GraspKind::Expansion => (away, towards),
+    };
+    Some([
+        angle_between_rad(a.normal_rad, push_a),
+        angle_between_rad(b.normal_rad, push_b),
+    ])
+}
+
+/// The two-finger test: the line between the contacts inside both friction cones, each finger
+/// pushing towards the other (squeezing) or away from it (expansion).
+pub(crate) fn pair_inside_cones(
+    a: &Contact,
+    b: &Contact,
+    kind: GraspKind,
+    half_angle_rad: f64,
+) -> bool {
+    push_angles_rad(a, b, kind).is_some_and(|angles| angles.iter().all(|&x| x < half_angle_rad))
 }
 
 #[cfg(test)]
@@ -279,6 +307,9 @@ mod tests {
 
     use super::*;
     use crate::geometry::nearest_on_contour;
+    use crate::test_shapes::{densify, notched_triangle, place, NOTCH_WALLS_UNITS};
+
+    const SQUEEZING: GraspKind = GraspKind::Squeezing;
 
     fn at(contour: &[Point], points: &[Point]) -> Vec<ContourPosition> {
         points
@@ -311,12 +342,12 @@ mod tests {
         let grasp = [[50.0, 0.0], [50.0, 40.0]];
         let reference = ReferenceShape::of(&m, &grasp);
         let mut a = Analyser::new(AnalysisSettings::default(), 0.3, 0.01).unwrap();
-        let v = a.evaluate(&c, &m, &at(&c, &grasp), 0.5, &reference);
+        let v = a.evaluate(&c, &m, &at(&c, &grasp), SQUEEZING, 0.5, &reference);
         assert_eq!(v.failed, 0, "{:?}", v.failed_names());
         // Off the contour and not antipodal: two criteria fail.
         let bad = [[50.0, 0.0], [95.0, 40.0]];
         for k in 1..=3 {
-            let v = a.evaluate(&c, &m, &at(&c, &bad), 10.0, &reference);
+            let v = a.evaluate(&c, &m, &at(&c, &bad), SQUEEZING, 10.0, &reference);
             assert!(v.failed & Criterion::Contact.bit() != 0);
             assert!(
                 v.failed & Criterion::Closure.bit() != 0,
@@ -328,7 +359,7 @@ mod tests {
         }
         // One failure alone never counts towards discarding.
         a.reset();
-        let v = a.evaluate(&c, &m, &at(&c, &grasp), 10.0, &reference);
+        let v = a.evaluate(&c, &m, &at(&c, &grasp), SQUEEZING, 10.0, &reference);
         assert_eq!(v.failed, Criterion::Contact.bit());
         assert_eq!(v.failing_views, 0);
         assert!(!a.untranslatable().discard);
@@ -347,9 +378,26 @@ mod tests {
             &c,
             &m,
             &at(&c, &[[50.0, 0.0], [50.0, 40.0]]),
+            SQUEEZING,
             0.0,
             &reference,
         );
         assert_eq!(v.failed, Criterion::Consistency.bit());
+    }
+
+    /// An expansion grasp across a notch passes the closure criterion; the same two points
+    /// taken as a squeezing grasp (fingers closing on the notch's walls from inside) fail it.
+    #[test]
+    fn an_expansion_grasp_across_a_notch_is_closure_and_not_as_squeezing() {
+        let c = densify(&notched_triangle(20.0, 0.3, [200.0, 150.0]), 1.0);
+        let m = ContourMoments::of(&c).unwrap();
+        let grasp = place(&NOTCH_WALLS_UNITS, 20.0, 0.3, [200.0, 150.0]);
+        let reference = ReferenceShape::of(&m, &grasp);
+        let mut a = Analyser::new(AnalysisSettings::default(), 0.2, 0.01).unwrap();
+        let positions = at(&c, &grasp);
+        let v = a.evaluate(&c, &m, &positions, GraspKind::Expansion, 0.0, &reference);
+        assert_eq!(v.failed, 0, "{:?}", v.failed_names());
+        let v = a.evaluate(&c, &m, &positions, SQUEEZING, 0.0, &reference);
+        assert_eq!(v.failed, Criterion::Closure.bit(), "{:?}", v.failed_names());
     }
 }

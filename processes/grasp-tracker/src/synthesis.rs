@@ -1,12 +1,14 @@
 //! Grasp synthesis on a contour (Algorithm 2's "search for a new grasp"): two-finger
-//! antipodal grasps inside the friction cones, three-finger grasps by grasp-planner's exact
-//! force-closure test, ranked by the Ferrari-Canny quality.
+//! antipodal grasps inside the friction cones, squeezing where one exists and expansion (the
+//! fingers opening inside a slot) where none does, three-finger grasps by grasp-planner's
+//! exact force-closure test, ranked by the Ferrari-Canny quality.
 
 use grasp_planner::{epsilon_quality, force_closure_3, Contact, Friction};
 
+use crate::analysis::push_angles_rad;
 use crate::geometry::{
-    angle_between_rad, distance_px, inside, inward_normal_rad, line_intersections, perimeter_px,
-    resample_uniform, sub, turning_rad, ContourMoments, ContourPosition, Point,
+    distance_px, inside, inward_normal_rad, line_intersections, perimeter_px, resample_uniform,
+    sub, turning_rad, ContourMoments, ContourPosition, Point,
 };
 use crate::grasp::{Grasp, GraspKind};
 use crate::TrackError;
@@ -147,15 +149,46 @@ impl Synthesiser {
         }
     }
 
-    /// All antipodal pairs strictly inside both friction cones, squeezing, the fingers at
-    /// least `min_width_fraction sqrt(area)` apart, ranked by how far the grasp line is from
-    /// the cones' edges and from the centroid; the first whose line stays inside the object
-    /// between the fingers wins.
+    /// Squeezing grasps first: all antipodal pairs strictly inside both friction cones, the
+    /// fingers pushing towards each other, at least `min_width_fraction sqrt(area)` apart,
+    /// ranked by how far the grasp line is from the cones' edges and from the centroid; the
+    /// first whose line stays inside the object between the fingers wins. Where there is
+    /// none, expansion grasps (thesis sec. 3.3.1: executed by opening the fingers), ranked the
+    /// same way: the fingers pushing away from each other, the line between them outside the
+    /// object (across a slot or a notch).
     fn two_fingers(&mut self, contour: &[Point], m: &ContourMoments) -> Result<Grasp, TrackError> {
+        for kind in [GraspKind::Squeezing, GraspKind::Expansion] {
+            self.rank_pairs(kind, m);
+            for &(_, i, j) in &self.ranked {
+                let (a, b) = (self.candidates[i].point, self.candidates[j].point);
+                let fits = match kind {
+                    GraspKind::Squeezing => segment_inside(contour, a, b, &mut self.hits),
+                    GraspKind::Expansion => segment_outside(contour, a, b, &mut self.hits),
+                };
+                if fits {
+                    return Grasp::new(&[a, b], kind);
+                }
+            }
+        }
+        Err(TrackError::NoGrasp(format!(
+            "no antipodal two-finger grasp, squeezing or expansion, with mu = {} among {} \
+             contacts off the corners",
+            self.settings.mu,
+            self.candidates.len()
+        )))
+    }
+
+    /// Ranks every pair of candidates whose grasp of `kind` is strictly inside both friction
+    /// cones (best first) into `self.ranked`.
+    fn rank_pairs(&mut self, kind: GraspKind, m: &ContourMoments) {
         let half_angle = self.settings.mu.atan();
         let min_width = self.settings.min_width_fraction * m.scale_px();
         self.ranked.clear();
         let c = &self.candidates;
+        let contact = |k: usize| Contact {
+            position_m: c[k].point,
+            normal_rad: c[k].normal_rad,
+        };
         for i in 0..c.len() {
             for j in i + 1..c.len() {
                 let d = sub(c[j].point, c[i].point);
@@ -163,9 +196,9 @@ impl Synthesiser {
                 if width < min_width {
                     continue;
                 }
-                let towards = d[1].atan2(d[0]);
-                let a_i = angle_between_rad(c[i].normal_rad, towards);
-                let a_j = angle_between_rad(c[j].normal_rad, towards + std::f64::consts::PI);
+                let Some([a_i, a_j]) = push_angles_rad(&contact(i), &contact(j), kind) else {
+                    continue;
+                };
                 let worst = a_i.max(a_j);
                 if worst >= half_angle {
                     continue;
@@ -178,17 +211,6 @@ impl Synthesiser {
             }
         }
         self.ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
-        for &(_, i, j) in &self.ranked {
-            let (a, b) = (c[i].point, c[j].point);
-            if segment_inside(contour, a, b, &mut self.hits) {
-                return Grasp::new(&[a, b], GraspKind::Squeezing);
-            }
-        }
-        Err(TrackError::NoGrasp(format!(
-            "no antipodal two-finger grasp with mu = {} among {} contacts off the corners",
-            self.settings.mu,
-            c.len()
-        )))
     }
 
     /// The force-closure triple of highest Ferrari-Canny quality.
@@ -234,10 +256,31 @@ pub(crate) fn segment_inside(
     b: Point,
     hits: &mut Vec<(f64, ContourPosition)>,
 ) -> bool {
-    let mid = [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0];
-    if !inside(contour, mid) {
-        return false;
-    }
+    crosses_nowhere_between(contour, a, b, hits) && inside(contour, midpoint(a, b))
+}
+
+/// Whether the segment between two contour points runs outside the object (across a slot):
+/// its midpoint is outside and it crosses the contour nowhere between its ends.
+pub(crate) fn segment_outside(
+    contour: &[Point],
+    a: Point,
+    b: Point,
+    hits: &mut Vec<(f64, ContourPosition)>,
+) -> bool {
+    crosses_nowhere_between(contour, a, b, hits) && !inside(contour, midpoint(a, b))
+}
+
+fn midpoint(a: Point, b: Point) -> Point {
+    [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0]
+}
+
+/// The segment meets the contour only within 1.5 px of its ends.
+fn crosses_nowhere_between(
+    contour: &[Point],
+    a: Point,
+    b: Point,
+    hits: &mut Vec<(f64, ContourPosition)>,
+) -> bool {
     line_intersections(contour, a, b, hits);
     let margin = 1.5 / distance_px(a, b).max(1e-9);
     !hits.iter().any(|(s, _)| *s > margin && *s < 1.0 - margin)
@@ -248,7 +291,9 @@ mod tests {
     #![allow(clippy::unwrap_used)]
 
     use super::*;
-    use crate::test_shapes::{densify, l_shape as l};
+    use crate::test_shapes::{
+        densify, l_shape as l, notched_triangle, place, NOTCHED_TRIANGLE_UNITS,
+    };
     use grasp_planner::force_closure_2;
 
     fn l_shape() -> Vec<Point> {
@@ -282,6 +327,54 @@ mod tests {
         ];
         assert!(force_closure_2(&contacts, &Friction::new(0.3).unwrap()));
         assert!(segment_inside(&contour, a, b, &mut Vec::new()));
+        assert_eq!(g.kind, GraspKind::Squeezing);
+    }
+
+    /// Where no squeezing grasp exists (a triangle at mu = 0.2) but a slot does, the fingers
+    /// open inside the slot: an expansion grasp on the notch's two walls, across it. The same
+    /// triangle without the notch has no two-finger grasp at all.
+    #[test]
+    fn a_notch_where_nothing_can_be_squeezed_gets_an_expansion_grasp() {
+        let settings = SynthesisSettings {
+            mu: 0.2,
+            ..SynthesisSettings::for_fingers(2)
+        };
+        let mut s = Synthesiser::new(settings).unwrap();
+        let (unit_px, angle_rad, offset) = (20.0, 0.3, [200.0, 150.0]);
+        let contour = densify(&notched_triangle(unit_px, angle_rad, offset), 1.0);
+        let m = ContourMoments::of(&contour).unwrap();
+        let g = s.synthesise(&contour, &m).unwrap();
+        assert_eq!(g.kind, GraspKind::Expansion, "{g:?}");
+        // Each point on one of the notch's walls (x = 6 and x = 9 units, 0 < y < 3), one on each.
+        let back = |p: Point| {
+            let (sn, c) = (-angle_rad).sin_cos();
+            let (x, y) = (p[0] - offset[0], p[1] - offset[1]);
+            [(c * x - sn * y) / unit_px, (sn * x + c * y) / unit_px]
+        };
+        let mut walls: Vec<f64> = g
+            .points_px()
+            .iter()
+            .map(|&p| {
+                let [x, y] = back(p);
+                assert!(y > 0.0 && y < 3.0, "{p:?} -> {x}, {y}");
+                x
+            })
+            .collect();
+        walls.sort_by(f64::total_cmp);
+        assert!(
+            (walls[0] - 6.0).abs() < 0.05 && (walls[1] - 9.0).abs() < 0.05,
+            "{walls:?}"
+        );
+        let [a, b] = [g.points_px()[0], g.points_px()[1]];
+        assert!(segment_outside(&contour, a, b, &mut Vec::new()));
+        let mut plain = NOTCHED_TRIANGLE_UNITS.to_vec();
+        plain.drain(1..5);
+        let contour = densify(&place(&plain, unit_px, angle_rad, offset), 1.0);
+        let m = ContourMoments::of(&contour).unwrap();
+        assert!(matches!(
+            s.synthesise(&contour, &m),
+            Err(TrackError::NoGrasp(_))
+        ));
     }
 
     #[test]

@@ -289,6 +289,7 @@ impl GraspTracker {
             contour,
             &moments,
             &positions[..grasp.fingers()],
+            grasp.kind,
             displacement_px,
             &reference.shape,
         );

@@ -9,7 +9,7 @@ use camera_ingest::{look_at, Intrinsics, ObjectShape, RenderOptions, Renderer, S
 use contour_extraction::{ContourExtractor, ExtractorConfig, ObjectStatus};
 use dexpipe_world::geometry::Homography;
 use grasp_tracker::{
-    BackAndForth, GraspTracker, HomographyFrom, Method, Point, Status, TrackerSettings,
+    BackAndForth, GraspKind, GraspTracker, HomographyFrom, Method, Point, Status, TrackerSettings,
 };
 use nalgebra::Isometry3;
 
@@ -29,12 +29,22 @@ fn render(
     swap: Option<(usize, ObjectShape)>,
     occlude: Option<(usize, f64)>,
 ) -> Vec<View> {
+    render_object(ObjectShape::concave_example(), poses, swap, occlude)
+}
+
+/// [`render`] with `shape` for the bracket.
+fn render_object(
+    shape: ObjectShape,
+    poses: &[Isometry3<f64>],
+    swap: Option<(usize, ObjectShape)>,
+    occlude: Option<(usize, f64)>,
+) -> Vec<View> {
     let k = Intrinsics::from_horizontal_fov(W, H, 60f64.to_radians()).unwrap();
     let mut renderer = Renderer::new(k, RenderOptions::default()).unwrap();
     let mut extractor = ContourExtractor::new(ExtractorConfig::default()).unwrap();
     let mut frame = vec![0u8; (W * H) as usize];
     let mut scene = Scene {
-        shape: ObjectShape::concave_example(),
+        shape,
         ..Scene::default()
     };
     poses
@@ -139,6 +149,8 @@ struct Run {
     max_px: f64,
     /// The largest point error of each translated view, px.
     per_view_max_px: Vec<f64>,
+    /// The kind of the grasp synthesised on the first view.
+    kind: GraspKind,
     statuses: Vec<Status>,
 }
 
@@ -180,6 +192,7 @@ fn run_with(settings: TrackerSettings, views: &[View]) -> Run {
         mean_px: sum / count.max(1) as f64,
         max_px: max,
         per_view_max_px,
+        kind: grasp.kind,
         statuses,
     }
 }
@@ -222,6 +235,56 @@ fn four_dof_motions_relative_and_rrp_within_1_5_px_of_the_truth() {
                 r.mean_px
             );
         }
+    }
+}
+
+/// An object nothing can squeeze (a lopsided triangle at mu = 0.2: no two sides face each other)
+/// with a slot cut into its base, 80 mm wide like the bracket: the synthesiser opens the two fingers
+/// inside the slot (an expansion grasp), and every method tracks it through the 4 DoF motions
+/// within the bracket's bounds, the analysis (closure with the fingers pushing apart) never
+/// discarding it.
+#[test]
+fn an_expansion_grasp_in_a_slot_is_synthesised_and_tracked() {
+    // grasp-tracker's unit-test shape: base 16 units, apex (5, 8), the notch 3 x 3 at x = 6.
+    let unit_m = 0.005;
+    let notched = [
+        [0.0, 0.0],
+        [6.0, 0.0],
+        [6.0, 3.0],
+        [9.0, 3.0],
+        [9.0, 0.0],
+        [16.0, 0.0],
+        [5.0, 8.0],
+    ];
+    let vertices_m = notched
+        .iter()
+        .map(|[x, y]| [(x - 7.0) * unit_m, (y - 3.0) * unit_m])
+        .collect();
+    let shape = ObjectShape::Polygon(dexpipe_world::Polygon::new(vertices_m).unwrap());
+    let views = render_object(shape, &four_dof(16), None, None);
+    for method in [Method::Relative, Method::Rrp, Method::Homography] {
+        let mut settings = TrackerSettings::new(method, 2);
+        settings.synthesis.mu = 0.2;
+        let r = run_with(settings, &views);
+        println!(
+            "notched triangle, 4 DoF, {:>10}: {:?} grasp, mean {:.2} px, max {:.2} px",
+            method.name(),
+            r.kind,
+            r.mean_px,
+            r.max_px
+        );
+        assert_eq!(r.kind, GraspKind::Expansion);
+        assert!(
+            resynthesised(&r.statuses).is_empty(),
+            "{method:?}: {:?}",
+            r.statuses
+        );
+        let bound = if method == Method::Homography {
+            2.0
+        } else {
+            1.5
+        };
+        assert!(r.mean_px < bound, "{method:?}: mean {} px", r.mean_px);
     }
 }
 

@@ -60,7 +60,9 @@ fn fast_atan2(y: f64, x: f64) -> f64 {
 }
 
 /// Greedy non-maximum-suppressed peak picking on `|v|`; returns the number of
-/// peaks written to `peaks` (at most `max_peaks`).
+/// peaks written to `peaks` (at most `max_peaks`). A candidate `accept` refuses
+/// (given the peaks chosen so far) is passed over without suppressing its
+/// neighbours, and the next strongest is tried.
 pub(super) fn find_peaks(
     v: &[f64],
     separation: usize,
@@ -68,6 +70,7 @@ pub(super) fn find_peaks(
     max_peaks: usize,
     candidate: &mut Vec<bool>,
     peaks: &mut [usize; MAX_PEAKS],
+    mut accept: impl FnMut(&[usize], usize) -> bool,
 ) -> usize {
     let n = v.len();
     candidate.clear();
@@ -81,7 +84,7 @@ pub(super) fn find_peaks(
         candidate.push(x >= min_abs && x > p && x >= q);
     }
     let mut found = 0;
-    for slot in peaks.iter_mut().take(max_peaks) {
+    while found < max_peaks.min(MAX_PEAKS) {
         let mut best: Option<(usize, f64)> = None;
         for (i, (x, &c)) in v.iter().zip(candidate.iter()).enumerate() {
             if c && best.is_none_or(|(_, b)| x.abs() > b) {
@@ -89,7 +92,13 @@ pub(super) fn find_peaks(
             }
         }
         let Some((index, _)) = best else { break };
-        *slot = index;
+        if !accept(&peaks[..found], index) {
+            if let Some(c) = candidate.get_mut(index) {
+                *c = false;
+            }
+            continue;
+        }
+        peaks[found] = index;
         found += 1;
         // Suppress everything closer than `separation` samples (cyclic).
         let reach = separation.saturating_sub(1).min(n / 2);

@@ -73,7 +73,7 @@ impl Normaliser {
 }
 
 /// Whether any three of `points` are (nearly) collinear or coincident.
-fn has_collinear_triple(points: &[Point]) -> bool {
+pub(super) fn has_collinear_triple(points: &[Point]) -> bool {
     let n = points.len();
     for a in 0..n {
         for b in a + 1..n {

@@ -25,7 +25,9 @@
 //!    [`HomographySettings::min_peak_turn_rad`], greedily, with non-maximum
 //!    suppression: a chosen peak suppresses all samples closer than `k`
 //!    samples (one curvature window). Absolute value means concave corners
-//!    count as features too.
+//!    count as features too. With four peaks (solved exactly), a peak on a
+//!    line through two chosen ones is passed over for the next strongest:
+//!    three corners along one straight edge make the exact solve degenerate.
 //! 4. **Cyclic offset (extension of eq. 3.3).** The thesis assumes that both
 //!    contours start at corresponding points. Border following starts at the
 //!    raster-first pixel, which jumps when the object rotates, so the module
@@ -450,6 +452,10 @@ impl HomographyEstimator {
         let v2 = v2_doubled.get(..n).unwrap_or(&[]);
 
         let mut peaks = [0usize; MAX_PEAKS];
+        // Four peaks are solved exactly, which three on one line make degenerate (the
+        // corners along a straight edge): such a peak is passed over for the next one.
+        let exact = s.num_peaks == MIN_PEAKS;
+        let (cum1_px, n_f) = (&b.cum1_px, n as f64);
         let found = find_peaks(
             v1,
             k,
@@ -457,6 +463,21 @@ impl HomographyEstimator {
             s.num_peaks,
             &mut b.candidate,
             &mut peaks,
+            |chosen, i| {
+                if !exact || chosen.len() < 2 {
+                    return true;
+                }
+                let at =
+                    |j: usize| sample_to_point(contour1, cum1_px, info1.length_px, j as f64, n_f);
+                let mut points = [[0.0; 2]; MIN_PEAKS];
+                for (slot, &j) in points.iter_mut().zip(chosen.iter().chain([&i])) {
+                    match at(j) {
+                        Ok(p) => *slot = p,
+                        Err(_) => return false,
+                    }
+                }
+                !dlt::has_collinear_triple(&points[..=chosen.len()])
+            },
         );
         if found < MIN_PEAKS {
             return Err(HomographyError::NotEnoughPeaks { found });
@@ -663,6 +684,22 @@ mod tests {
         let mut est = HomographyEstimator::new(settings).unwrap();
         let e = est.estimate(&c1, &c2).unwrap();
         transfer_error(&e.image2_from_image1, h_true, polygon1)
+    }
+
+    /// The notched triangle at about the size the tracking test's camera sees it: its four
+    /// sharpest corners include three along its base (its two base corners and a corner of
+    /// the notch), and taken as they come the exact solve is degenerate (checked: without the
+    /// pass-over this fails with "three of four points are collinear"). The collinear one is
+    /// passed over, and the estimate holds.
+    #[test]
+    fn a_peak_collinear_with_two_chosen_is_passed_over() {
+        // Mirrored, as a camera looking down at the object plane sees it (image y down).
+        let mirrored = crate::test_shapes::NOTCHED_TRIANGLE_UNITS.map(|[x, y]| [x, -y]);
+        let polygon = crate::test_shapes::place(&mirrored, 7.0, 0.0, [140.0, 200.0]);
+        for h in similarity_cases() {
+            let (mean, max) = run_case(HomographySettings::default(), &polygon, &h);
+            assert!(mean < 1.0 && max < 2.5, "mean {mean} px, max {max} px");
+        }
     }
 
     fn similarity_cases() -> Vec<Matrix3<f64>> {
