@@ -153,7 +153,7 @@ pub fn type_layouts() -> Vec<TypeLayout> {
         },
         TrackedGrasp {
             header, contour_seq, method, status, num_points, failed_criteria, image_points_px,
-            plane_points_m, has_plane_points, reserved, compute_ns,
+            plane_points_m, has_plane_points, grasp_type, compute_ns,
         },
         ForceSetpoint {
             header, plan_seq, status, num_contacts, forces_n, wrench, norm_n, iterations,

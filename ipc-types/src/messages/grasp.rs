@@ -194,6 +194,17 @@ wire_enum! {
     }
 }
 
+wire_enum! {
+    /// How a tracked grasp is executed (thesis sec. 3.3.1). 0, so that the value of the field's
+    /// earlier `reserved` zero (every grasp then was squeezing) keeps its meaning.
+    pub enum GraspType {
+        /// By closing the fingers around the object.
+        Squeezing = 0 => "squeezing",
+        /// By opening the fingers inside a slot of the object.
+        Expansion = 1 => "expansion",
+    }
+}
+
 /// The tracked grasp on one contour.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
@@ -217,8 +228,8 @@ pub struct TrackedGrasp {
     pub plane_points_m: [[f64; 2]; MAX_CONTACTS],
     /// 1 when `plane_points_m` is set.
     pub has_plane_points: u32,
-    /// Zero.
-    pub reserved: u32,
+    /// A [`GraspType`] (0, squeezing, without points).
+    pub grasp_type: u32,
     /// Time spent translating and analysing, ns.
     pub compute_ns: u64,
 }
@@ -229,6 +240,7 @@ impl TrackedGrasp {
         self.header.validate()?;
         known("method", TrackMethod::from_wire(self.method))?;
         known("status", TrackStatus::from_wire(self.status))?;
+        known("grasp_type", GraspType::from_wire(self.grasp_type))?;
         let n = within("num_points", self.num_points, MAX_CONTACTS)?;
         finite_rows("image_points_px", &self.image_points_px[..n])?;
         if flag("has_plane_points", self.has_plane_points)? {

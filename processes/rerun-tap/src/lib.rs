@@ -369,7 +369,12 @@ impl Tapped for TrackedGrasp {
         } else {
             "INFO"
         };
-        tap.text_on_change("grasp-tracker", format!("grasp {status} ({method})"), level)
+        let kind = GraspType::from_wire(self.grasp_type).map_or("?", |k| k.name());
+        tap.text_on_change(
+            "grasp-tracker",
+            format!("grasp {status} ({method}, {kind})"),
+            level,
+        )
     }
 }
 

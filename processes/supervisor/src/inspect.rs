@@ -221,11 +221,12 @@ fn echo_on(
         "grasp/tracked" => echo_typed!(
             transport.subscriber::<TrackedGrasp>()?,
             |m: &TrackedGrasp| format!(
-                "seq {} contour {} {} {} points {:?}",
+                "seq {} contour {} {} {} {} points {:?}",
                 m.header.seq,
                 m.contour_seq,
                 TrackMethod::from_wire(m.method).map_or("?", |s| s.name()),
                 TrackStatus::from_wire(m.status).map_or("?", |s| s.name()),
+                GraspType::from_wire(m.grasp_type).map_or("?", |s| s.name()),
                 &m.image_points_px[..(m.num_points as usize).min(MAX_CONTACTS)]
             )
         ),

@@ -91,6 +91,11 @@ class TrackStatus(enum.IntEnum):
     LOST = 3
 
 
+class GraspType(enum.IntEnum):
+    SQUEEZING = 0
+    EXPANSION = 1
+
+
 class AllocationStatus(enum.IntEnum):
     OPTIMAL = 1
     INFEASIBLE = 2
@@ -254,7 +259,7 @@ class TrackedGrasp(Payload):
         ("image_points_px", (f64 * 2) * MAX_CONTACTS),
         ("plane_points_m", (f64 * 2) * MAX_CONTACTS),
         ("has_plane_points", u32),
-        ("reserved", u32),
+        ("grasp_type", u32),
         ("compute_ns", u64),
     ]
 
@@ -488,6 +493,7 @@ def _validate_tracked(m):
     validate_header(m.header)
     _known("method", TrackMethod, m.method)
     _known("status", TrackStatus, m.status)
+    _known("grasp_type", GraspType, m.grasp_type)
     n = _within("num_points", m.num_points, MAX_CONTACTS)
     _finite_rows("image_points_px", m.image_points_px[:n])
     if _flag("has_plane_points", m.has_plane_points):

@@ -255,6 +255,11 @@ impl TrackerNode {
             let n = points.len().min(MAX_CONTACTS);
             out.num_points = n as u32;
             out.image_points_px[..n].copy_from_slice(&points[..n]);
+            out.grasp_type = match grasp.kind {
+                GraspKind::Squeezing => ipc_types::GraspType::Squeezing,
+                GraspKind::Expansion => ipc_types::GraspType::Expansion,
+            }
+            .to_wire();
             if contour.has_image_from_plane == 1 {
                 let image_from_plane = Homography::from(contour.image_from_plane);
                 if let Ok(plane) = grasp_planner::plane_from_image(&image_from_plane, &points[..n])
@@ -436,21 +441,37 @@ mod tests {
             [0.02, 0.06],
             [0.0, 0.06],
         ];
+        contour_of(seq, status, &l, 1000.0)
+    }
+
+    /// The polygon `polygon_m` in the plane, seen at `px_per_m` plus an offset (100, 50) px:
+    /// its contour message, one point per pixel of its border.
+    fn contour_of(
+        seq: u64,
+        status: ContourStatus,
+        polygon_m: &[[f64; 2]],
+        px_per_m: f64,
+    ) -> Contour {
         let mut c = Contour::zeroed();
         c.status = status.to_wire();
         c.has_image_from_plane = 1;
-        c.image_from_plane = [[1000.0, 0.0, 100.0], [0.0, 1000.0, 50.0], [0.0, 0.0, 1.0]];
+        c.image_from_plane = [
+            [px_per_m, 0.0, 100.0],
+            [0.0, px_per_m, 50.0],
+            [0.0, 0.0, 1.0],
+        ];
         c.header.seq = seq;
         if status == ContourStatus::Found {
+            let l = polygon_m;
             let mut n = 0;
             for i in 0..l.len() {
                 let (a, b) = (l[i], l[(i + 1) % l.len()]);
                 let steps =
-                    ((b[0] - a[0]).abs().max((b[1] - a[1]).abs()) * 1000.0).round() as usize;
+                    ((b[0] - a[0]).abs().max((b[1] - a[1]).abs()) * px_per_m).round() as usize;
                 for k in 0..steps {
                     let t = k as f64 / steps as f64;
-                    let x = 100.0 + 1000.0 * (a[0] + t * (b[0] - a[0]));
-                    let y = 50.0 + 1000.0 * (a[1] + t * (b[1] - a[1]));
+                    let x = 100.0 + px_per_m * (a[0] + t * (b[0] - a[0]));
+                    let y = 50.0 + px_per_m * (a[1] + t * (b[1] - a[1]));
                     c.points_px[n] = [x as f32, y as f32];
                     n += 1;
                 }
@@ -459,6 +480,44 @@ mod tests {
             c.len = n as u32;
         }
         c
+    }
+
+    /// Two fingers at mu = 0.2 on a triangle nothing can squeeze, with a notch in its base:
+    /// the message says the grasp is an expansion grasp (the L bracket's is squeezing).
+    #[test]
+    fn an_expansion_grasp_is_published_as_one() {
+        let mut model = Model::default();
+        model.hand.fingers = 2;
+        model.world.object.friction_coefficient = 0.2;
+        let mut node = TrackerNode::new(TrackerNodeSettings::default(), &model).unwrap();
+        let notched: Vec<[f64; 2]> = [
+            [0.0, 0.0],
+            [6.0, 0.0],
+            [6.0, 3.0],
+            [9.0, 3.0],
+            [9.0, 0.0],
+            [16.0, 0.0],
+            [5.0, 8.0],
+        ]
+        .iter()
+        .map(|[x, y]| [x * 0.005, y * 0.005])
+        .collect();
+        let mut out = node.on_contour(&contour_of(1, ContourStatus::Found, &notched, 4000.0));
+        out.header.schema_version = ipc_types::SCHEMA_VERSION;
+        out.header.seq = 1;
+        out.validate().unwrap();
+        assert_eq!(out.status, TrackStatus::Synthesised.to_wire());
+        assert_eq!(out.grasp_type, ipc_types::GraspType::Expansion.to_wire());
+        let mut node = TrackerNode::new(TrackerNodeSettings::default(), &model).unwrap();
+        let mut bracket = node.on_contour(&contour(1, ContourStatus::Found));
+        bracket.header.schema_version = ipc_types::SCHEMA_VERSION;
+        bracket.header.seq = 1;
+        bracket.validate().unwrap();
+        assert_eq!(bracket.num_points, 2);
+        assert_eq!(
+            bracket.grasp_type,
+            ipc_types::GraspType::Squeezing.to_wire()
+        );
     }
 
     fn plan(points_m: [[f64; 2]; 3]) -> GraspPlan {
