@@ -16,7 +16,7 @@
 //!   allocation): out of the tolerance.
 //!
 //! `DEXPIPE_TRACE_TASK=1 cargo test -p dexpipe-tests --test task_in_process -- --nocapture`
-//! prints the plan and, every 50 ms, the phase, the verdict, the motion in the hand, each
+//! prints the plan and, every 50 ms (`DEXPIPE_TRACE_TASK=N`: every N periods), the phase, the verdict, the motion in the hand, each
 //! finger's set-point, normal and tangential force, and the controller's status text.
 
 use contact_controller_node::ControllerSettings;
@@ -123,6 +123,10 @@ fn run_task_in(
         steps_at: Vec::new(),
     };
     let mut command = ControlCommand::default();
+    // `DEXPIPE_TRACE_TASK=N`: a line every N periods (1 or anything else than a number: 50).
+    let trace_every = std::env::var("DEXPIPE_TRACE_TASK")
+        .ok()
+        .map(|v| v.parse::<u64>().ok().filter(|&n| n > 1).unwrap_or(50));
     for seq in 1..=periods {
         let state = plant.step();
         let mut msg = PlantState::default();
@@ -148,7 +152,7 @@ fn run_task_in(
             controller.on_plan(&plan);
         }
         plant.on_command(&command).expect("a valid command");
-        if std::env::var_os("DEXPIPE_TRACE_TASK").is_some() && seq % 50 == 0 {
+        if trace_every.is_some_and(|every| seq % every == 0) {
             let f = |i: usize| {
                 let c = &command.fingers[i];
                 let s = &msg.fingers[i];

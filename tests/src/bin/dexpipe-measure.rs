@@ -10,7 +10,9 @@
 //!   published after it (its stamp is `CLOCK_MONOTONIC`, like the kill's).
 //! - `latency`: per hop and end to end, from the stamps of every message of one run: a
 //!   message's `stamp_ns` is when it was published, its `origin_stamp_ns` that of the frame or
-//!   plant state it was derived from.
+//!   plant state it was derived from. A plant state's answer is the first command (and the
+//!   first setpoint) of its origin; the later ones, published on the controller's (the
+//!   allocator's) own timer while no new state came, are counted apart.
 //! - `soak`: resident memory of every process and the drop counters of its heartbeat, sampled
 //!   through a long run; fails when memory grew more than 5 % after the warm-up (the peak of
 //!   the last window against that of the first, so that a batch's sawtooth is not growth), a
@@ -475,6 +477,21 @@ fn latency(seconds: f64) -> anyhow::Result<bool> {
             .map(|&(s, o)| s - o)
             .collect()
     };
+    // The control loop's messages answer plant states, but the controller also publishes on
+    // its own timer when no state came in a period (and the allocator on its own interval),
+    // stamped with the newest state it has: such a message measures how late the next state
+    // is, not how fast it was answered. Each state's answer is the first message of its origin.
+    let answers = |stamps: &[(u64, u64)]| -> (Vec<u64>, usize) {
+        let mut seen = std::collections::HashSet::new();
+        let first: Vec<(u64, u64)> = stamps
+            .iter()
+            .copied()
+            .filter(|&(_, o)| seen.insert(o))
+            .collect();
+        (since_origin(&first), stamps.len() - first.len())
+    };
+    let (allocation, allocation_repeats) = answers(&setpoints);
+    let (control, control_repeats) = answers(&commands);
     let hops: Vec<(&str, Vec<u64>)> = vec![
         (
             "camera/frame -> vision/contour (extraction)",
@@ -496,11 +513,15 @@ fn latency(seconds: f64) -> anyhow::Result<bool> {
             since_origin(&tracked),
         ),
         (
-            "plant/state -> force/setpoint (allocation)",
-            since_origin(&setpoints),
+            "plant/state -> force/setpoint (allocation, each state's first)",
+            allocation,
         ),
         (
-            "plant/state -> control/command (control, end to end)",
+            "plant/state -> control/command (control round trip, each state's answer)",
+            control,
+        ),
+        (
+            "plant/state -> control/command (every command, the timer's included)",
             since_origin(&commands),
         ),
     ];
@@ -517,6 +538,10 @@ fn latency(seconds: f64) -> anyhow::Result<bool> {
             }
         }
     }
+    println!(
+        "not counted above: {control_repeats} commands published on the controller's own timer \
+         (no new state in a period) and {allocation_repeats} setpoints on an earlier state"
+    );
     drop(_attached);
     drop(streams);
     drop(transport);
