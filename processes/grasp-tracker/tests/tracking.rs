@@ -288,6 +288,127 @@ fn an_expansion_grasp_in_a_slot_is_synthesised_and_tracked() {
     }
 }
 
+/// Silhouettes of real objects, drawn for these tests as polygons (mm, x right, y up): an
+/// open-end spanner (a handle, a jaw with a slot: concave corners at the neck and in the jaw)
+/// and a rabbit from the side (ears, legs, tail: many concavities and curvature peaks).
+fn silhouettes() -> Vec<(&'static str, ObjectShape)> {
+    let spanner: &[[f64; 2]] = &[
+        [-4.0, 0.0],
+        [-3.0, -3.0],
+        [0.0, -5.0],
+        [56.0, -5.0],
+        [62.0, -13.0],
+        [78.0, -14.0],
+        [88.0, -7.0],
+        [88.0, -4.5],
+        [74.0, -4.5],
+        [74.0, 4.5],
+        [88.0, 4.5],
+        [88.0, 7.0],
+        [78.0, 14.0],
+        [62.0, 13.0],
+        [56.0, 5.0],
+        [0.0, 5.0],
+        [-3.0, 3.0],
+    ];
+    let rabbit: &[[f64; 2]] = &[
+        [0.0, 12.0],
+        [3.0, 18.0],
+        [8.0, 24.0],
+        [20.0, 30.0],
+        [35.0, 32.0],
+        [48.0, 30.0],
+        [52.0, 34.0],
+        [50.0, 44.0],
+        [48.0, 58.0],
+        [50.0, 62.0],
+        [54.0, 58.0],
+        [55.0, 45.0],
+        [57.0, 46.0],
+        [60.0, 60.0],
+        [63.0, 61.0],
+        [63.0, 56.0],
+        [60.0, 44.0],
+        [64.0, 40.0],
+        [70.0, 34.0],
+        [69.0, 30.0],
+        [62.0, 27.0],
+        [58.0, 24.0],
+        [60.0, 16.0],
+        [62.0, 4.0],
+        [62.0, 0.0],
+        [55.0, 0.0],
+        [55.0, 8.0],
+        [45.0, 10.0],
+        [38.0, 6.0],
+        [40.0, 0.0],
+        [22.0, 0.0],
+        [14.0, 4.0],
+        [6.0, 6.0],
+        [2.0, 8.0],
+    ];
+    [
+        ("spanner", spanner, [42.0, 0.0]),
+        ("rabbit", rabbit, [35.0, 20.0]),
+    ]
+    .into_iter()
+    .map(|(name, mm, centre)| {
+        let vertices_m = mm
+            .iter()
+            .map(|[x, y]| [(x - centre[0]) * 1e-3, (y - centre[1]) * 1e-3])
+            .collect();
+        let polygon = dexpipe_world::Polygon::new(vertices_m).unwrap();
+        (name, ObjectShape::Polygon(polygon))
+    })
+    .collect()
+}
+
+/// Tracking real objects' silhouettes, not only the bracket's: under the 4 DoF motions (a few
+/// degrees, a few per cent of scale and some pixels per view) no method loses the grasp, and
+/// the mean errors stay within the bracket's bounds (1.5 px for relative and RRP, 2 px for the
+/// homography); under the tilting (perspective) sequence the homography does the same. (With
+/// the thesis's four curvature peaks the homography lost both: `HomographySettings::num_peaks`.)
+#[test]
+fn real_silhouettes_are_tracked_within_the_brackets_bounds() {
+    for (name, shape) in silhouettes() {
+        let four = render_object(shape.clone(), &four_dof(16), None, None);
+        let six = render_object(shape, &six_dof(16), None, None);
+        for fingers in [2, 3] {
+            for (motion, views, method) in [
+                ("4 DoF", &four, Method::Relative),
+                ("4 DoF", &four, Method::Rrp),
+                ("4 DoF", &four, Method::Homography),
+                ("6 DoF", &six, Method::Homography),
+            ] {
+                let r = run(method, fingers, views);
+                println!(
+                    "{name}, {motion}, {fingers} fingers, {:>10}: mean {:.2} px, max {:.2} px, \
+                     views not translated {:?}",
+                    method.name(),
+                    r.mean_px,
+                    r.max_px,
+                    resynthesised(&r.statuses)
+                );
+                assert!(
+                    resynthesised(&r.statuses).is_empty(),
+                    "{name} {motion} {fingers} {method:?}: {:?}",
+                    r.statuses
+                );
+                let bound = if method == Method::Homography {
+                    2.0
+                } else {
+                    1.5
+                };
+                assert!(
+                    r.mean_px < bound,
+                    "{name} {motion} {fingers} {method:?}: mean {} px",
+                    r.mean_px
+                );
+            }
+        }
+    }
+}
+
 #[test]
 fn six_dof_tilts_homography_within_2_px_of_the_truth() {
     let views = render(&six_dof(16), None, None);

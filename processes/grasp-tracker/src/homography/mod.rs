@@ -198,8 +198,12 @@ pub struct HomographySettings {
     /// O(samples²) for the cyclic offset search.
     pub samples: usize,
     /// Number of curvature peaks (correspondences) to use, in
-    /// [`MIN_PEAKS`]..=[`MAX_PEAKS`] (default 4: exact 4-point solve; more:
-    /// least-squares DLT).
+    /// [`MIN_PEAKS`]..=[`MAX_PEAKS`] (default 8: least-squares DLT; 4: the
+    /// thesis's exact 4-point solve, eq. 3.2). On real objects' silhouettes
+    /// (`tests/tracking.rs`: a spanner, a rabbit) the four sharpest corners
+    /// cluster (the spanner's jaw) and the exact solve extrapolates the rest of
+    /// the object badly: the grasp was lost on most views (mean errors 21 and
+    /// 14 px); with eight peaks both stay under 1 px on average.
     pub num_peaks: usize,
     /// Curvature chord span `k` on each side of a sample, as a fraction of
     /// the contour length, in (0, 0.125] (default 0.03). Also the
@@ -225,7 +229,7 @@ impl Default for HomographySettings {
     fn default() -> Self {
         Self {
             samples: 256,
-            num_peaks: 4,
+            num_peaks: 8,
             window_fraction: 0.03,
             match_radius_fraction: 0.05,
             neighbourhood_fraction: 0.08,
@@ -686,8 +690,8 @@ mod tests {
         transfer_error(&e.image2_from_image1, h_true, polygon1)
     }
 
-    /// The notched triangle at about the size the tracking test's camera sees it: its four
-    /// sharpest corners include three along its base (its two base corners and a corner of
+    /// The exact four-point solve on the notched triangle at about the size the tracking
+    /// test's camera sees it: its four sharpest corners include three along its base (its two base corners and a corner of
     /// the notch), and taken as they come the exact solve is degenerate (checked: without the
     /// pass-over this fails with "three of four points are collinear"). The collinear one is
     /// passed over, and the estimate holds.
@@ -697,7 +701,11 @@ mod tests {
         let mirrored = crate::test_shapes::NOTCHED_TRIANGLE_UNITS.map(|[x, y]| [x, -y]);
         let polygon = crate::test_shapes::place(&mirrored, 7.0, 0.0, [140.0, 200.0]);
         for h in similarity_cases() {
-            let (mean, max) = run_case(HomographySettings::default(), &polygon, &h);
+            let four = HomographySettings {
+                num_peaks: MIN_PEAKS,
+                ..HomographySettings::default()
+            };
+            let (mean, max) = run_case(four, &polygon, &h);
             assert!(mean < 1.0 && max < 2.5, "mean {mean} px, max {max} px");
         }
     }
@@ -860,7 +868,8 @@ mod tests {
         let h = e.image2_from_image1;
         let (mean, _) = transfer_error(&h, &Matrix3::identity(), &l_polygon(20.0, 240.0, 180.0));
         assert!(mean < 0.2, "mean {mean}");
-        assert_eq!(e.correspondences, 4);
+        // Every corner of the L: it has six, the default asks for up to eight.
+        assert_eq!(e.correspondences, 6);
         assert!(e.mean_match_cost_rad < 0.05);
     }
 
