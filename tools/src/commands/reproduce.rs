@@ -658,6 +658,102 @@ fn table_2(rows: &mut Vec<Row>, notes: &mut Vec<String>) {
 }
 
 // ---------------------------------------------------------------------------------------------
+// Chapter 3: Table 3.7.
+
+/// The L bracket's contour seen by a 640x480 camera, 60 deg wide, at `eye_m` looking straight
+/// down with `roll_rad`: rendered by camera-ingest and extracted by contour-extraction, as the
+/// pipeline does.
+fn bracket_view(eye_m: [f64; 3], roll_rad: f64) -> Result<Vec<grasp_tracker::Point>, String> {
+    use camera_ingest::{look_at, Intrinsics, ObjectShape, RenderOptions, Renderer, Scene};
+    use contour_extraction::{ContourExtractor, ExtractorConfig, ObjectStatus};
+    const W: u32 = 640;
+    const H: u32 = 480;
+    let k = Intrinsics::from_horizontal_fov(W, H, 60f64.to_radians()).map_err(|e| e.to_string())?;
+    let mut renderer = Renderer::new(k, RenderOptions::default()).map_err(|e| e.to_string())?;
+    let scene = Scene {
+        shape: ObjectShape::concave_example(),
+        ..Scene::default()
+    };
+    let pose = look_at(eye_m, [eye_m[0], eye_m[1], 0.0], roll_rad).map_err(|e| e.to_string())?;
+    let mut frame = vec![0u8; (W * H) as usize];
+    renderer
+        .render_into(&scene, &pose, 0, &mut frame, renderer.packed_layout())
+        .map_err(|e| e.to_string())?;
+    let mut extractor =
+        ContourExtractor::new(ExtractorConfig::default()).map_err(|e| e.to_string())?;
+    let result = extractor
+        .extract(&frame, W as usize, H as usize, W as usize)
+        .map_err(|e| e.to_string())?;
+    match result.object() {
+        ObjectStatus::Object(obj) => Ok(obj
+            .points
+            .iter()
+            .map(|p| [f64::from(p.x), f64::from(p.y)])
+            .collect()),
+        ObjectStatus::NoObject => Err("no object in the rendered view".into()),
+    }
+}
+
+/// Table 3.7: the back-and-forth errors of sec. 3.5 (a grasp translated to another view and
+/// back) of each translation method. The thesis's table lost its numbers (only its header is
+/// printed) and its images are not available, so ours are reported beside it.
+fn table_3_7(rows: &mut Vec<Row>, notes: &mut Vec<String>) {
+    use grasp_tracker::{
+        BackAndForth, GraspTracker, Method as TrackMethod, Status, TrackerSettings,
+    };
+    const T: &str = "Table 3.7";
+    let unusable = || {
+        Thesis::Unusable(
+            "the table's numbers are not in the text (only its header survived), and its images \
+             are not available"
+                .into(),
+        )
+    };
+    let views = bracket_view([0.0, 0.0, 0.40], 0.0)
+        .and_then(|a| bracket_view([0.03, -0.02, 0.30], 40f64.to_radians()).map(|b| (a, b)));
+    for fingers in [2, 3] {
+        for method in [
+            TrackMethod::Rrp,
+            TrackMethod::Relative,
+            TrackMethod::Homography,
+        ] {
+            let settings = TrackerSettings::new(method, fingers);
+            let errors = views.clone().and_then(|(a, b)| {
+                let mut tracker = GraspTracker::new(settings.clone()).map_err(|e| e.to_string())?;
+                let first = tracker.track(&a);
+                let grasp = match (first.status, first.grasp) {
+                    (Status::Synthesised, Some(g)) => g,
+                    _ => return Err(format!("no grasp synthesised: {:?}", first.note)),
+                };
+                BackAndForth::of(&settings, &a, &grasp, &b).map_err(|e| e.to_string())
+            });
+            for (what, value) in [
+                ("e_av", errors.as_ref().map(|e| e.e_av_px)),
+                ("e_max", errors.as_ref().map(|e| e.e_max_px)),
+            ] {
+                rows.push(Row::new(
+                    T,
+                    format!("{fingers} fingers, {}: {what}, px", method.name()),
+                    unusable(),
+                    value.map(Ours::Value).map_err(Clone::clone),
+                    Tolerance::Reported,
+                ));
+            }
+        }
+    }
+    notes.push(
+        "Table 3.7: the L bracket (camera-ingest's concave example, 80 x 60 mm) rendered at \
+         640x480 from 0.40 m straight above, and from 0.30 m, 36 mm aside and rolled 40 deg (the \
+         first and last views of grasp-tracker's 4 DoF test sequence); the grasp synthesised on \
+         the first view, translated to the second and back with each method (sec. 3.5's e_av and \
+         e_max). They are small by design: for two fingers the relative method's are zero by \
+         construction (both translations are the same similarity), so the errors against the true \
+         grasp points, which the same test prints along its sequences (README, Grasp tracker), \
+         are the measure of accuracy."
+            .into(),
+    );
+}
+
 // Chapter 4: Table 4.1, the runs of secs. 4.6 and 4.6.1.
 
 /// Table 4.1 as printed: (k_c N/mm, x1^d mm, x2* mm/s, k_f), and the decimals x1^d and x2*
@@ -1061,6 +1157,7 @@ pub fn report() -> Report {
     let mut notes = Vec::new();
     table_1(&mut rows, &mut notes);
     table_2(&mut rows, &mut notes);
+    table_3_7(&mut rows, &mut notes);
     table_4_1(&mut rows, &mut notes);
     contact_runs(&mut rows, &mut notes);
     section_4_7(&mut rows, &mut notes);
