@@ -292,7 +292,7 @@ mod tests {
 
     use super::*;
     use crate::test_shapes::{
-        densify, l_shape as l, notched_triangle, place, NOTCHED_TRIANGLE_UNITS,
+        densify, l_shape as l, notched_triangle, notched_triangle_units, place,
     };
     use grasp_planner::force_closure_2;
 
@@ -345,7 +345,8 @@ mod tests {
         let m = ContourMoments::of(&contour).unwrap();
         let g = s.synthesise(&contour, &m).unwrap();
         assert_eq!(g.kind, GraspKind::Expansion, "{g:?}");
-        // Each point on one of the notch's walls (x = 6 and x = 9 units, 0 < y < 3), one on each.
+        // Each point on one of the notch's walls (x = -1 and x = 2 units, -3 < y < 0), one on
+        // each.
         let back = |p: Point| {
             let (sn, c) = (-angle_rad).sin_cos();
             let (x, y) = (p[0] - offset[0], p[1] - offset[1]);
@@ -356,18 +357,18 @@ mod tests {
             .iter()
             .map(|&p| {
                 let [x, y] = back(p);
-                assert!(y > 0.0 && y < 3.0, "{p:?} -> {x}, {y}");
+                assert!(y > -3.0 && y < 0.0, "{p:?} -> {x}, {y}");
                 x
             })
             .collect();
         walls.sort_by(f64::total_cmp);
         assert!(
-            (walls[0] - 6.0).abs() < 0.05 && (walls[1] - 9.0).abs() < 0.05,
+            (walls[0] + 1.0).abs() < 0.05 && (walls[1] - 2.0).abs() < 0.05,
             "{walls:?}"
         );
         let [a, b] = [g.points_px()[0], g.points_px()[1]];
         assert!(segment_outside(&contour, a, b, &mut Vec::new()));
-        let mut plain = NOTCHED_TRIANGLE_UNITS.to_vec();
+        let mut plain = notched_triangle_units();
         plain.drain(1..5);
         let contour = densify(&place(&plain, unit_px, angle_rad, offset), 1.0);
         let m = ContourMoments::of(&contour).unwrap();

@@ -21,28 +21,23 @@ pub(crate) fn l_shape(unit_px: f64, angle_rad: f64, offset: Point) -> Vec<Point>
     place(&L_UNITS, unit_px, angle_rad, offset)
 }
 
-/// A scalene triangle with a slot: base 16 units, apex at (5, 8), a notch 3 wide and 3 deep cut
-/// into its base. No two of its sides face each other closely enough for a squeezing grasp
-/// with mu = 0.2 (their inward normals are at least 32 degrees from opposite, the cones' sum
-/// 22.6), and the notch's walls face away from each other: the fingers can only open inside
-/// the notch. Elongated and lopsided, so its principal axis and that axis's sign are defined.
-pub(crate) const NOTCHED_TRIANGLE_UNITS: [Point; 7] = [
-    [0.0, 0.0],
-    [6.0, 0.0],
-    [6.0, 3.0],
-    [9.0, 3.0],
-    [9.0, 0.0],
-    [16.0, 0.0],
-    [5.0, 8.0],
-];
+/// `dexpipe_world::Polygon::notched_triangle` in its 5 mm units (centred: the notch's walls at
+/// x = -1 and 2, its floor at y = 0, the base at y = -3).
+pub(crate) fn notched_triangle_units() -> Vec<Point> {
+    dexpipe_world::Polygon::notched_triangle()
+        .vertices_m()
+        .iter()
+        .map(|[x, y]| [x / 0.005, y / 0.005])
+        .collect()
+}
 
 /// The expansion grasp across the notch, halfway up its walls, units.
-pub(crate) const NOTCH_WALLS_UNITS: [Point; 2] = [[6.0, 1.5], [9.0, 1.5]];
+pub(crate) const NOTCH_WALLS_UNITS: [Point; 2] = [[-1.0, -1.5], [2.0, -1.5]];
 
-/// [`NOTCHED_TRIANGLE_UNITS`], `unit_px` px per unit, rotated by `angle_rad` about (0, 0),
+/// [`notched_triangle_units`], `unit_px` px per unit, rotated by `angle_rad` about (0, 0),
 /// then moved by `offset`.
 pub(crate) fn notched_triangle(unit_px: f64, angle_rad: f64, offset: Point) -> Vec<Point> {
-    place(&NOTCHED_TRIANGLE_UNITS, unit_px, angle_rad, offset)
+    place(&notched_triangle_units(), unit_px, angle_rad, offset)
 }
 
 /// `units` scaled by `unit_px`, rotated by `angle_rad` about (0, 0), then moved by `offset`.

@@ -207,6 +207,26 @@ fn resynthesised(statuses: &[Status]) -> Vec<usize> {
         .collect()
 }
 
+/// No view resynthesised, and the mean error within the bracket's bounds: 1.5 px for the
+/// relative and RRP methods, 2 px for the homography.
+fn assert_tracked(r: &Run, method: Method, what: &str) {
+    assert!(
+        resynthesised(&r.statuses).is_empty(),
+        "{what} {method:?}: {:?}",
+        r.statuses
+    );
+    let bound = if method == Method::Homography {
+        2.0
+    } else {
+        1.5
+    };
+    assert!(
+        r.mean_px < bound,
+        "{what} {method:?}: mean {} px",
+        r.mean_px
+    );
+}
+
 #[test]
 fn four_dof_motions_relative_and_rrp_within_1_5_px_of_the_truth() {
     let views = render(&four_dof(16), None, None);
@@ -219,21 +239,7 @@ fn four_dof_motions_relative_and_rrp_within_1_5_px_of_the_truth() {
                 r.mean_px,
                 r.max_px
             );
-            assert!(
-                resynthesised(&r.statuses).is_empty(),
-                "{method:?}: {:?}",
-                r.statuses
-            );
-            let bound = if method == Method::Homography {
-                2.0
-            } else {
-                1.5
-            };
-            assert!(
-                r.mean_px < bound,
-                "{method:?} {fingers}: mean {} px",
-                r.mean_px
-            );
+            assert_tracked(&r, method, &format!("4 DoF, {fingers} fingers"));
         }
     }
 }
@@ -245,22 +251,7 @@ fn four_dof_motions_relative_and_rrp_within_1_5_px_of_the_truth() {
 /// discarding it.
 #[test]
 fn an_expansion_grasp_in_a_slot_is_synthesised_and_tracked() {
-    // grasp-tracker's unit-test shape: base 16 units, apex (5, 8), the notch 3 x 3 at x = 6.
-    let unit_m = 0.005;
-    let notched = [
-        [0.0, 0.0],
-        [6.0, 0.0],
-        [6.0, 3.0],
-        [9.0, 3.0],
-        [9.0, 0.0],
-        [16.0, 0.0],
-        [5.0, 8.0],
-    ];
-    let vertices_m = notched
-        .iter()
-        .map(|[x, y]| [(x - 7.0) * unit_m, (y - 3.0) * unit_m])
-        .collect();
-    let shape = ObjectShape::Polygon(dexpipe_world::Polygon::new(vertices_m).unwrap());
+    let shape = ObjectShape::Polygon(dexpipe_world::Polygon::notched_triangle());
     let views = render_object(shape, &four_dof(16), None, None);
     for method in [Method::Relative, Method::Rrp, Method::Homography] {
         let mut settings = TrackerSettings::new(method, 2);
@@ -274,17 +265,7 @@ fn an_expansion_grasp_in_a_slot_is_synthesised_and_tracked() {
             r.max_px
         );
         assert_eq!(r.kind, GraspKind::Expansion);
-        assert!(
-            resynthesised(&r.statuses).is_empty(),
-            "{method:?}: {:?}",
-            r.statuses
-        );
-        let bound = if method == Method::Homography {
-            2.0
-        } else {
-            1.5
-        };
-        assert!(r.mean_px < bound, "{method:?}: mean {} px", r.mean_px);
+        assert_tracked(&r, method, "notched triangle");
     }
 }
 
@@ -389,21 +370,7 @@ fn real_silhouettes_are_tracked_within_the_brackets_bounds() {
                     r.max_px,
                     resynthesised(&r.statuses)
                 );
-                assert!(
-                    resynthesised(&r.statuses).is_empty(),
-                    "{name} {motion} {fingers} {method:?}: {:?}",
-                    r.statuses
-                );
-                let bound = if method == Method::Homography {
-                    2.0
-                } else {
-                    1.5
-                };
-                assert!(
-                    r.mean_px < bound,
-                    "{name} {motion} {fingers} {method:?}: mean {} px",
-                    r.mean_px
-                );
+                assert_tracked(&r, method, &format!("{name}, {motion}, {fingers} fingers"));
             }
         }
     }

@@ -149,6 +149,31 @@ impl Polygon {
         }
     }
 
+    /// A lopsided triangle 80 mm wide and 40 mm high with a notch 15 mm wide and deep cut into
+    /// its base (vertices in 5 mm units: base (0, 0)-(16, 0), apex (5, 8), the notch from x = 6
+    /// to 9 and 3 deep; centred on (7, 3)). No two of its sides face each other closely enough
+    /// for a two-finger squeezing grasp at mu = 0.2 (their inward normals are at least 32
+    /// degrees from opposite, the cones' sum 22.6), and the notch's walls face away from each
+    /// other: two fingers can only open inside the notch. The grasp tracker's expansion-grasp
+    /// example.
+    pub fn notched_triangle() -> Self {
+        let units = [
+            [0.0, 0.0],
+            [6.0, 0.0],
+            [6.0, 3.0],
+            [9.0, 3.0],
+            [9.0, 0.0],
+            [16.0, 0.0],
+            [5.0, 8.0],
+        ];
+        Polygon {
+            vertices_m: units
+                .iter()
+                .map(|[x, y]| [(x - 7.0) * 0.005, (y - 3.0) * 0.005])
+                .collect(),
+        }
+    }
+
     pub fn vertices_m(&self) -> &[[f64; 2]] {
         &self.vertices_m
     }

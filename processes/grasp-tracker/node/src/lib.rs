@@ -490,18 +490,12 @@ mod tests {
         model.hand.fingers = 2;
         model.world.object.friction_coefficient = 0.2;
         let mut node = TrackerNode::new(TrackerNodeSettings::default(), &model).unwrap();
-        let notched: Vec<[f64; 2]> = [
-            [0.0, 0.0],
-            [6.0, 0.0],
-            [6.0, 3.0],
-            [9.0, 3.0],
-            [9.0, 0.0],
-            [16.0, 0.0],
-            [5.0, 8.0],
-        ]
-        .iter()
-        .map(|[x, y]| [x * 0.005, y * 0.005])
-        .collect();
+        // Moved into the view: the offset and scale of `contour_of` put its corner at (100, 50) px.
+        let notched: Vec<[f64; 2]> = dexpipe_world::Polygon::notched_triangle()
+            .vertices_m()
+            .iter()
+            .map(|[x, y]| [x + 0.04, y + 0.02])
+            .collect();
         let mut out = node.on_contour(&contour_of(1, ContourStatus::Found, &notched, 4000.0));
         out.header.schema_version = ipc_types::SCHEMA_VERSION;
         out.header.seq = 1;

@@ -698,7 +698,10 @@ mod tests {
     #[test]
     fn a_peak_collinear_with_two_chosen_is_passed_over() {
         // Mirrored, as a camera looking down at the object plane sees it (image y down).
-        let mirrored = crate::test_shapes::NOTCHED_TRIANGLE_UNITS.map(|[x, y]| [x, -y]);
+        let mirrored: Vec<Point> = crate::test_shapes::notched_triangle_units()
+            .iter()
+            .map(|[x, y]| [*x, -*y])
+            .collect();
         let polygon = crate::test_shapes::place(&mirrored, 7.0, 0.0, [140.0, 200.0]);
         for h in similarity_cases() {
             let four = HomographySettings {
