@@ -202,8 +202,8 @@ pub struct HomographySettings {
     /// thesis's exact 4-point solve, eq. 3.2). On real objects' silhouettes
     /// (`tests/tracking.rs`: a spanner, a rabbit) the four sharpest corners
     /// cluster (the spanner's jaw) and the exact solve extrapolates the rest of
-    /// the object badly: the grasp was lost on most views (mean errors 21 and
-    /// 14 px); with eight peaks both stay under 1 px on average.
+    /// the object badly: mean errors of 21 px (the spanner's grasp lost on 10
+    /// of 15 views) and 14 px; with eight peaks both stay under 1 px on average.
     pub num_peaks: usize,
     /// Curvature chord span `k` on each side of a sample, as a fraction of
     /// the contour length, in (0, 0.125] (default 0.03). Also the
