@@ -256,7 +256,7 @@ pub(crate) fn segment_inside(
     b: Point,
     hits: &mut Vec<(f64, ContourPosition)>,
 ) -> bool {
-    crosses_nowhere_between(contour, a, b, hits) && inside(contour, midpoint(a, b))
+    inside(contour, midpoint(a, b)) && crosses_nowhere_between(contour, a, b, hits)
 }
 
 /// Whether the segment between two contour points runs outside the object (across a slot):
@@ -267,7 +267,7 @@ pub(crate) fn segment_outside(
     b: Point,
     hits: &mut Vec<(f64, ContourPosition)>,
 ) -> bool {
-    crosses_nowhere_between(contour, a, b, hits) && !inside(contour, midpoint(a, b))
+    !inside(contour, midpoint(a, b)) && crosses_nowhere_between(contour, a, b, hits)
 }
 
 fn midpoint(a: Point, b: Point) -> Point {
